@@ -22,6 +22,9 @@ TEST_PKGS := check
 # found. tools/deps.sh installs it when run as root, else prints the command; without it everything
 # else still builds and the CLI says how to get rendering. config.mk records what was found; make
 # re-reads it once it has been (re)made.
+# `make` alone builds everything (the config.mk rule below must not become the default goal).
+.DEFAULT_GOAL := all
+
 -include $(BUILD)/config.mk
 $(BUILD)/config.mk: tools/deps.sh $(wildcard /usr/include/GL/osmesa.h)
 	@mkdir -p $(dir $@)
@@ -196,6 +199,11 @@ endif
 	$(BUILD)/bin/trainer_host $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host.out && tail -n 2 $(BUILD)/trainer_host.out
 	$(BUILD)/bin/trainer_host_cpp $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host_cpp.out && tail -n 2 $(BUILD)/trainer_host_cpp.out
 	$(MAKE) --no-print-directory abi-check
+	$(MAKE) --no-print-directory fuzz-replay
+	$(MAKE) --no-print-directory check-determinism
+ifneq ($(HSPH_SHORT_TESTS),1)
+	$(MAKE) --no-print-directory check-tsan
+endif
 
 check-sanitize: deps-test
 	$(MAKE) BUILD=build/sanitize OPT="-O1 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined" \
@@ -233,5 +241,10 @@ endif
 
 clean:
 	rm -rf build
+
+# Robustness targets (issue 9), each in its own fragment: make fuzz / fuzz-replay (tests/fuzz/),
+# make soak / valgrind / check-tsan (tests/soak/).
+-include tests/fuzz/fuzz.mk
+-include tests/soak/soak.mk
 
 -include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TEST_OBJ:.o=.d) $(RENDER_OBJ:.o=.d) $(RENDER_TEST_OBJ:.o=.d)

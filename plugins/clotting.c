@@ -27,6 +27,7 @@ enum { MODEL_LINEAR = 0, MODEL_EXPONENTIAL = 1 };
 
 typedef struct clotting {
 	const hsph_plugin_api *api;
+	int host_memory;          // allocated with api->mem_calloc (else calloc)
 	double clot_time;         // s
 	double factor;            // mu_max / mu_0
 	int model;
@@ -107,9 +108,12 @@ static hsph_result create(const hsph_plugin_api *api, hsph_world *world, const h
 	                                       error_size);
 	if (r != HSPH_OK)
 		return r;
-	clotting *c = calloc(1, sizeof *c);
+	// The host's allocator where the library's table has it (ABI 1.1), as the library's own memory.
+	const int host_memory = HSPH_PLUGIN_API_HAS(api, mem_calloc);
+	clotting *c = host_memory ? api->mem_calloc(1, sizeof *c) : calloc(1, sizeof *c);
 	if (c == NULL)
 		return HSPH_ERROR_OUT_OF_MEMORY;
+	c->host_memory = host_memory;
 	*out_user = c;
 	c->api = api;
 	// Whole blood outside the vessel gels within minutes; the default is quicker, for a trainer.
@@ -147,7 +151,11 @@ static hsph_result create(const hsph_plugin_api *api, hsph_world *world, const h
 
 static void destroy(void *user)
 {
-	free(user);
+	clotting *c = user;
+	if (c != NULL && c->host_memory)
+		c->api->mem_free(c);
+	else
+		free(c);
 }
 
 static hsph_result get_value(void *user, const char *name, double *out)

@@ -35,6 +35,7 @@
 
 typedef struct windkessel {
 	const hsph_plugin_api *api;
+	int host_memory;          // allocated with api->mem_calloc (else calloc)
 	hsph_world *world;
 	int has_emitter;
 	uint32_t emitter;
@@ -107,9 +108,12 @@ static hsph_result create(const hsph_plugin_api *api, hsph_world *world, const h
 	                                       error_size);
 	if (r != HSPH_OK)
 		return r;
-	windkessel *k = calloc(1, sizeof *k);
+	// The host's allocator where the library's table has it (ABI 1.1), as the library's own memory.
+	const int host_memory = HSPH_PLUGIN_API_HAS(api, mem_calloc);
+	windkessel *k = host_memory ? api->mem_calloc(1, sizeof *k) : calloc(1, sizeof *k);
 	if (k == NULL)
 		return HSPH_ERROR_OUT_OF_MEMORY;
+	k->host_memory = host_memory;
 	*out_user = k;
 	k->api = api;
 	k->world = world;
@@ -153,7 +157,11 @@ static hsph_result create(const hsph_plugin_api *api, hsph_world *world, const h
 
 static void destroy(void *user)
 {
-	free(user);
+	windkessel *k = user;
+	if (k != NULL && k->host_memory)
+		k->api->mem_free(k);
+	else
+		free(k);
 }
 
 static hsph_result get_value(void *user, const char *name, double *out)

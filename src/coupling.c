@@ -45,11 +45,16 @@ typedef struct host_surface {
 	char name[32];
 } host_surface;
 
-// Fluid–pseudo pairs found by one chunk of pseudo-particles.
+// Fluid–pseudo pairs found by one chunk (of fluid particles, or of pseudo-particles in the fallback),
+// and what the force pass of that chunk found.
 typedef struct pair_buffer {
 	uint32_t *b, *i;
 	size_t count, capacity;
 	int failed;
+	int density;              // some pair added to wall_delta
+	size_t offset;            // where the chunk's pairs start in the merged list
+	float a_max2;             // force pass: largest |a|^2 of the chunk's coupled particles
+	size_t bad_pair;          // force pass: first pair of a particle with a non-finite a, or SIZE_MAX
 } pair_buffer;
 
 typedef struct coupling_state {
@@ -58,6 +63,7 @@ typedef struct coupling_state {
 	host_surface *hosts;
 	uint32_t host_count, host_capacity;
 	surface_ref *refs;        // meshes, then host surfaces: what c->mesh[] indexes (rebuilt with them)
+	uint32_t ref_capacity;
 	uint32_t ref_count;
 	int dirty;                // rebuild the pseudo-particles before the next step
 
@@ -84,13 +90,15 @@ typedef struct coupling_state {
 	// table falls back to a search from each pseudo-particle through the fluid grid.
 	uint32_t *cell_start;     // coarse_cells + 1
 	uint32_t *cell_items;     // pseudo-particle indices by cell
+	float *cell_x, *cell_y, *cell_z; // their positions in the same order, read contiguously
 	uint32_t *pseudo_cell;    // coarse cell of each pseudo-particle (UINT32_MAX: inactive)
 	size_t coarse_cells, coarse_capacity, items_capacity;
 	int coarse_dims[3];
-	float coarse_origin[3], coarse_inv;
+	float coarse_origin[3], coarse_inv, coarse_side;
 	int use_cells;
 
 	float r0, r_adhesion;     // m: repulsion range and adhesion cut-off
+	float inv_adhesion_width; // 1 / (r_adhesion - r0), 1/m
 	float wall_per_area;      // g of coupling.h, 1/m^2 (for the default pseudo spacing)
 	float wall_spacing;       // the pseudo spacing wall_per_area was calibrated for, in fluid spacings
 } coupling_state;
@@ -150,6 +158,7 @@ static coupling_state *state_of(hsph_world *w)
 		c->dirty = 1;
 		c->r0 = 0.5f * w->sph.dx;
 		c->r_adhesion = w->sph.dx;
+		c->inv_adhesion_width = 1.0f / (c->r_adhesion - c->r0);
 		w->coupling = c;
 	}
 	coupling_state *c = w->coupling;
@@ -206,6 +215,9 @@ void hsph_coupling_destroy(hsph_world *w)
 	hsph_mem_free(c->refs);
 	hsph_mem_free(c->cell_start);
 	hsph_mem_free(c->cell_items);
+	hsph_mem_free(c->cell_x);
+	hsph_mem_free(c->cell_y);
+	hsph_mem_free(c->cell_z);
 	hsph_mem_free(c->pseudo_cell);
 	hsph_mem_free(c->mesh);
 	hsph_mem_free(c->nodes);
@@ -251,8 +263,7 @@ hsph_result hsph_mesh_set_coupling(hsph_world *w, hsph_mesh_id id, const hsph_co
 	if (k < 0)
 		return HSPH_ERROR_NOT_FOUND;
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_coupling_def, enabled))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "coupling definition is NULL or was not initialised with hsph_coupling_def_init()");
+		return hsph_world_def_misuse(w, __func__, "coupling", "hsph_coupling_def_init");
 	hsph_coupling_def d;
 	hsph_coupling_def_init(&d, sizeof d);
 	memcpy(&d, def, def->struct_size < sizeof d ? def->struct_size : sizeof d);
@@ -439,10 +450,16 @@ static int add_triangle(coupling_state *c, const double *x0, uint32_t mesh, cons
 static int collect_surfaces(hsph_world *w, coupling_state *c)
 {
 	uint32_t n = c->mesh_count + c->host_count;
-	surface_ref *refs = hsph_mem_realloc(c->refs, (n ? n : 1) * sizeof *refs);
-	if (refs == NULL)
-		return 0;
-	c->refs = refs;
+	// Refreshed every step (the meshes' arrays may have moved), reallocated only when the count grows:
+	// no allocation in a steady step (tests/soak: the one allocation per step was this).
+	if (c->refs == NULL || n > c->ref_capacity) {
+		surface_ref *grown = hsph_mem_realloc(c->refs, (n ? n : 1) * sizeof *grown);
+		if (grown == NULL)
+			return 0;
+		c->refs = grown;
+		c->ref_capacity = n;
+	}
+	surface_ref *refs = c->refs;
 	c->ref_count = n;
 	for (uint32_t k = 0; k < c->mesh_count; ++k) {
 		fem_mesh *m = w->meshes[k];
@@ -486,17 +503,34 @@ static hsph_result rebuild(hsph_world *w, coupling_state *c)
 // Coarse cell coordinate of p on axis a, clamped into the grid.
 static int coarse_coord(const coupling_state *c, const float p[3], int a)
 {
-	int k = (int)floorf((p[a] - c->coarse_origin[a]) * c->coarse_inv);
-	return k < 0 ? 0 : k >= c->coarse_dims[a] ? c->coarse_dims[a] - 1 : k;
+	// Compared in float before the conversion (a NaN or huge coordinate must not overflow the int);
+	// truncation is floor for t >= 0, and cheaper than floorf without SSE4.1.
+	float t = (p[a] - c->coarse_origin[a]) * c->coarse_inv;
+	if (!(t >= 0.0f))
+		return 0;
+	return t >= (float)(c->coarse_dims[a] - 1) ? c->coarse_dims[a] - 1 : (int)t;
 }
 
 static int pair_push(pair_buffer *pb, uint32_t b, uint32_t i);
+
+// Distance from t to the slab of coarse cell k along axis a; the border cells also hold what lies
+// beyond them (coarse_coord clamps), so their slabs are open towards the outside.
+static float coarse_slab_distance(const coupling_state *c, int a, int k, float t)
+{
+	const float side = c->coarse_side;
+	float lo = k == 0 ? -INFINITY : c->coarse_origin[a] + (float)k * side;
+	float hi = k == c->coarse_dims[a] - 1 ? INFINITY : c->coarse_origin[a] + (float)(k + 1) * side;
+	return t < lo ? lo - t : (t > hi ? t - hi : 0.0f);
+}
 
 // Sort the active pseudo-particles into coarse cells (counting sort: stable, serial, deterministic).
 // 0 when the domain needs too many cells or memory is short (the caller falls back).
 static int sort_pseudo(hsph_world *w, coupling_state *c)
 {
-	const float side = w->sph.h;
+	// Cells of h / 2: the rows within reach of a fluid particle, each cut to the x span a sphere of
+	// radius h leaves in it, read ~3x fewer candidates than the 27 cells of side h (measured on
+	// scenes/vessel_flow.ini: see fluid_find_range).
+	const float side = 0.5f * w->sph.h;
 	size_t cells = 1;
 	for (int a = 0; a < 3; ++a) {
 		c->coarse_origin[a] = w->def.domain_min[a] - side;
@@ -505,6 +539,7 @@ static int sort_pseudo(hsph_world *w, coupling_state *c)
 		cells *= (size_t)n;
 	}
 	c->coarse_inv = 1.0f / side;
+	c->coarse_side = side;
 	if (cells > ((size_t)1 << 24))
 		return 0;
 	if (cells + 1 > c->coarse_capacity) {
@@ -523,6 +558,14 @@ static int sort_pseudo(hsph_world *w, coupling_state *c)
 		if (pc == NULL)
 			return 0;
 		c->pseudo_cell = pc;
+		float *xyz[3] = { c->cell_x, c->cell_y, c->cell_z };
+		for (int a = 0; a < 3; ++a) {
+			float *grown = hsph_mem_realloc(xyz[a], c->count * sizeof *grown);
+			if (grown == NULL)
+				return 0;
+			xyz[a] = grown;
+			c->cell_x = xyz[0], c->cell_y = xyz[1], c->cell_z = xyz[2];
+		}
 		c->items_capacity = c->count;
 	}
 	c->coarse_cells = cells;
@@ -544,45 +587,106 @@ static int sort_pseudo(hsph_world *w, coupling_state *c)
 	// Each pseudo-particle goes to its cell's next free slot, in index order; cell_start[k] then
 	// stands at the start of cell k + 1, so shift the table back by one cell afterwards.
 	for (size_t b = 0; b < c->count; ++b)
-		if (c->pseudo_cell[b] != UINT32_MAX)
-			c->cell_items[c->cell_start[c->pseudo_cell[b]]++] = (uint32_t)b;
+		if (c->pseudo_cell[b] != UINT32_MAX) {
+			uint32_t e = c->cell_start[c->pseudo_cell[b]]++;
+			c->cell_items[e] = (uint32_t)b;
+			c->cell_x[e] = c->pos[3 * b];
+			c->cell_y[e] = c->pos[3 * b + 1];
+			c->cell_z[e] = c->pos[3 * b + 2];
+		}
 	for (size_t k = cells; k > 0; --k)
 		c->cell_start[k] = c->cell_start[k - 1];
 	c->cell_start[0] = 0;
 	return 1;
 }
 
+static int pair_reserve(pair_buffer *pb, size_t needed)
+{
+	if (needed <= pb->capacity)
+		return 1;
+	size_t cap = pb->capacity ? 2 * pb->capacity : 1024;
+	while (cap < needed)
+		cap *= 2;
+	uint32_t *nb = hsph_mem_realloc(pb->b, cap * sizeof *nb);
+	if (nb == NULL)
+		return 0;
+	pb->b = nb;
+	uint32_t *ni = hsph_mem_realloc(pb->i, cap * sizeof *ni);
+	if (ni == NULL)
+		return 0;
+	pb->i = ni;
+	pb->capacity = cap;
+	return 1;
+}
+
 // The pairs of fluid particles [begin, end): the pseudo-particles within h in the 27 coarse cells
-// around each, in cell order.
+// around each, in cell order, and their share of the particle's density (wall_delta, summed in pair
+// order). The distance loop reads the cell-sorted copies of the positions and appends every
+// candidate, advancing only past those in reach: branch-free, so it vectorises -- on
+// scenes/vessel_flow.ini ~10 candidates are read per pair found, and the branchy loop that pushed
+// pair by pair was a quarter of the whole step (perf, 1 thread).
 static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 {
 	void **ctx = context;
 	const hsph_world *w = ctx[0];
 	coupling_state *c = ctx[1];
-	const particle_store *ps = &w->particles;
+	particle_store *ps = (particle_store *)&w->particles;
 	pair_buffer *pb = &c->chunk_pairs[chunk];
 	pb->count = 0;
 	pb->failed = 0;
+	pb->density = 0;
 	const float h2 = w->sph.h2;
 	const int *dims = c->coarse_dims;
+	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
+	const float *restrict cx = c->cell_x, *restrict cy = c->cell_y, *restrict cz = c->cell_z;
 	for (size_t i = begin; i < end; ++i) {
 		const float q[3] = { ps->x[i], ps->y[i], ps->z[i] };
 		int k[3] = { coarse_coord(c, q, 0), coarse_coord(c, q, 1), coarse_coord(c, q, 2) };
-		int x0 = k[0] > 0 ? k[0] - 1 : 0, x1 = k[0] + 1 < dims[0] ? k[0] + 1 : dims[0] - 1;
-		for (int z = k[2] > 0 ? k[2] - 1 : 0; z <= k[2] + 1 && z < dims[2]; ++z)
-			for (int y = k[1] > 0 ? k[1] - 1 : 0; y <= k[1] + 1 && y < dims[1]; ++y) {
-				// The cells of a row are contiguous in cell_items.
+		size_t n = pb->count;
+		const size_t first = n;
+		for (int z = k[2] > 2 ? k[2] - 2 : 0; z <= k[2] + 2 && z < dims[2]; ++z) {
+			float dz = coarse_slab_distance(c, 2, z, q[2]);
+			for (int y = k[1] > 2 ? k[1] - 2 : 0; y <= k[1] + 2 && y < dims[1]; ++y) {
+				float dy = coarse_slab_distance(c, 1, y, q[1]);
+				float rest = h2 - dy * dy - dz * dz;
+				if (!(rest > 0.0f))
+					continue; // no cell of this row comes within h
+				// The cells of a row are contiguous in cell_items; only those that the sphere of
+				// radius h reaches in this row are read.
+				float rx = sqrtf(rest);
+				const float lo[3] = { q[0] - rx, 0.0f, 0.0f }, hi[3] = { q[0] + rx, 0.0f, 0.0f };
+				int x0 = coarse_coord(c, lo, 0), x1 = coarse_coord(c, hi, 0);
 				size_t row = ((size_t)z * (size_t)dims[1] + (size_t)y) * (size_t)dims[0];
-				for (uint32_t e = c->cell_start[row + (size_t)x0]; e < c->cell_start[row + (size_t)x1 + 1]; ++e) {
-					uint32_t b = c->cell_items[e];
-					const float *p = c->pos + 3 * (size_t)b;
-					float dx = q[0] - p[0], dy = q[1] - p[1], dz = q[2] - p[2];
-					if (dx * dx + dy * dy + dz * dz < h2 && !pair_push(pb, b, (uint32_t)i)) {
-						pb->failed = 1;
-						return;
-					}
+				uint32_t e0 = c->cell_start[row + (size_t)x0], e1 = c->cell_start[row + (size_t)x1 + 1];
+				if (e1 == e0)
+					continue;
+				if (!pair_reserve(pb, n + (e1 - e0))) {
+					pb->failed = 1;
+					return;
+				}
+				uint32_t *restrict out_b = pb->b;
+				for (uint32_t e = e0; e < e1; ++e) {
+					float ex = q[0] - cx[e], ey = q[1] - cy[e], ez = q[2] - cz[e];
+					out_b[n] = e; // the cell slot for now: the pseudo-particle's index below
+					n += (size_t)(ex * ex + ey * ey + ez * ez < h2);
 				}
 			}
+		}
+		// The pairs of i, in the same order as before: the pseudo-particles' indices, the particle,
+		// and the wall's share of its density.
+		float delta = 0.0f;
+		for (size_t p = first; p < n; ++p) {
+			uint32_t e = pb->b[p], b = c->cell_items[e];
+			pb->b[p] = b;
+			pb->i[p] = (uint32_t)i;
+			if (!c->refs[c->mesh[b]].cfg->def.wall_density)
+				continue;
+			float dx = q[0] - cx[e], dy = q[1] - cy[e], dz = q[2] - cz[e];
+			delta += c->share[b] * density_kernel_w(&w->sph.kern, poly6, sqrtf(dx * dx + dy * dy + dz * dz));
+			pb->density = 1;
+		}
+		ps->wall_delta[i] = delta;
+		pb->count = n;
 	}
 }
 
@@ -594,18 +698,8 @@ typedef struct find_context {
 
 static int pair_push(pair_buffer *pb, uint32_t b, uint32_t i)
 {
-	if (pb->count == pb->capacity) {
-		size_t cap = pb->capacity ? 2 * pb->capacity : 1024;
-		uint32_t *nb = hsph_mem_realloc(pb->b, cap * sizeof *nb);
-		if (nb == NULL)
-			return 0;
-		pb->b = nb;
-		uint32_t *ni = hsph_mem_realloc(pb->i, cap * sizeof *ni);
-		if (ni == NULL)
-			return 0;
-		pb->i = ni;
-		pb->capacity = cap;
-	}
+	if (!pair_reserve(pb, pb->count + 1))
+		return 0;
 	pb->b[pb->count] = b;
 	pb->i[pb->count] = i;
 	pb->count++;
@@ -727,20 +821,26 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 	}
 	// Chunk order = fluid (or pseudo-particle) order: the same list for any thread count.
 	c->pair_count = 0;
+	int any = 0;
 	for (int k = 0; k < chunks; ++k) {
-		const pair_buffer *pb = &c->chunk_pairs[k];
+		pair_buffer *pb = &c->chunk_pairs[k];
+		pb->offset = c->pair_count;
+		any |= c->use_cells && pb->density;
 		if (pb->count == 0)
 			continue; // its arrays may not exist yet (memcpy must not see NULL)
 		memcpy(c->pair_b + c->pair_count, pb->b, pb->count * sizeof *pb->b);
 		memcpy(c->pair_i + c->pair_count, pb->i, pb->count * sizeof *pb->i);
 		c->pair_count += pb->count;
 	}
+	if (c->use_cells) { // fluid_find_range has summed the density share
+		w->coupling_density = any;
+		return HSPH_OK;
+	}
 	// The pseudo-particles' share of the fluid density (summed in pair order).
 	particle_store *ps = &w->particles;
 	if (ps->count > 0)
 		memset(ps->wall_delta, 0, ps->count * sizeof *ps->wall_delta);
 	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
-	int any = 0;
 	for (size_t p = 0; p < c->pair_count; ++p) {
 		uint32_t b = c->pair_b[p], i = c->pair_i[p];
 		if (!c->refs[c->mesh[b]].cfg->def.wall_density)
@@ -765,39 +865,79 @@ typedef struct force_context {
 //                                                                with p_b = p_i, V_b = V_i),
 //   friction            f A mu_i V_i^2 (v_b - v_i) lap W_visc(r) (eq. 10 with the wall's velocity),
 // with A the share of the pseudo-particle (fluid particles it stands for) and n = (x_i - x_b) / r.
+static inline void pair_force(const hsph_world *w, const coupling_state *c, uint32_t b, uint32_t i, float f[3])
+{
+	const particle_store *ps = &w->particles;
+	const sph_settings *s = &w->sph;
+	const float r0 = c->r0, ra = c->r_adhesion, min_r = 1e-3f * r0;
+	const hsph_coupling_def *d = &c->refs[c->mesh[b]].cfg->def;
+	float dx = ps->x[i] - c->pos[3 * b], dy = ps->y[i] - c->pos[3 * b + 1], dz = ps->z[i] - c->pos[3 * b + 2];
+	float r = sqrtf(dx * dx + dy * dy + dz * dz);
+	float rr = r > min_r ? r : min_r;
+	// One division per pair: the five of the formulas as written were a third of the pair's cost.
+	float inv_r = 1.0f / rr;
+	float share = c->share[b];
+	float m_i = s->phase_mass[ps->phase[i]];
+	float radial = 0.0f; // force along n, N
+	if (r < ra) {
+		float q = r0 * inv_r, q2 = q * q;
+		float phi = q2 * q2 - q2;
+		if (r >= r0)
+			phi *= d->adhesion * (ra - r) * c->inv_adhesion_width;
+		radial += m_i * share * d->repulsion * s->stiffness * phi * inv_r;
+	}
+	if (d->wall_density)
+		radial -= 2.0f * share * ps->p[i] * ps->vol[i] * ps->vol[i] * spiky_dwdr(&s->kern, r);
+	float visc = d->friction * share * ps->mu[i] * ps->vol[i] * ps->vol[i] * visc_lap(&s->kern, r);
+	float along = radial * inv_r; // radial n = radial (x_i - x_b) / r
+	f[0] = along * dx + visc * (c->vel[3 * b] - ps->vx[i]);
+	f[1] = along * dy + visc * (c->vel[3 * b + 1] - ps->vy[i]);
+	f[2] = along * dz + visc * (c->vel[3 * b + 2] - ps->vz[i]);
+}
+
 static void force_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)chunk;
 	force_context *fc = context;
-	hsph_world *w = fc->w;
+	for (size_t p = begin; p < end; ++p)
+		pair_force(fc->w, fc->c, fc->c->pair_b[p], fc->c->pair_i[p], fc->c->pair_force + 3 * p);
+}
+
+// The pairs of fluid chunk `chunk` (pairs in fluid order, chunk_pairs[chunk] of them from its
+// offset): each particle's pairs are consecutive, so the chunk adds f / m_i to its own particles in
+// pair order (the sums of the serial scatter, bit for bit) and takes their largest acceleration once
+// the last pair of each is in. On scenes/vessel_flow.ini a fluid particle has ~60 pairs: the serial
+// scatter and the per-pair maximum were a tenth of the step.
+static void fluid_force_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)begin;
+	(void)end;
+	force_context *fc = context;
+	const hsph_world *w = fc->w;
 	coupling_state *c = fc->c;
-	const particle_store *ps = &w->particles;
-	const sph_settings *s = &w->sph;
-	const float r0 = c->r0, ra = c->r_adhesion, min_r = 1e-3f * r0;
-	for (size_t p = begin; p < end; ++p) {
+	particle_store *ps = (particle_store *)&w->particles;
+	pair_buffer *pb = &c->chunk_pairs[chunk];
+	const size_t p0 = pb->offset, p1 = pb->offset + pb->count;
+	float a2 = 0.0f;
+	pb->bad_pair = SIZE_MAX;
+	size_t run = p0; // first pair of the current particle
+	for (size_t p = p0; p < p1; ++p) {
 		uint32_t b = c->pair_b[p], i = c->pair_i[p];
-		const hsph_coupling_def *d = &c->refs[c->mesh[b]].cfg->def;
-		float dx = ps->x[i] - c->pos[3 * b], dy = ps->y[i] - c->pos[3 * b + 1], dz = ps->z[i] - c->pos[3 * b + 2];
-		float r = sqrtf(dx * dx + dy * dy + dz * dz);
-		float rr = r > min_r ? r : min_r;
-		float share = c->share[b];
-		float m_i = s->phase_mass[ps->phase[i]];
-		float radial = 0.0f; // force along n, N
-		if (r < ra) {
-			float q2 = (r0 / rr) * (r0 / rr);
-			float phi = q2 * q2 - q2;
-			if (r >= r0)
-				phi *= d->adhesion * (ra - r) / (ra - r0);
-			radial += m_i * share * d->repulsion * s->stiffness * phi / rr;
-		}
-		if (d->wall_density)
-			radial -= 2.0f * share * ps->p[i] * ps->vol[i] * ps->vol[i] * spiky_dwdr(&s->kern, r);
-		float visc = d->friction * share * ps->mu[i] * ps->vol[i] * ps->vol[i] * visc_lap(&s->kern, r);
-		float f[3] = { radial * dx / rr + visc * (c->vel[3 * b] - ps->vx[i]),
-		               radial * dy / rr + visc * (c->vel[3 * b + 1] - ps->vy[i]),
-		               radial * dz / rr + visc * (c->vel[3 * b + 2] - ps->vz[i]) };
-		memcpy(c->pair_force + 3 * p, f, sizeof f);
+		float *f = c->pair_force + 3 * p;
+		pair_force(w, c, b, i, f);
+		float inv_m = w->sph.phase_inv_mass[ps->phase[i]];
+		ps->ax[i] += f[0] * inv_m;
+		ps->ay[i] += f[1] * inv_m;
+		ps->az[i] += f[2] * inv_m;
+		if (p + 1 < p1 && c->pair_i[p + 1] == i)
+			continue;
+		float q = ps->ax[i] * ps->ax[i] + ps->ay[i] * ps->ay[i] + ps->az[i] * ps->az[i];
+		if (!isfinite(q) && pb->bad_pair == SIZE_MAX)
+			pb->bad_pair = run;
+		a2 = q > a2 ? q : a2;
+		run = p + 1;
 	}
+	pb->a_max2 = a2;
 }
 
 hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
@@ -813,18 +953,50 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 			mc->stats.active += c->active[b];
 	}
 	force_context fc = { w, c };
-	hsph_parallel_for(&w->exec, c->pair_count, force_range, &fc);
-	// Scatter in pair order (deterministic): the fluid particle gets f / m_i, the pseudo-particle -f.
 	particle_store *ps = &w->particles;
+	// Pairs in fluid order (the usual case) are computed and added to the fluid per fluid chunk; the
+	// fallback's pairs (in pseudo-particle order) are computed in parallel and scattered here.
+	const int by_fluid = c->use_cells && hsph_parallel_chunk_count(ps->count, w->workers) == c->chunks;
+	float a2 = *a_max * *a_max;
+	size_t bad = SIZE_MAX;
+	if (by_fluid) {
+		hsph_parallel_for(&w->exec, ps->count, fluid_force_range, &fc);
+		for (int k = 0; k < c->chunks && bad == SIZE_MAX; ++k) {
+			bad = c->chunk_pairs[k].bad_pair;
+			a2 = c->chunk_pairs[k].a_max2 > a2 ? c->chunk_pairs[k].a_max2 : a2;
+		}
+	} else {
+		hsph_parallel_for(&w->exec, c->pair_count, force_range, &fc);
+		for (size_t p = 0; p < c->pair_count; ++p) {
+			uint32_t i = c->pair_i[p];
+			const float *f = c->pair_force + 3 * p;
+			float inv_m = w->sph.phase_inv_mass[ps->phase[i]];
+			ps->ax[i] += f[0] * inv_m;
+			ps->ay[i] += f[1] * inv_m;
+			ps->az[i] += f[2] * inv_m;
+		}
+		for (size_t p = 0; p < c->pair_count && bad == SIZE_MAX; ++p) {
+			uint32_t i = c->pair_i[p];
+			float q = ps->ax[i] * ps->ax[i] + ps->ay[i] * ps->ay[i] + ps->az[i] * ps->az[i];
+			if (!isfinite(q))
+				bad = p;
+			a2 = q > a2 ? q : a2;
+		}
+	}
+	if (bad != SIZE_MAX) {
+		uint32_t i = c->pair_i[bad];
+		return hsph_world_fail(w, HSPH_ERROR_UNSTABLE,
+		                       "simulation blew up at t = %.6g s: particle id %u has a non-finite acceleration "
+		                       "from the wall of mesh %s (position %g %g %g m)",
+		                       w->time, ps->id[i], c->refs[c->mesh[c->pair_b[bad]]].name, ps->x[i], ps->y[i], ps->z[i]);
+	}
+	*a_max = sqrtf(a2);
+	// The reaction on the pseudo-particles, -f, and the statistics, summed in pair order (deterministic).
 	if (c->count > 0)
 		memset(c->force, 0, 3 * c->count * sizeof *c->force);
 	for (size_t p = 0; p < c->pair_count; ++p) {
-		uint32_t b = c->pair_b[p], i = c->pair_i[p];
+		uint32_t b = c->pair_b[p];
 		const float *f = c->pair_force + 3 * p;
-		float inv_m = w->sph.phase_inv_mass[ps->phase[i]];
-		ps->ax[i] += f[0] * inv_m;
-		ps->ay[i] += f[1] * inv_m;
-		ps->az[i] += f[2] * inv_m;
 		for (int a = 0; a < 3; ++a)
 			c->force[3 * b + (size_t)a] -= f[a];
 		mesh_coupling *mc = c->refs[c->mesh[b]].cfg;
@@ -832,18 +1004,6 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 		for (int a = 0; a < 3; ++a)
 			mc->stats.fluid_force[a] += f[a];
 	}
-	float a2 = *a_max * *a_max;
-	for (size_t p = 0; p < c->pair_count; ++p) {
-		uint32_t i = c->pair_i[p];
-		float q = ps->ax[i] * ps->ax[i] + ps->ay[i] * ps->ay[i] + ps->az[i] * ps->az[i];
-		if (!isfinite(q))
-			return hsph_world_fail(w, HSPH_ERROR_UNSTABLE,
-			                       "simulation blew up at t = %.6g s: particle id %u has a non-finite acceleration "
-			                       "from the wall of mesh %s (position %g %g %g m)",
-			                       w->time, ps->id[i], c->refs[c->mesh[c->pair_b[p]]].name, ps->x[i], ps->y[i], ps->z[i]);
-		a2 = q > a2 ? q : a2;
-	}
-	*a_max = sqrtf(a2);
 	// The reaction on the nodes, with the barycentric weights, in pseudo-particle order.
 	for (size_t b = 0; b < c->count; ++b) {
 		const double *f = c->force + 3 * b;

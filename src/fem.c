@@ -13,6 +13,7 @@
 #define _POSIX_C_SOURCE 199309L
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -21,6 +22,8 @@
 #include "alloc.h"
 #include "fem_math.h"
 #include "params.h"
+#include "recovery.h"
+#include "host.h"
 
 // Tets are < 2^28 so that 16 blocks per tet fit the uint32 indices of the pattern (fem_solver.c).
 #define FEM_MAX_TETS (1u << 26)
@@ -116,8 +119,7 @@ static hsph_result params_from_def(hsph_world *w, const char *who, const hsph_me
 static hsph_result widen_def(hsph_world *w, const char *who, const hsph_mesh_def *def, hsph_mesh_def *out)
 {
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_mesh_def, young))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "%s: mesh definition is NULL or was not initialised with hsph_mesh_def_init()", who);
+		return hsph_world_def_misuse(w, who, "mesh", "hsph_mesh_def_init");
 	hsph_mesh_def_init(out, sizeof *out);
 	memcpy(out, def, def->struct_size < sizeof *out ? def->struct_size : sizeof *out);
 	out->struct_size = sizeof *out;
@@ -582,8 +584,24 @@ void hsph_fem_rotations(fem_mesh *m, const double *x)
 }
 
 // Solves one mesh into x_new, v_new (nothing committed). HSPH_OK or an error naming mesh and node/element.
-static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, double dt)
+// HSPH_INSTABILITY_RECOVER after a failed mesh step: the mesh keeps its pose (fixed nodes included)
+// at rest, a pose that was valid at the start of the step, and the world goes on.
+static hsph_result hold_mesh(hsph_world *w, fem_mesh *m)
 {
+	const size_t n = m->node_count;
+	memcpy(m->x_new, m->x, 3 * n * sizeof *m->x_new);
+	memset(m->v_new, 0, 3 * n * sizeof *m->v_new);
+	m->stats.inverted_tets = 0;
+	w->stats.recovered_meshes++;
+	char msg[WORLD_ERROR_SIZE + 64];
+	snprintf(msg, sizeof msg, "recovered: mesh %s held at its pose, at rest, after: %s", m->name, w->last_error);
+	hsph_host_log(HSPH_LOG_WARNING, msg);
+	return HSPH_OK;
+}
+
+static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, int mesh_index, double dt)
+{
+	const int recover = w->def.on_instability == HSPH_INSTABILITY_RECOVER;
 	const fem_params *p = &m->params;
 	const size_t n = m->node_count;
 	const double g[3] = { w->def.gravity[0], w->def.gravity[1], w->def.gravity[2] };
@@ -618,16 +636,29 @@ static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, double dt)
 	uint32_t iterations = hsph_fem_solve(m, m->v_new, force2, &residual);
 	double t3 = now_ms();
 
-	uint32_t inverted = 0, first_inverted = 0;
+	uint32_t inverted = 0, first_inverted = 0, runaway = 0;
+	size_t first_runaway = 0, last_runaway = 0;
 	for (size_t k = 0; k < 3 * n; ++k) {
 		size_t i = k / 3;
 		m->x_new[k] = m->fixed[i] ? m->target[k] : m->x[k] + dt * m->v_new[k];
-		if (!(isfinite(m->v_new[k]) && isfinite(m->x_new[k]) && fabs(m->x_new[k]) < 1e7))
-			return hsph_world_fail(w, HSPH_ERROR_UNSTABLE,
-			                       "mesh %s: node %zu: the step of %g s at t = %g s gave a non-finite or runaway "
-			                       "position or velocity (CG: %u iterations, residual %.3g); reduce dt or stiffen the "
-			                       "solver tolerance",
-			                       m->name, i, dt, w->time, iterations, residual);
+		if (!(isfinite(m->v_new[k]) && isfinite(m->x_new[k]) && fabs(m->x_new[k]) < 1e7) &&
+		    (runaway == 0 || last_runaway != i)) { // each node once
+			if (runaway++ == 0)
+				first_runaway = i;
+			last_runaway = i;
+		}
+	}
+	if (runaway > 0) {
+		hsph_result r = hsph_world_fail(w, HSPH_ERROR_UNSTABLE,
+		                                "mesh %s: node %zu: the step of %g s at t = %g s gave a non-finite or runaway "
+		                                "position or velocity (CG: %u iterations, residual %.3g); reduce dt or stiffen "
+		                                "the solver tolerance",
+		                                m->name, first_runaway, dt, w->time, iterations, residual);
+		const double *v = m->v_new + 3 * first_runaway;
+		hsph_failure_record_mesh(w, r, HSPH_FAILURE_MESH_NODE, mesh_index, UINT32_MAX, (uint32_t)first_runaway,
+		                         m->x + 3 * first_runaway, sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]),
+		                         runaway, recover);
+		return recover ? hold_mesh(w, m) : r;
 	}
 	double volume = 0.0;
 	for (uint32_t t = 0; t < m->tet_count; ++t) {
@@ -639,12 +670,19 @@ static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, double dt)
 	st->inverted_tets = inverted;
 	if (inverted > 0) {
 		const uint32_t *q = m->tets + 4 * (size_t)first_inverted;
-		return hsph_world_fail(w, HSPH_ERROR_UNSTABLE,
-		                       "mesh %s: the step of %g s at t = %g s inverts %u tetrahedra, first tetrahedron %u "
-		                       "(nodes %u %u %u %u, rest volume %.3g m^3); reduce dt, soften the loads or stiffen the "
-		                       "material",
-		                       m->name, dt, w->time, inverted, first_inverted, q[0], q[1], q[2], q[3],
-		                       m->vol0[first_inverted]);
+		hsph_result r = hsph_world_fail(w, HSPH_ERROR_UNSTABLE,
+		                                "mesh %s: the step of %g s at t = %g s inverts %u tetrahedra, first tetrahedron "
+		                                "%u (nodes %u %u %u %u, rest volume %.3g m^3); reduce dt, soften the loads or "
+		                                "stiffen the material",
+		                                m->name, dt, w->time, inverted, first_inverted, q[0], q[1], q[2], q[3],
+		                                m->vol0[first_inverted]);
+		double centroid[3] = { 0.0, 0.0, 0.0 };
+		for (int c = 0; c < 4; ++c)
+			for (int a = 0; a < 3; ++a)
+				centroid[a] += 0.25 * m->x_new[3 * (size_t)q[c] + a];
+		hsph_failure_record_mesh(w, r, HSPH_FAILURE_INVERTED_ELEMENT, mesh_index, first_inverted, UINT32_MAX,
+		                         centroid, hsph_fem_tet_volume(m, m->x_new, first_inverted), inverted, recover);
+		return recover ? hold_mesh(w, m) : r;
 	}
 	if (plastic)
 		hsph_fem_update_plasticity(m, m->x_new, NULL, HSPH_FEM_ROTATION_ELEMENT, dt, m->eps_pl, m->eps_new);
@@ -689,7 +727,7 @@ hsph_result hsph_fem_step(hsph_world *w, double dt)
 	if (!(dt > 0.0))
 		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "FEM step of %g s: dt must be positive", dt);
 	for (uint32_t i = 0; i < w->mesh_count; ++i) {
-		hsph_result r = solve_mesh(w, w->meshes[i], dt);
+		hsph_result r = solve_mesh(w, w->meshes[i], (int)i, dt);
 		if (r != HSPH_OK)
 			return r;
 	}

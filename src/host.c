@@ -69,13 +69,22 @@ typedef struct step_callback {
 // atomically (relaxed), so there is no data race even on a torn read.
 enum { FEEDBACK_WORDS = 8 };
 
+// Entries of the tools' wall tables over [0, h].
+#define TOOL_TABLE 64
+
 typedef struct rigid_tool {
 	hsph_tool_def def;
+	// The tool's wall as seen by a fluid particle at distance d from its surface (tool_tables): its
+	// share of the number density (1/m^3) and of the pressure gradient (1/m^4), at d = j h / TOOL_TABLE.
+	float wall_density[TOOL_TABLE + 1];
+	float wall_gradient[TOOL_TABLE + 1];
 	float velocity[3], angular_velocity[3];
 	double force[3], torque[3]; // accumulated by the step
 	uint64_t seq;
 	uint64_t words[FEEDBACK_WORDS];
 } rigid_tool;
+
+static void tool_tables(const hsph_world *w, rigid_tool *t);
 
 // A contact found by one chunk: particle, tool, force on the particle (N), contact point (m).
 typedef struct tool_contact {
@@ -352,7 +361,7 @@ hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, uint32_
 	CHECK_HANDLE(w);
 	CHECK_NOT_BUSY(w);
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_tool_def, shape))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "tool definition is NULL or was not initialised with hsph_tool_def_init()");
+		return hsph_world_def_misuse(w, __func__, "tool", "hsph_tool_def_init");
 	hsph_tool_def d;
 	hsph_tool_def_init(&d, sizeof d);
 	memcpy(&d, def, def->struct_size < sizeof d ? def->struct_size : sizeof d);
@@ -386,6 +395,7 @@ hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, uint32_
 	rigid_tool *t = &h->tools[h->tool_count];
 	memset(t, 0, sizeof *t);
 	t->def = d;
+	tool_tables(w, t);
 	if (out_tool)
 		*out_tool = h->tool_count;
 	h->tool_count++;
@@ -538,9 +548,155 @@ typedef struct tool_context {
 	float strength;         // m/s^2 at full penetration, before the tool's stiffness
 } tool_context;
 
-// Penalty contact: a particle at distance d < c from a tool's surface gets the acceleration
-// stiffness * (k / h) * ((c - d) / c)^2 along the surface normal (c = dx / 2, where a resting fluid
-// layer sits); the fluid exerts minus the force on the tool at the surface point.
+// Integrals of a kernel over the tool's volume for a particle at distance d from its surface, in
+// shells of radius r around the particle: the part of a shell inside the tool has area A(r), and the
+// mean of the shell's normal component over that part is c(r):
+//   density   H(d) = int_0^h W(r) A(r) dr,
+//   gradient  G(d) = int_0^h -W'(r) A(r) c(r) dr        (along the surface normal).
+// For a flat wall (a box's face) A = 2 pi r (r - d) and c = (1 + d / r) / 2 for r > d; for a sphere of
+// radius R, with D = R + d the distance to its centre, A = pi r (R^2 - (D - r)^2) / D on
+// D - R < r < D + R and c = (1 + cos t) / 2, cos t = (D^2 + r^2 - R^2) / (2 D r). A capsule is curved
+// in one direction only: half the sphere's deviation from the flat wall (curvature 1 / (2R) instead
+// of 1 / R). Simpson's rule on 256 intervals: far below the lattice's own discreteness.
+static double shell_integral(const kernel_coeffs *k, int poly6, int gradient, double d, double radius)
+{
+	const int n = 256;
+	double step = k->h / n, sum = 0.0;
+	for (int j = 0; j <= n; ++j) {
+		double r = j * step, area = 0.0, cosine = 1.0;
+		if (radius > 0.0) {
+			double D = radius + d;
+			if (r > D - radius && r < D + radius && r > 0.0) {
+				area = M_PI * r * (radius * radius - (D - r) * (D - r)) / D;
+				cosine = (D * D + r * r - radius * radius) / (2.0 * D * r);
+			}
+		} else if (r > d) {
+			area = 2.0 * M_PI * r * (r - d);
+			cosine = d / r;
+		}
+		double f = gradient ? -spiky_dwdr(k, (float)r) * area * 0.5 * (1.0 + cosine)
+		                    : density_kernel_w(k, poly6, (float)r) * area;
+		sum += f * (j == 0 || j == n ? 1.0 : (j % 2 ? 4.0 : 2.0));
+	}
+	return sum * step / 3.0;
+}
+
+// The same two quantities summed over the lattice sites beyond a flat face, for the particle of the
+// first layer (dx/2 from the face): what a resting layer next to a wall is missing.
+static void lattice_deficit(const kernel_coeffs *k, int poly6, float dx, double *density, double *gradient)
+{
+	int reach = (int)ceilf(k->h / dx);
+	*density = *gradient = 0.0;
+	for (int i = -reach; i <= reach; ++i)
+		for (int l = 1; l <= reach; ++l)
+			for (int j = -reach; j <= reach; ++j) {
+				float r = dx * sqrtf((float)(i * i + l * l + j * j));
+				*density += density_kernel_w(k, poly6, r);
+				if (r > 0.0f)
+					*gradient += -spiky_dwdr(k, r) * (float)l * dx / r;
+			}
+}
+
+// The tool's wall acts as the fluid it displaces (the mirrored-pressure boundary of docs/coupling.md
+// with the volume integrated instead of sampled): it adds H(d) / dx^3 to a nearby particle's number
+// density, so that pressure does not drop next to a tool, and pushes with 2 p_i V_i^2 G(d) / dx^3, the
+// symmetric pressure pair force with the wall taking the particle's pressure. Both are scaled so that
+// a lattice layer dx/2 from a flat face gets exactly the lattice sums it misses.
+static void tool_tables(const hsph_world *w, rigid_tool *t)
+{
+	const kernel_coeffs *k = &w->sph.kern;
+	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
+	const double dx = w->sph.dx, v0 = dx * dx * dx;
+	double lat_density, lat_gradient;
+	lattice_deficit(k, poly6, (float)dx, &lat_density, &lat_gradient);
+	double scale_density = lat_density * v0 / shell_integral(k, poly6, 0, 0.5 * dx, 0.0);
+	double scale_gradient = lat_gradient * v0 / shell_integral(k, poly6, 1, 0.5 * dx, 0.0);
+	const double radius = t->def.shape == HSPH_TOOL_BOX ? 0.0 : t->def.radius;
+	const double curved = t->def.shape == HSPH_TOOL_SPHERE ? 1.0 : t->def.shape == HSPH_TOOL_CAPSULE ? 0.5 : 0.0;
+	for (int j = 0; j <= TOOL_TABLE; ++j) {
+		double d = (double)k->h * j / TOOL_TABLE;
+		double hd = shell_integral(k, poly6, 0, d, 0.0), gd = shell_integral(k, poly6, 1, d, 0.0);
+		if (curved > 0.0) {
+			hd += curved * (shell_integral(k, poly6, 0, d, radius) - hd);
+			gd += curved * (shell_integral(k, poly6, 1, d, radius) - gd);
+		}
+		t->wall_density[j] = (float)(scale_density * hd / v0);
+		t->wall_gradient[j] = (float)(scale_gradient * gd / v0);
+	}
+}
+
+static float table_at(const float *table, float d, float inv_step)
+{
+	float u = (d > 0.0f ? d : 0.0f) * inv_step;
+	if (!(u < (float)TOOL_TABLE))
+		return 0.0f;
+	int j = (int)u;
+	float t = u - (float)j;
+	return table[j] + t * (table[j + 1] - table[j]);
+}
+
+// Squared radius around a tool's position beyond which no point is within `reach` of its surface.
+static float tool_reach2(const hsph_tool_def *d, float reach)
+{
+	float bound = tool_bound(d) + reach;
+	return bound * bound;
+}
+
+// Is p closer than `reach` to the tool's surface? Then its distance (negative inside) and the outward
+// normal there.
+static int near_tool(const hsph_tool_def *d, const float p[3], float bound2, float reach, float n[3], float *dist)
+{
+	float dx = p[0] - d->position[0], dy = p[1] - d->position[1], dz = p[2] - d->position[2];
+	if (dx * dx + dy * dy + dz * dz > bound2)
+		return 0;
+	*dist = tool_distance(d, p, n);
+	return *dist < reach;
+}
+
+typedef struct tool_density_context {
+	hsph_world *w;
+	host_state *h;
+} tool_density_context;
+
+static void tool_density_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)chunk;
+	tool_density_context *tc = context;
+	hsph_world *w = tc->w;
+	host_state *h = tc->h;
+	particle_store *ps = &w->particles;
+	const float reach = w->sph.h, inv_step = (float)TOOL_TABLE / w->sph.h;
+	for (uint32_t k = 0; k < h->tool_count; ++k) {
+		const hsph_tool_def *d = &h->tools[k].def;
+		float bound2 = tool_reach2(d, reach);
+		for (size_t i = begin; i < end; ++i) {
+			float p[3] = { ps->x[i], ps->y[i], ps->z[i] }, n[3], dist;
+			if (near_tool(d, p, bound2, reach, n, &dist))
+				ps->wall_delta[i] += table_at(h->tools[k].wall_density, dist, inv_step);
+		}
+	}
+}
+
+hsph_result hsph_host_prepare_density(hsph_world *w)
+{
+	host_state *h = w->host;
+	if (h == NULL || h->tool_count == 0 || w->particles.count == 0)
+		return HSPH_OK;
+	particle_store *ps = &w->particles;
+	// The coupling (run just before) has written every particle's share when it set coupling_density;
+	// otherwise the array holds an old step's values.
+	if (!w->coupling_density)
+		memset(ps->wall_delta, 0, ps->count * sizeof *ps->wall_delta);
+	tool_density_context tc = { w, h };
+	hsph_parallel_for(&w->exec, ps->count, tool_density_range, &tc);
+	w->coupling_density = 1;
+	return HSPH_OK;
+}
+
+// A particle at distance d < h from a tool's surface gets the mirrored pressure
+// 2 p_i V_i^2 G(d) / dx^3 along the surface normal (tool_tables) and, closer than c = dx / 2 (where a
+// resting fluid layer sits), the penalty acceleration stiffness * (k / h) * ((c - d) / c)^2 that keeps
+// it out; the fluid exerts minus the force on the tool at the surface point.
 static void tool_range(void *context, size_t begin, size_t end, int chunk)
 {
 	tool_context *tc = context;
@@ -550,21 +706,22 @@ static void tool_range(void *context, size_t begin, size_t end, int chunk)
 	contact_buffer *cb = &h->contacts[chunk];
 	cb->count = 0;
 	cb->failed = 0;
+	const float reach = w->sph.h, inv_step = (float)TOOL_TABLE / w->sph.h;
 	for (uint32_t k = 0; k < h->tool_count; ++k) {
 		const hsph_tool_def *d = &h->tools[k].def;
-		float bound = tool_bound(d) + tc->contact, bound2 = bound * bound;
+		float bound2 = tool_reach2(d, reach);
 		for (size_t i = begin; i < end; ++i) {
-			float p[3] = { ps->x[i], ps->y[i], ps->z[i] };
-			float dx = p[0] - d->position[0], dy = p[1] - d->position[1], dz = p[2] - d->position[2];
-			if (dx * dx + dy * dy + dz * dz > bound2)
+			float p[3] = { ps->x[i], ps->y[i], ps->z[i] }, n[3], dist;
+			if (!near_tool(d, p, bound2, reach, n, &dist))
 				continue;
-			float n[3];
-			float dist = tool_distance(d, p, n);
-			if (!(dist < tc->contact))
-				continue;
-			float depth = (tc->contact - dist) / tc->contact;
-			float a = d->stiffness * tc->strength * depth * depth;
 			float m = w->sph.phase_mass[ps->phase[i]];
+			float radial = 2.0f * w->gradient_scale * ps->p[i] * ps->vol[i] * ps->vol[i] * table_at(h->tools[k].wall_gradient, dist, inv_step);
+			if (dist < tc->contact) {
+				float depth = (tc->contact - dist) / tc->contact;
+				radial += m * d->stiffness * tc->strength * depth * depth;
+			}
+			if (!(radial > 0.0f))
+				continue; // at zero pressure beyond the contact distance: nothing to exchange
 			if (cb->count == cb->capacity) {
 				size_t cap = cb->capacity ? 2 * cb->capacity : 256;
 				tool_contact *c = hsph_mem_realloc(cb->items, cap * sizeof *c);
@@ -579,7 +736,7 @@ static void tool_range(void *context, size_t begin, size_t end, int chunk)
 			c->i = (uint32_t)i;
 			c->tool = k;
 			for (int ax = 0; ax < 3; ++ax) {
-				c->f[ax] = m * a * n[ax];
+				c->f[ax] = radial * n[ax];
 				c->at[ax] = p[ax] - dist * n[ax];
 			}
 		}

@@ -15,6 +15,9 @@ void hsph_host_misuse(const char *function, const char *message);
 hsph_result hsph_host_pre_step(hsph_world *w, double time, double dt);
 // After the fluid forces and the coupling: the acceleration field and the rigid tools; raises *a_max.
 hsph_result hsph_host_forces(hsph_world *w, float *a_max);
+// The rigid tools' share of the fluid's number density (ps->wall_delta), after the coupling's and
+// before the density pass.
+hsph_result hsph_host_prepare_density(hsph_world *w);
 // After the whole step (the world's time is the step's end): tool feedback, post-step callbacks.
 hsph_result hsph_host_post_step(hsph_world *w, double time, double dt);
 

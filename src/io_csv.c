@@ -24,7 +24,8 @@ struct hsph_stats_csv {
 
 static const char header[] = "step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,"
                              "e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,"
-                             "grid_ms,density_ms,forces_ms,integrate_ms\n";
+                             "grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,"
+                             "recovered_meshes\n";
 
 hsph_result hsph_stats_csv_open(const char *path, hsph_stats_csv **out_writer, char *error, size_t error_size)
 {
@@ -126,7 +127,10 @@ hsph_result hsph_stats_csv_write(hsph_stats_csv *w, const hsph_step_stats *st)
 	field(&b, ',', "%.17g", st->grid_ms);
 	field(&b, ',', "%.17g", st->density_ms);
 	field(&b, ',', "%.17g", st->forces_ms);
-	field(&b, '\n', "%.17g", st->integrate_ms);
+	field(&b, ',', "%.17g", st->integrate_ms);
+	field(&b, ',', "%" PRIu32, st->recovered_removed);
+	field(&b, ',', "%" PRIu32, st->recovered_clamped);
+	field(&b, '\n', "%" PRIu32, st->recovered_meshes);
 	if (b.overflow || fwrite(b.text, 1, b.len, w->f) != b.len) {
 		w->failed = 1;
 		return HSPH_ERROR_IO;

@@ -5,6 +5,7 @@
 
 #include "neighbours.h"
 #include "params.h"
+#include "host.h"
 
 void hsph_world_def_init(hsph_world_def *def, size_t struct_size)
 {
@@ -132,6 +133,7 @@ static int check_range(hsph_param p, double value, char *error, size_t size)
 hsph_result hsph_world_def_copy(const hsph_world_def *in, hsph_world_def *out, char *error, size_t size)
 {
 	if (in == NULL || in->internal_cookie != HSPH_DEF_COOKIE || in->struct_size < offsetof(hsph_world_def, gravity)) {
+		hsph_host_misuse("hsph_world_create", "world definition is NULL or was not initialised with hsph_world_def_init()");
 		if (error && size)
 			snprintf(error, size, "world definition is NULL or was not initialised with hsph_world_def_init()");
 		return HSPH_ERROR_INVALID_ARGUMENT;
@@ -170,6 +172,12 @@ hsph_result hsph_world_def_copy(const hsph_world_def *in, hsph_world_def *out, c
 		if (error && size)
 			snprintf(error, size, "surface_tension_model = %d is not a hsph_surface_tension_model",
 			         (int)out->surface_tension_model);
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	if (out->on_instability != HSPH_INSTABILITY_STOP && out->on_instability != HSPH_INSTABILITY_RECOVER) {
+		if (error && size)
+			snprintf(error, size, "on_instability = %d is not a hsph_instability_policy (0 stop, 1 recover)",
+			         (int)out->on_instability);
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	}
 	if (out->pressure_form != HSPH_PRESSURE_SYMMETRIC && out->pressure_form != HSPH_PRESSURE_PAPER) {

@@ -134,3 +134,11 @@ size_t hsph_particles_compact(particle_store *ps, const uint8_t *remove)
 	hsph_particles_permute(ps);
 	return kept;
 }
+
+size_t hsph_particles_bytes_per_particle(const particle_store *ps)
+{
+	size_t bytes = ps->attribute_count * sizeof(float);
+	for (size_t i = 0; i < FIELD_COUNT; ++i)
+		bytes += particle_fields[i].elem_size;
+	return bytes;
+}

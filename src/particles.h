@@ -59,6 +59,8 @@ void hsph_particles_free(particle_store *ps);
 // Make room for `capacity` particles. Returns 0 on success, -1 if an allocation failed (the store
 // is unchanged and still valid).
 int hsph_particles_reserve(particle_store *ps, size_t capacity);
+// Bytes one particle takes in the store (every array, attributes included).
+size_t hsph_particles_bytes_per_particle(const particle_store *ps);
 
 // Add a carried float attribute (allocated to the capacity, new slots `initial`). 0, or -1 when full or
 // out of memory.

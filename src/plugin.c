@@ -252,6 +252,9 @@ static const hsph_plugin_api plugin_api = {
 	config_check_keys,
 	config_find_emitter,
 	config_message,
+	hsph_mem_alloc,
+	hsph_mem_calloc,
+	hsph_mem_free,
 };
 
 uint32_t hsph_plugin_abi_version(void)

@@ -1245,6 +1245,9 @@ static const enum_word pressure_form_words[] = {
 static const enum_word tension_model_words[] = {
 	{ "morris", HSPH_TENSION_MORRIS }, { "paper", HSPH_TENSION_PAPER }, { NULL, 0 },
 };
+static const enum_word instability_words[] = {
+	{ "stop", HSPH_INSTABILITY_STOP }, { "recover", HSPH_INSTABILITY_RECOVER }, { NULL, 0 },
+};
 static const enum_word color_by_words[] = {
 	{ "speed", HSPH_RENDER_COLOR_SPEED }, { "phase", HSPH_RENDER_COLOR_PHASE }, { NULL, 0 },
 };
@@ -1288,6 +1291,9 @@ static const key_spec simulation_keys[] = {
 	{ "max_dt", apply_float, DEF(max_dt), PARAM(HSPH_PARAM_MAX_DT), NULL },
 	{ "gravity", apply_vec3, DEF(gravity), PARAM(HSPH_PARAM_GRAVITY), NULL },
 	{ "threads", apply_int, DEF(num_threads), PARAM(HSPH_PARAM_NUM_THREADS), NULL },
+	{ "on_instability", apply_enum, DEF(on_instability), WORDS, instability_words },
+	{ "max_particles", apply_uint, DEF(max_particles), RANGE(0.0, 4294967295.0, NULL, 0, 0), NULL },
+	{ "max_memory_mib", apply_uint, DEF(max_memory_mib), RANGE(0.0, 4294967295.0, "MiB", 0, 0), NULL },
 };
 
 static const key_spec fluid_keys[FLUID_KEY_COUNT] = {
@@ -1943,8 +1949,8 @@ hsph_result hsph_scene_get_block(const hsph_scene *scene, size_t index, hsph_blo
 }
 
 // Reads or generates the mesh of a [mesh NAME] section, adds it to the world and fixes its nodes.
-static hsph_result add_scene_mesh(const hsph_scene *scene, const scene_mesh *sm, hsph_world *world, char *error,
-                                  size_t error_size)
+static hsph_result add_scene_mesh(const hsph_scene *scene, const scene_mesh *sm, const hsph_scene_limits *limits,
+                                  hsph_world *world, char *error, size_t error_size)
 {
 	char msg[ERROR_SIZE] = "";
 	hsph_mesh_data data;
@@ -1959,6 +1965,16 @@ static hsph_result add_scene_mesh(const hsph_scene *scene, const scene_mesh *sm,
 		hsph_message(error, error_size, "%s:%d: [mesh %s]: %s", scene->file, sm->file ? sm->file_line : sm->line,
 		             sm->name, msg);
 		return r;
+	}
+	if ((limits->max_mesh_nodes && data.node_count > limits->max_mesh_nodes) ||
+	    (limits->max_mesh_tets && data.tet_count > limits->max_mesh_tets)) {
+		hsph_message(error, error_size,
+		             "%s:%d: [mesh %s]: %zu nodes and %zu tetrahedra exceed the host's limits of %u nodes and %u "
+		             "tetrahedra per mesh (0 = none)",
+		             scene->file, sm->file ? sm->file_line : sm->line, sm->name, data.node_count, data.tet_count,
+		             limits->max_mesh_nodes, limits->max_mesh_tets);
+		hsph_mesh_data_free(&data);
+		return HSPH_ERROR_LIMIT;
 	}
 	hsph_mesh_def def = sm->def;
 	def.name = sm->name;
@@ -2092,7 +2108,35 @@ static hsph_result add_scene_plugins(const hsph_scene *scene, hsph_world *world,
 	return r;
 }
 
+// Marks limits that went through hsph_scene_limits_init() (the scene module keeps to the public API, so
+// it has its own cookie rather than the core's).
+#define SCENE_LIMITS_COOKIE 0x6c696d74u // "limt"
+
+void hsph_scene_limits_init(hsph_scene_limits *limits, size_t struct_size)
+{
+	if (limits == NULL || struct_size < offsetof(hsph_scene_limits, max_particles))
+		return;
+	hsph_scene_limits d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = SCENE_LIMITS_COOKIE;
+	d.allow_plugins = 1;
+	memcpy(limits, &d, d.struct_size);
+}
+
+// A cap of 0 is no cap; a value of 0 is unlimited, so the cap wins.
+static uint32_t capped(uint32_t value, uint32_t cap)
+{
+	return cap == 0 ? value : value == 0 || value > cap ? cap : value;
+}
+
 hsph_result hsph_scene_create_world(const hsph_scene *scene, hsph_world **out_world, char *error, size_t error_size)
+{
+	return hsph_scene_create_world_limited(scene, NULL, out_world, error, error_size);
+}
+
+hsph_result hsph_scene_create_world_limited(const hsph_scene *scene, const hsph_scene_limits *limits_in,
+                                            hsph_world **out_world, char *error, size_t error_size)
 {
 	copy_error(error, error_size, "");
 	if (out_world == NULL) {
@@ -2104,9 +2148,23 @@ hsph_result hsph_scene_create_world(const hsph_scene *scene, hsph_world **out_wo
 		copy_error(error, error_size, "hsph_scene_create_world: scene is NULL");
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	}
+	hsph_scene_limits limits;
+	hsph_scene_limits_init(&limits, sizeof limits);
+	if (limits_in != NULL) {
+		if (limits_in->internal_cookie != SCENE_LIMITS_COOKIE ||
+		    limits_in->struct_size < offsetof(hsph_scene_limits, max_particles)) {
+			copy_error(error, error_size,
+			           "hsph_scene_create_world_limited: limits were not initialised with hsph_scene_limits_init()");
+			return HSPH_ERROR_INVALID_ARGUMENT;
+		}
+		memcpy(&limits, limits_in, limits_in->struct_size < sizeof limits ? limits_in->struct_size : sizeof limits);
+	}
+	hsph_world_def def = scene->def;
+	def.max_particles = capped(def.max_particles, limits.max_particles);
+	def.max_memory_mib = capped(def.max_memory_mib, limits.max_memory_mib);
 	char msg[ERROR_SIZE] = "";
 	hsph_world *world = NULL;
-	hsph_result r = hsph_world_create(&scene->def, &world, msg, sizeof msg);
+	hsph_result r = hsph_world_create(&def, &world, msg, sizeof msg);
 	if (r != HSPH_OK) {
 		hsph_message(error, error_size, "%s: %s", scene->file, msg);
 		return r;
@@ -2127,7 +2185,7 @@ hsph_result hsph_scene_create_world(const hsph_scene *scene, hsph_world **out_wo
 		}
 	}
 	for (size_t i = 0; i < scene->mesh_count; ++i) {
-		r = add_scene_mesh(scene, &scene->meshes[i], world, error, error_size);
+		r = add_scene_mesh(scene, &scene->meshes[i], &limits, world, error, error_size);
 		if (r != HSPH_OK) {
 			hsph_world_destroy(world);
 			return r;
@@ -2137,6 +2195,12 @@ hsph_result hsph_scene_create_world(const hsph_scene *scene, hsph_world **out_wo
 	if (r != HSPH_OK) {
 		hsph_world_destroy(world);
 		return r;
+	}
+	if (scene->plugin_count > 0 && !limits.allow_plugins) {
+		hsph_message(error, error_size, "%s:%d: [plugin %s]: the host does not allow this scene to load plugins",
+		             scene->file, scene->plugins[0].line, scene->plugins[0].name);
+		hsph_world_destroy(world);
+		return HSPH_ERROR_LIMIT;
 	}
 	r = add_scene_plugins(scene, world, error, error_size);
 	if (r != HSPH_OK) {

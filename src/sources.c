@@ -308,8 +308,7 @@ hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, u
 	if (r != HSPH_OK)
 		return r;
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_emitter_def, center))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "emitter definition is NULL or was not initialised with hsph_emitter_def_init()");
+		return hsph_world_def_misuse(w, __func__, "emitter", "hsph_emitter_def_init");
 	source_set *set = get_set(w);
 	if (set == NULL)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the sources");
@@ -507,8 +506,7 @@ hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, uin
 	if (r != HSPH_OK)
 		return r;
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_outlet_def, shape))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "outlet definition is NULL or was not initialised with hsph_outlet_def_init()");
+		return hsph_world_def_misuse(w, __func__, "outlet", "hsph_outlet_def_init");
 	source_set *set = get_set(w);
 	if (set == NULL)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the sources");
@@ -587,8 +585,7 @@ hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, u
 	if (r != HSPH_OK)
 		return r;
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_suction_def, position))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "suction definition is NULL or was not initialised with hsph_suction_def_init()");
+		return hsph_world_def_misuse(w, __func__, "suction", "hsph_suction_def_init");
 	source_set *set = get_set(w);
 	if (set == NULL)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the sources");
@@ -964,6 +961,7 @@ hsph_result hsph_world_get_volume_stats(const hsph_world *w, uint32_t phase, hsp
 		s.outlet_particles += l->outlet;
 		s.suction_particles += l->suction;
 		s.host_removed_particles += l->host_removed;
+		s.unstable_particles += l->unstable;
 	}
 	const particle_store *ps = &w->particles;
 	for (size_t i = 0; i < ps->count; ++i)
@@ -976,6 +974,7 @@ hsph_result hsph_world_get_volume_stats(const hsph_world *w, uint32_t phase, hsp
 	s.suction_volume = (double)s.suction_particles * v0;
 	s.host_removed_volume = (double)s.host_removed_particles * v0;
 	s.present_volume = (double)s.present_particles * v0;
+	s.unstable_volume = (double)s.unstable_particles * v0;
 	memcpy(stats, &s, stats_size < sizeof s ? stats_size : sizeof s);
 	return HSPH_OK;
 }

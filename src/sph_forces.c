@@ -14,11 +14,6 @@
 #include "sph_tension.h"
 #include "world.h"
 
-// Blow-up criteria of the force pass; checked every step, reported with the particle's id.
-#define BLOW_UP_MACH 3.0f
-#define BLOW_UP_DENSITY 3.0f
-enum { BLOW_UP_NONFINITE = 1, BLOW_UP_DENSITY_HIGH = 2, BLOW_UP_SPEED = 3 };
-
 static void forces_range(void *context, size_t begin, size_t end, int chunk)
 {
 	hsph_world *w = context;
@@ -64,6 +59,32 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		float ax = 0.0f, ay = 0.0f, az = 0.0f;
 
 		// List entries in the skin beyond h (neighbours.h) get hr = 0, which zeroes every term.
+		if (!mixed_viscosity && symmetric) {
+			// The usual case (one viscosity, symmetric pressure) without the per-pair choices, and
+			// each pair's viscous and pressure terms added as one: a loop without control flow and
+			// one update per sum, which GCC vectorises with SSE2 (gathers emulated, the sums kept in
+			// order, so the bits do not depend on the vector width). Measured on the dam break at
+			// 100k particles, 1 thread: the pass went from ~29 to ~20 ms. Packing x y z V and
+			// vx vy vz pV^2 into two float4 arrays so that a neighbour costs two cache lines was
+			// tried and was no faster (slower at 1M particles: 250-280 -> 320 ms, the packing pass
+			// included).
+			const float *restrict px = ps->x, *restrict py = ps->y, *restrict pz = ps->z;
+			const float *restrict pvx = ps->vx, *restrict pvy = ps->vy, *restrict pvz = ps->vz;
+			const float *restrict pvol = ps->vol, *restrict pterm = ps->p_term;
+			const float spiky_grad = s->kern.spiky_grad;
+			for (uint32_t k = 0; k < count; ++k) {
+				const uint32_t j = list[k];
+				float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
+				float r = sqrtf(dx * dx + dy * dy + dz * dz);
+				float hr = h - r > 0.0f ? h - r : 0.0f;
+				float visc = visc_i * pvol[j] * hr;
+				float g = spiky_grad * hr * hr / (r > min_r ? r : min_r);
+				float coef = -(pressure_i * (p_term_i + pterm[j])) * g;
+				ax += visc * (pvx[j] - vxi) + coef * dx;
+				ay += visc * (pvy[j] - vyi) + coef * dy;
+				az += visc * (pvz[j] - vzi) + coef * dz;
+			}
+		} else
 		for (uint32_t k = 0; k < count; ++k) {
 			const uint32_t j = list[k];
 			float dx = xi - ps->x[j], dy = yi - ps->y[j], dz = zi - ps->z[j];
@@ -179,7 +200,7 @@ hsph_result hsph_force_pass(hsph_world *w, float *a_max, float *v_max)
 		if (r->bad_index != SIZE_MAX) {
 			size_t i = r->bad_index;
 			const char *what = r->bad_reason == BLOW_UP_DENSITY_HIGH ? "density far above rest (more than 3 rho0)"
-			                   : r->bad_reason == BLOW_UP_SPEED      ? "speed above 3 times the sound speed"
+			                   : r->bad_reason == BLOW_UP_SPEED      ? "speed above the sound speed"
 			                   : !isfinite(ps->rho[i])               ? "non-finite density"
 			                   : !isfinite(ps->ax[i] + ps->ay[i] + ps->az[i]) ? "non-finite acceleration"
 			                                                                  : "non-finite velocity";

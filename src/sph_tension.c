@@ -46,7 +46,25 @@ static void normal_range(void *context, size_t begin, size_t end, int chunk)
 		float face[3];
 		wall_faces(&s->walls, ps->wall_sides[i], face);
 		float nx = 0.0f, ny = 0.0f, nz = 0.0f, lap = ps->vol[i] * lap_self;
-		for (uint32_t e = 0; e < entries; ++e) {
+		// Fluid entries first, without the image reflection: a loop without control flow that GCC
+		// vectorises (in-order sums). With pair_at for every entry this pass cost twice the density
+		// pass (perf, dam break at 100k particles: 23 % of the step against 11 %).
+		const uint32_t fluid = ps->nbr_count[i];
+		const float xi = ps->x[i], yi = ps->y[i], zi = ps->z[i];
+		const float *restrict px = ps->x, *restrict py = ps->y, *restrict pz = ps->z, *restrict pvol = ps->vol;
+		const float grad_c = k->poly6_grad, h2_3 = 3.0f * h2;
+		for (uint32_t e = 0; e < fluid; ++e) {
+			const uint32_t j = list[e];
+			float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
+			float r2 = dx * dx + dy * dy + dz * dz;
+			float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f; // list entries in the skin give zero
+			float grad = pvol[j] * grad_c * dq * dq;    // m_j / rho_j of eq. 11, times (x_i - x_j)
+			nx += grad * dx;
+			ny += grad * dy;
+			nz += grad * dz;
+			lap += pvol[j] * grad_c * dq * (h2_3 - 7.0f * r2);
+		}
+		for (uint32_t e = fluid; e < entries; ++e) {
 			pair q;
 			pair_at(ps, face, ps->x[i], ps->y[i], ps->z[i], h2, list[e], &q);
 			float volume = ps->vol[q.j];                    // m_j / rho_j of eq. 11

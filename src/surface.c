@@ -959,8 +959,7 @@ static hsph_result copy_def(hsph_world *w, const hsph_surface_def *in, hsph_surf
 {
 	if (in == NULL || in->internal_cookie != HSPH_DEF_COOKIE ||
 	    in->struct_size < offsetof(hsph_surface_def, cell_fraction))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "surface definition is NULL or was not initialised with hsph_surface_def_init()");
+		return hsph_world_def_misuse(w, __func__, "surface", "hsph_surface_def_init");
 	hsph_surface_def_init(out, sizeof *out);
 	memcpy(out, in, in->struct_size < sizeof *out ? in->struct_size : sizeof *out);
 	if (!(out->cell_fraction >= CELL_FRACTION_MIN && out->cell_fraction <= CELL_FRACTION_MAX))

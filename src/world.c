@@ -17,6 +17,7 @@
 #include "neighbours.h"
 #include "parallel.h"
 #include "params.h"
+#include "recovery.h"
 #include "sph_tension.h"
 #include "world.h"
 
@@ -46,6 +47,14 @@ hsph_result hsph_world_fail(hsph_world *w, hsph_result result, const char *fmt, 
 	va_end(ap);
 	hsph_host_log(HSPH_LOG_ERROR, w->last_error);
 	return result;
+}
+
+hsph_result hsph_world_def_misuse(hsph_world *w, const char *function, const char *what, const char *init)
+{
+	char msg[160];
+	snprintf(msg, sizeof msg, "%s definition is NULL or was not initialised with %s()", what, init);
+	hsph_host_misuse(function, msg);
+	return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s", msg);
 }
 
 static double now_ms(void)
@@ -189,6 +198,7 @@ hsph_result hsph_world_create(const hsph_world_def *def, hsph_world **out_world,
 		return g == -2 ? HSPH_ERROR_LIMIT : HSPH_ERROR_OUT_OF_MEMORY;
 	}
 	w->gradient_scale = 1.0f;
+	hsph_failure_reset(&w->failure);
 	w->magic = WORLD_MAGIC;
 	*out_world = w;
 	return HSPH_OK;
@@ -265,6 +275,24 @@ hsph_result hsph_world_set_domain(hsph_world *w, const float min[3], const float
 }
 
 // Room for `extra` more particles, honouring max_particles; grows geometrically.
+// Bytes of what grows with the fluid: the particle arrays, the neighbour lists and the grid. With
+// `capacity` particles the lists are estimated from the lattice neighbours within the list reach
+// (h (1 + skin)) plus the images of the walls, until a build has measured them.
+static uint64_t memory_for(const hsph_world *w, size_t capacity)
+{
+	const particle_store *ps = &w->particles;
+	uint64_t bytes = (uint64_t)capacity * hsph_particles_bytes_per_particle(ps);
+	uint64_t lists = 0;
+	for (int c = 0; c < w->nbr_buffer_count; ++c)
+		lists += (uint64_t)w->nbr_buffers[c].capacity * sizeof *w->nbr_buffers[c].data;
+	float reach = w->sph.h * (1.0f + NEIGHBOUR_SKIN);
+	uint64_t estimate = (uint64_t)capacity * sizeof(uint32_t) * (uint64_t)(hsph_lattice_neighbours(reach, w->sph.dx) + 8);
+	bytes += lists > estimate ? lists : estimate;
+	bytes += (uint64_t)(w->grid.cell_count + 1) * sizeof *w->grid.cell_start;
+	bytes += (uint64_t)w->block_capacity * sizeof *w->blocks;
+	return bytes;
+}
+
 static hsph_result reserve_particles(hsph_world *w, size_t extra)
 {
 	particle_store *ps = &w->particles;
@@ -281,6 +309,17 @@ static hsph_result reserve_particles(hsph_world *w, size_t extra)
 		cap *= 2;
 	if (w->def.max_particles && cap > w->def.max_particles)
 		cap = w->def.max_particles;
+	if (w->def.max_memory_mib) {
+		// The arrays grow geometrically; near the limit take just what is needed.
+		const uint64_t limit = (uint64_t)w->def.max_memory_mib << 20;
+		if (memory_for(w, cap) > limit)
+			cap = need;
+		if (memory_for(w, cap) > limit)
+			return hsph_world_fail(w, HSPH_ERROR_LIMIT,
+			                       "adding %zu particles to %zu would take the world to %.1f MiB, above "
+			                       "max_memory_mib = %u",
+			                       extra, ps->count, (double)memory_for(w, cap) / 1048576.0, w->def.max_memory_mib);
+	}
 	if (hsph_particles_reserve(ps, cap) != 0)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %zu particles", cap);
 	size_t blocks = (cap + PARALLEL_BLOCK - 1) / PARALLEL_BLOCK;
@@ -338,8 +377,7 @@ hsph_result hsph_world_add_block(hsph_world *w, const hsph_block_def *def, size_
 	if (out_added)
 		*out_added = 0;
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_block_def, min))
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "block definition is NULL or was not initialised with hsph_block_def_init()");
+		return hsph_world_def_misuse(w, __func__, "block", "hsph_block_def_init");
 	hsph_block_def b;
 	hsph_block_def_init(&b, sizeof b);
 	memcpy(&b, def, def->struct_size < sizeof b ? def->struct_size : sizeof b);
@@ -388,8 +426,7 @@ hsph_result hsph_world_add_phase(hsph_world *w, const hsph_phase_def *def, uint3
 	CHECK_WORLD(w);
 	CHECK_NOT_IN_STEP(w);
 	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_phase_def, viscosity) + sizeof def->viscosity)
-		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "phase definition is NULL or was not initialised with hsph_phase_def_init()");
+		return hsph_world_def_misuse(w, __func__, "phase", "hsph_phase_def_init");
 	sph_settings *s = &w->sph;
 	const char *name = def->name ? def->name : "(unnamed)";
 	if (s->phase_count >= HSPH_MAX_PHASES)
@@ -562,6 +599,47 @@ static double choose_dt(const hsph_world *w, float a_max, float v_max, int *limi
 	return dt;
 }
 
+// Lists, densities and every force of the step (fluid, coupling, host), timed into the stats.
+typedef struct force_timing {
+	double t_grid, t_density, coupling_ms;
+} force_timing;
+
+static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int *source, force_timing *tm)
+{
+	hsph_result r = HSPH_OK;
+	*source = RECOVERY_SOURCE_FLUID;
+	*a_max = *v_max = 0.0f;
+	w->coupling_density = 0; // set again by whoever writes this step's ps->wall_delta
+	if (hsph_neighbours_stale(w))
+		r = hsph_neighbours_build(w);
+	if (r == HSPH_OK && (w->mesh_count > 0 || w->coupling != NULL)) {
+		double t_prepare = now_ms();
+		r = hsph_coupling_prepare(w);
+		tm->coupling_ms += now_ms() - t_prepare; // inside grid_ms too: the bench subtracts it once
+	}
+	if (r == HSPH_OK && w->host != NULL)
+		r = hsph_host_prepare_density(w);
+	tm->t_grid = now_ms();
+	if (r == HSPH_OK)
+		r = hsph_density_pass(w);
+	if (r == HSPH_OK && w->sph.surface_tension > 0.0f)
+		hsph_tension_passes(w);
+	tm->t_density = now_ms();
+	if (r == HSPH_OK)
+		r = hsph_force_pass(w, a_max, v_max);
+	double t_coupling = now_ms();
+	if (r == HSPH_OK && w->coupling != NULL) {
+		r = hsph_coupling_forces(w, a_max);
+		*source = RECOVERY_SOURCE_COUPLING;
+	}
+	if (r == HSPH_OK && w->host != NULL) {
+		r = hsph_host_forces(w, a_max);
+		*source = RECOVERY_SOURCE_COUPLING;
+	}
+	tm->coupling_ms += now_ms() - t_coupling;
+	return r;
+}
+
 // One step. dt > 0: that step; dt == 0: adaptive, no longer than `remaining` (advance's target).
 static hsph_result world_step(hsph_world *w, double dt, double remaining)
 {
@@ -570,38 +648,30 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 	hsph_host_pre_step(w, w->time, dt);
 	double t0 = now_ms();
 	w->in_step = 1;
-	double t_grid = t0, t_density = t0, t_forces = t0, coupling_ms = 0.0;
+	force_timing tm = { t0, t0, 0.0 };
 	int limit = HSPH_DT_LIMIT_FIXED;
 	hsph_result r = HSPH_OK;
+	st->recovered_removed = st->recovered_clamped = st->recovered_meshes = 0;
 
+	float a_max = 0.0f, v_max = 0.0f;
+	// A blow-up is found by the passes of this step, before anything moves; the recovery repairs the
+	// particles and the forces are computed again (at most RECOVERY_MAX_ATTEMPTS times).
+	for (int attempt = 0; ps->count > 0; ++attempt) {
+		int source = RECOVERY_SOURCE_FLUID;
+		r = compute_forces(w, &a_max, &v_max, &source, &tm);
+		if (r != HSPH_ERROR_UNSTABLE)
+			break;
+		r = hsph_recover_particles(w, r, attempt, source);
+		if (r != HSPH_OK)
+			break;
+	}
+	double t_forces = now_ms();
+	uint32_t recovered_removed = st->recovered_removed, recovered_clamped = st->recovered_clamped;
+	if (r != HSPH_OK) {
+		w->in_step = 0;
+		return r;
+	}
 	if (ps->count > 0) {
-		if (hsph_neighbours_stale(w))
-			r = hsph_neighbours_build(w);
-		if (r == HSPH_OK && (w->mesh_count > 0 || w->coupling != NULL)) {
-			double t_prepare = now_ms();
-			r = hsph_coupling_prepare(w);
-			coupling_ms += now_ms() - t_prepare; // inside grid_ms too: the bench subtracts it once
-		}
-		t_grid = now_ms();
-		if (r == HSPH_OK)
-			r = hsph_density_pass(w);
-		if (r == HSPH_OK && w->sph.surface_tension > 0.0f)
-			hsph_tension_passes(w);
-		t_density = now_ms();
-		float a_max = 0.0f, v_max = 0.0f;
-		if (r == HSPH_OK)
-			r = hsph_force_pass(w, &a_max, &v_max);
-		double t_coupling = now_ms();
-		if (r == HSPH_OK && w->coupling != NULL)
-			r = hsph_coupling_forces(w, &a_max);
-		if (r == HSPH_OK && w->host != NULL)
-			r = hsph_host_forces(w, &a_max);
-		t_forces = now_ms();
-		coupling_ms += t_forces - t_coupling;
-		if (r != HSPH_OK) {
-			w->in_step = 0;
-			return r;
-		}
 		if (dt <= 0.0)
 			dt = choose_dt(w, a_max, v_max, &limit);
 	} else if (dt <= 0.0) {
@@ -646,13 +716,15 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 	st->dt = dt;
 	st->dt_limit = limit;
 	st->wall_ms = t_end - t0;
-	st->grid_ms = t_grid - t0;
-	st->density_ms = t_density - t_grid;
-	st->forces_ms = t_forces - t_density;
+	st->grid_ms = tm.t_grid - t0;
+	st->density_ms = tm.t_density - tm.t_grid;
+	st->forces_ms = t_forces - tm.t_density;
 	st->integrate_ms = t_fluid - t_forces;
 	st->fem_ms = t_fem - t_fluid;
 	st->sources_ms = t_end - t_fem;
-	st->coupling_ms = coupling_ms;
+	st->coupling_ms = tm.coupling_ms;
+	st->recovered_removed = recovered_removed;
+	st->recovered_clamped = recovered_clamped;
 
 	double t_start = w->time;
 	w->time += dt;
@@ -752,6 +824,8 @@ hsph_result hsph_world_get_info(const hsph_world *w, hsph_world_info *info, size
 		in.domain_min[a] = w->def.domain_min[a];
 		in.domain_max[a] = w->def.domain_max[a];
 	}
+	in.memory_bytes = memory_for(w, w->particles.capacity);
+	in.recovered_particles = w->recovered_particles;
 	memcpy(info, &in, info_size < sizeof in ? info_size : sizeof in);
 	return HSPH_OK;
 }

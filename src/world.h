@@ -85,6 +85,7 @@ typedef struct phase_ledger {
 	uint64_t outlet;       // removed by outlets (sources.c)
 	uint64_t suction;      // removed by suction tools (sources.c)
 	uint64_t host_removed; // hsph_world_remove_particles
+	uint64_t unstable;     // removed as blown up by the recovery (recovery.c)
 } phase_ledger;
 
 struct fem_mesh; // fem.h
@@ -131,7 +132,15 @@ struct hsph_world {
 	int in_step;
 
 	char last_error[WORLD_ERROR_SIZE];
+	hsph_failure_info failure;     // the last blow-up (recovery.c); result HSPH_OK when none
+	uint64_t recovered_particles;  // removed by the recovery since creation
 };
+
+// Blow-up criteria of the force pass (sph_forces.c), checked every step and reported with the
+// particle's id; the recovery (recovery.c) applies the same ones to every particle.
+#define BLOW_UP_MACH 1.0f // weakly compressible SPH is only valid well below the sound speed
+#define BLOW_UP_DENSITY 3.0f
+enum { BLOW_UP_NONFINITE = 1, BLOW_UP_DENSITY_HIGH = 2, BLOW_UP_SPEED = 3 };
 
 // Record a message for hsph_world_last_error() and return `result`.
 hsph_result hsph_world_fail(hsph_world *w, hsph_result result, const char *fmt, ...)
@@ -139,6 +148,10 @@ hsph_result hsph_world_fail(hsph_world *w, hsph_result result, const char *fmt, 
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
+
+// A definition that is NULL or never went through its _init function (no cookie): API misuse, so the
+// host's misuse handler hears of it, and an HSPH_ERROR_INVALID_ARGUMENT naming the function to call.
+hsph_result hsph_world_def_misuse(hsph_world *w, const char *function, const char *what, const char *init);
 
 // Mass that makes a perfect cubic lattice of spacing dx sum to exactly rho0 with the density kernel.
 // Room for `extra` more particles (honours max_particles; an error recorded with hsph_world_fail).

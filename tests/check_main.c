@@ -27,6 +27,7 @@ static suite_fn *const all_suites[] = {
 	mesh_suite,
 	sources_suite,
 	plugin_suite,
+	recovery_suite,
 };
 
 int main(int argc, char **argv)

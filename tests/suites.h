@@ -22,5 +22,6 @@ Suite *fem_suite(void);
 Suite *mesh_suite(void);
 Suite *sources_suite(void);
 Suite *plugin_suite(void);
+Suite *recovery_suite(void);
 
 #endif

@@ -98,6 +98,22 @@ START_TEST(test_step_callbacks)
 	int before = misuse;
 	ck_assert_int_eq(hsph_world_step(NULL, 0.0), HSPH_ERROR_INVALID_ARGUMENT);
 	ck_assert_int_gt(misuse, before);
+	// Definitions that never went through their _init function: misuse, and an error that says which.
+	hsph_block_def raw_block;
+	memset(&raw_block, 0, sizeof raw_block);
+	before = misuse;
+	ck_assert_int_eq(hsph_world_add_block(w, &raw_block, NULL), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(misuse, before + 1);
+	ck_assert(strstr(hsph_world_last_error(w), "hsph_block_def_init()") != NULL);
+	hsph_tool_def raw_tool;
+	memset(&raw_tool, 0xff, sizeof raw_tool);
+	ck_assert_int_eq(hsph_world_add_tool(w, &raw_tool, NULL), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(misuse, before + 2);
+	hsph_world_def raw_world;
+	memset(&raw_world, 0, sizeof raw_world);
+	hsph_world *none = NULL;
+	ck_assert_int_eq(hsph_world_create(&raw_world, &none, NULL, 0), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(misuse, before + 3);
 	hsph_set_misuse_handler(NULL, NULL);
 	hsph_world_destroy(w);
 }
@@ -261,6 +277,83 @@ START_TEST(test_tool_feedback)
 }
 END_TEST
 
+// A sphere tool held still in a pool at rest: the force the fluid exerts on it is the buoyancy
+// rho0 g V (Archimedes), and steady -- the haptic feedback of a submerged instrument. The tool counts
+// in the fluid's density and pushes with the mirrored pressure (host.c: tool_tables); with the penalty
+// contact alone the mean was 36 % low, because the layer next to the tool missed its neighbours'
+// density and sat in a pressure-free gap.
+START_TEST(test_tool_buoyancy)
+{
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = 0.001f;
+	def.surface_tension = 0.0f;
+	// The pool's lattice has a staircase hole around the sphere; with a viscous fluid the waves that
+	// filling it starts die within ~0.1 s (at 0.05 Pa s they ring for seconds and the force with them).
+	def.viscosity = 0.5f;
+	def.num_threads = 2;
+	def.domain_max[0] = 0.016f;
+	def.domain_max[1] = 0.024f;
+	def.domain_max[2] = 0.016f;
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	const float R = 0.003f, centre[3] = { 0.008f, 0.008f, 0.008f };
+	// The pool's lattice without the sites within R + dx/2 of the centre (where the tool is).
+	float *pos = malloc(3 * 16 * 16 * 16 * sizeof *pos);
+	size_t n = 0;
+	for (int i = 0; i < 16; ++i)
+		for (int j = 0; j < 16; ++j)
+			for (int k = 0; k < 16; ++k) {
+				float p[3] = { (i + 0.5f) * 1e-3f, (j + 0.5f) * 1e-3f, (k + 0.5f) * 1e-3f };
+				float d2 = 0.0f;
+				for (int a = 0; a < 3; ++a)
+					d2 += (p[a] - centre[a]) * (p[a] - centre[a]);
+				if (d2 < (R + 0.5e-3f) * (R + 0.5e-3f))
+					continue;
+				memcpy(pos + 3 * n++, p, sizeof p);
+			}
+	ck_assert_int_eq(hsph_world_add_particles(w, n, pos, NULL, NULL), HSPH_OK);
+	free(pos);
+	hsph_tool_def t;
+	hsph_tool_def_init(&t, sizeof t);
+	t.shape = HSPH_TOOL_SPHERE;
+	t.radius = R;
+	memcpy(t.position, centre, sizeof centre);
+	uint32_t tool;
+	ck_assert_int_eq(hsph_world_add_tool(w, &t, &tool), HSPH_OK);
+	const double rho0 = def.rest_density, volume = 4.0 / 3.0 * M_PI * R * R * R;
+	const double buoyancy = rho0 * 9.81 * volume;
+	const double settle = test_run_time(0.2, 0.05), average = test_run_time(0.1, 0.03);
+	double sum = 0.0, sum2 = 0.0, time = 0.0;
+	uint64_t zero_reads = 0, reads = 0;
+	while (hsph_world_time(w) < settle + average) {
+		test_step_ok(w, HSPH_DT_AUTO);
+		if (hsph_world_time(w) <= settle)
+			continue;
+		hsph_tool_feedback f;
+		ck_assert_int_eq(hsph_tool_get_feedback(w, tool, &f, sizeof f), HSPH_OK);
+		hsph_step_stats st;
+		hsph_world_get_step_stats(w, &st, sizeof st);
+		sum += f.force[1] * st.dt;
+		sum2 += f.force[1] * f.force[1] * st.dt;
+		time += st.dt;
+		zero_reads += f.force[1] == 0.0f;
+		++reads;
+	}
+	double mean = sum / time, rms = sqrt(fmax(sum2 / time - mean * mean, 0.0));
+	printf("host: sphere tool (R = %.0f mm) still in a pool: mean upward force %.4e N vs buoyancy %.4e N (%+.1f %%), "
+	       "fluctuation %.1f %% rms, %llu of %llu reads zero\n",
+	       R * 1e3, mean, buoyancy, 100.0 * (mean / buoyancy - 1.0), 100.0 * rms / buoyancy,
+	       (unsigned long long)zero_reads, (unsigned long long)reads);
+	// Still settling in the short (sanitizer) run: -19 % at 0.05 s, -7 % at 0.2 s, -6 % at 0.5 s.
+	const double tolerance = test_run_time(0.12, 0.3);
+	ck_assert_msg(fabs(mean / buoyancy - 1.0) < tolerance, "mean force %g N vs buoyancy %g N", mean, buoyancy);
+	ck_assert_msg(rms < 0.2 * buoyancy, "force fluctuates by %g N rms around %g N", rms, mean);
+	ck_assert_uint_eq(zero_reads, 0);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 // The host's own task system (here: a serial one that hands out ranges in reverse order, to show the
 // order does not matter) gives bitwise the same particles as OpenMP threads.
 static void *reverse_enqueue(hsph_task_fn *task, size_t count, size_t min_range, void *task_context, void *user)
@@ -345,6 +438,122 @@ START_TEST(test_queries_and_log)
 }
 END_TEST
 
+// A pool of fluid resting on a floor that the host owns (two triangles, 4 mm above the domain's floor,
+// wider than the pool): the time-averaged sum of the forces the library returns on the floor's
+// vertices is the weight of the fluid, and no particle falls through. Then the host lifts the floor
+// at 5 cm/s through hsph_host_surface_update: the pool rides up with it.
+static void floor_at(float y, float pos[12])
+{
+	const float corners[4][2] = { { -0.004f, -0.004f }, { 0.016f, -0.004f }, { 0.016f, 0.016f }, { -0.004f, 0.016f } };
+	for (int k = 0; k < 4; ++k) {
+		pos[3 * k + 0] = corners[k][0];
+		pos[3 * k + 1] = y;
+		pos[3 * k + 2] = corners[k][1];
+	}
+}
+
+static double mean_y(const hsph_world *w, float *lowest)
+{
+	hsph_particle_view v;
+	hsph_world_get_particles(w, &v, sizeof v);
+	double sum = 0.0;
+	float low = INFINITY;
+	for (size_t i = 0; i < v.count; ++i) {
+		sum += v.y[i];
+		low = v.y[i] < low ? v.y[i] : low;
+	}
+	*lowest = low;
+	return sum / (double)v.count;
+}
+
+START_TEST(test_host_surface_carries_weight)
+{
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = 0.001f;
+	def.surface_tension = 0.0f;
+	def.viscosity = 0.05f; // a viscous pool settles within the run
+	def.num_threads = 2;
+	def.domain_max[0] = 0.012f;
+	def.domain_max[1] = 0.03f;
+	def.domain_max[2] = 0.012f;
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	const float floor_y = 0.004f;
+	float pos[12];
+	floor_at(floor_y, pos);
+	// Counter-clockwise seen from above: the normal points up, into the fluid.
+	const uint32_t tris[6] = { 0, 2, 1, 0, 3, 2 };
+	uint32_t surface = 0;
+	ck_assert_int_eq(hsph_world_add_host_surface(w, 4, pos, 2, tris, &surface), HSPH_OK);
+	hsph_block_def b;
+	hsph_block_def_init(&b, sizeof b);
+	b.min[1] = floor_y; // the first layer sits dx/2 above the floor
+	b.max[0] = 0.012f;
+	b.max[1] = b.min[1] + 0.008f;
+	b.max[2] = 0.012f;
+	size_t n = 0;
+	ck_assert_int_eq(hsph_world_add_block(w, &b, &n), HSPH_OK);
+	ck_assert_uint_eq(n, 12 * 8 * 12);
+	hsph_world_info info;
+	hsph_world_get_info(w, &info, sizeof info);
+	const double weight = (double)n * info.particle_mass * 9.81;
+
+	const double settle = test_run_time(0.08, 0.02), average = test_run_time(0.06, 0.02);
+	double force_dt = 0.0, time = 0.0;
+	float lowest = 1.0f;
+	while (hsph_world_time(w) < settle + average) {
+		test_step_ok(w, HSPH_DT_AUTO);
+		const float *f = NULL;
+		size_t count = 0;
+		ck_assert_int_eq(hsph_host_surface_forces(w, surface, &f, &count), HSPH_OK);
+		ck_assert_uint_eq(count, 4);
+		hsph_step_stats st;
+		hsph_world_get_step_stats(w, &st, sizeof st);
+		if (hsph_world_time(w) > settle) {
+			double fy = 0.0;
+			for (size_t k = 0; k < count; ++k)
+				fy += f[3 * k + 1];
+			force_dt += fy * st.dt;
+			time += st.dt;
+		}
+		float low;
+		mean_y(w, &low);
+		lowest = low < lowest ? low : lowest;
+	}
+	double mean = -force_dt / time;
+	printf("host surface: %zu particles on a host-owned floor: mean downward force %.4e N vs weight %.4e N "
+	       "(%+.1f %%), lowest particle %.3f mm above the floor\n",
+	       n, mean, weight, 100.0 * (mean / weight - 1.0), 1e3 * (lowest - floor_y));
+	ck_assert_msg(fabs(mean / weight - 1.0) < 0.05, "mean force %g N vs weight %g N", mean, weight);
+	ck_assert_msg(lowest > floor_y + 0.1e-3f, "a particle got to %g m, the floor is at %g m", lowest, floor_y);
+
+	// Lift the floor by 2 mm at 5 cm/s.
+	float start_low;
+	double start_mean = mean_y(w, &start_low);
+	const float speed = 0.05f;
+	const double t0 = hsph_world_time(w), lift_time = 0.04;
+	float vel[12] = { 0 };
+	for (int k = 0; k < 4; ++k)
+		vel[3 * k + 1] = speed;
+	while (hsph_world_time(w) < t0 + lift_time) {
+		floor_at(floor_y + speed * (float)(hsph_world_time(w) - t0), pos);
+		ck_assert_int_eq(hsph_host_surface_update(w, surface, pos, vel), HSPH_OK);
+		test_step_ok(w, HSPH_DT_AUTO);
+		float low;
+		mean_y(w, &low);
+		float now_floor = floor_y + speed * (float)(hsph_world_time(w) - t0);
+		ck_assert_msg(low > now_floor - 0.1e-3f, "a particle at %g m is below the moving floor at %g m", low, now_floor);
+	}
+	float end_low;
+	double rise = mean_y(w, &end_low) - start_mean;
+	printf("host surface: floor lifted %.2f mm, the pool's mean height rose %.2f mm\n", 1e3 * speed * lift_time,
+	       1e3 * rise);
+	ck_assert_msg(fabs(rise - speed * lift_time) < 0.5e-3, "rise %g m for a lift of %g m", rise, speed * lift_time);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 Suite *host_suite(void)
 {
 	Suite *s = suite_create("host");
@@ -354,8 +563,10 @@ Suite *host_suite(void)
 	tcase_add_test(tc, test_acceleration_field);
 	tcase_add_test(tc, test_attributes_follow_particles);
 	tcase_add_test(tc, test_tool_feedback);
+	tcase_add_test(tc, test_tool_buoyancy);
 	tcase_add_test(tc, test_task_system);
 	tcase_add_test(tc, test_queries_and_log);
+	tcase_add_test(tc, test_host_surface_carries_weight);
 	suite_add_tcase(s, tc);
 	return s;
 }

@@ -670,7 +670,8 @@ END_TEST
 
 static const char csv_header[] = "step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,"
                                  "e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,"
-                                 "grid_ms,density_ms,forces_ms,integrate_ms";
+                                 "grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,"
+                                 "recovered_meshes";
 
 static hsph_step_stats sample_stats(int k)
 {
@@ -697,6 +698,9 @@ static hsph_step_stats sample_stats(int k)
 	s.forces_ms = 0.3;
 	s.integrate_ms = 0.4 * k;
 	s.gradient_scale = 1.0f + 1.0f / 7.0f;
+	s.recovered_removed = 4000000000u + (uint32_t)k;
+	s.recovered_clamped = (uint32_t)(7 * k);
+	s.recovered_meshes = (uint32_t)(k % 2);
 	return s;
 }
 
@@ -743,7 +747,7 @@ START_TEST(csv_round_trip)
 				break;
 			*c = '\0';
 		}
-		ck_assert_int_eq(n, 21);
+		ck_assert_int_eq(n, 24);
 		hsph_step_stats s = sample_stats(k);
 		char *end;
 		int f = 0;
@@ -768,6 +772,9 @@ START_TEST(csv_round_trip)
 		FIELD_AS(double, strtod, s.density_ms);
 		FIELD_AS(double, strtod, s.forces_ms);
 		FIELD_AS(double, strtod, s.integrate_ms);
+		FIELD_AS(uint32_t, to_ull, s.recovered_removed);
+		FIELD_AS(uint32_t, to_ull, s.recovered_clamped);
+		FIELD_AS(uint32_t, to_ull, s.recovered_meshes);
 		++k;
 	}
 	ck_assert_int_eq(k, 3);

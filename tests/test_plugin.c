@@ -74,6 +74,14 @@ static double value_of(hsph_world *w, const char *plugin, const char *name)
 	return v;
 }
 
+// "MAJOR.MINOR" of the library's plugin ABI, as the loader's messages name it.
+static const char *library_abi(void)
+{
+	static char text[32];
+	snprintf(text, sizeof text, "%d.%d", HSPH_PLUGIN_ABI_MAJOR, HSPH_PLUGIN_ABI_MINOR);
+	return text;
+}
+
 // The loader's error: the expected code, and a message that holds every one of `parts`.
 static void expect_refusal(hsph_world *w, const char *path, hsph_result expected, const char *const *parts,
                            size_t part_count)
@@ -127,7 +135,7 @@ START_TEST(test_missing_file)
 {
 	hsph_world *w = make_world(0.0f);
 	const char *path = "/nonexistent-hemosph-dir/windkessel.so";
-	const char *parts[] = { path, "cannot open", "1.0" };
+	const char *parts[] = { path, "cannot open", library_abi() };
 	expect_refusal(w, path, HSPH_ERROR_IO, parts, 3);
 	hsph_world_destroy(w);
 }
@@ -144,7 +152,7 @@ START_TEST(test_not_a_shared_object)
 	ck_assert_ptr_nonnull(f);
 	fputs("this is a text file, not an ELF shared object\n", f);
 	fclose(f);
-	const char *parts[] = { path, "not a loadable shared object", "1.0" };
+	const char *parts[] = { path, "not a loadable shared object", library_abi() };
 	expect_refusal(w, path, HSPH_ERROR_IO, parts, 3);
 	remove(path);
 	rmdir(dir);
@@ -157,7 +165,7 @@ START_TEST(test_missing_entry_symbol)
 	hsph_world *w = make_world(0.0f);
 	char path[1024];
 	test_plugin_path("no_entry", path, sizeof path);
-	const char *parts[] = { path, "no symbol hsph_plugin_entry", "1.0" };
+	const char *parts[] = { path, "no symbol hsph_plugin_entry", library_abi() };
 	expect_refusal(w, path, HSPH_ERROR_NOT_FOUND, parts, 3);
 	hsph_world_destroy(w);
 }
@@ -182,7 +190,7 @@ START_TEST(test_null_descriptor)
 	hsph_world *w = make_world(0.0f);
 	char path[1024];
 	test_plugin_path("null_descriptor", path, sizeof path);
-	const char *parts[] = { path, "returned no descriptor", "1.0" };
+	const char *parts[] = { path, "returned no descriptor", library_abi() };
 	expect_refusal(w, path, HSPH_ERROR_UNSUPPORTED, parts, 3);
 	hsph_world_destroy(w);
 }
@@ -267,6 +275,84 @@ START_TEST(test_compiled_in_plugin)
 	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "compiled-in plugin"));
 	ck_assert_int_eq(hsph_world_add_plugin(w, NULL, NULL, NULL), HSPH_ERROR_INVALID_ARGUMENT);
 	hsph_world_destroy(w);
+}
+END_TEST
+
+// ABI 1.1: the table hands plugins the library's allocator, i.e. the host's hook. A compiled-in plugin
+// allocates its state with it and the counting hook sees that block; with the shipped plugins loaded as
+// well (they allocate the same way, plugins/*.c) every block the hook handed out is back when the world
+// is destroyed.
+static size_t hook_live, hook_sized;
+static void *count_alloc(size_t size, void *user)
+{
+	(void)user;
+	hook_live++;
+	hook_sized += size == 4328;
+	return malloc(size);
+}
+static void *count_realloc(void *ptr, size_t size, void *user)
+{
+	(void)user;
+	hook_live += ptr == NULL;
+	return realloc(ptr, size);
+}
+static void count_free(void *ptr, void *user)
+{
+	(void)user;
+	hook_live -= ptr != NULL;
+	free(ptr);
+}
+
+typedef struct block_plugin {
+	const hsph_plugin_api *api;
+	char payload[4328 - sizeof(const hsph_plugin_api *)]; // a size nothing else allocates
+} block_plugin;
+
+static const hsph_plugin_api *block_api;
+static hsph_result block_create(const hsph_plugin_api *api, hsph_world *world, const hsph_plugin_config *config,
+                                void **out_user, char *error, size_t error_size)
+{
+	(void)world, (void)config, (void)error, (void)error_size;
+	block_plugin *b = api->mem_alloc(sizeof *b);
+	if (b == NULL)
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	b->api = api;
+	*out_user = b;
+	return HSPH_OK;
+}
+static void block_destroy(void *user)
+{
+	block_plugin *b = user;
+	b->api->mem_free(b);
+}
+static const hsph_plugin_descriptor block_descriptor = {
+	sizeof(hsph_plugin_descriptor), HSPH_PLUGIN_ABI_VERSION, "block", "1.0", block_create, block_destroy, NULL
+};
+static const hsph_plugin_descriptor *block_entry(const hsph_plugin_api *api)
+{
+	block_api = api;
+	return HSPH_PLUGIN_API_HAS(api, mem_free) ? &block_descriptor : NULL;
+}
+
+START_TEST(test_plugin_memory_goes_through_the_host)
+{
+	ck_assert_uint_eq(sizeof(block_plugin), 4328);
+	hsph_allocator a = { count_alloc, count_realloc, count_free, NULL };
+	ck_assert_int_eq(hsph_set_allocator(&a), HSPH_OK);
+	hook_live = hook_sized = 0;
+	hsph_world *w = make_world(0.0f);
+	ck_assert_int_eq(hsph_world_add_plugin(w, block_entry, NULL, NULL), HSPH_OK);
+	ck_assert_uint_eq(hook_sized, 1);
+	ck_assert_uint_ge(block_api->abi_version, (1u << 16) | 1u);
+	char path[1024];
+	size_t before = hook_live;
+	load_ok(w, plugin_path("windkessel", path, sizeof path), NULL);
+	load_ok(w, plugin_path("clotting", path, sizeof path), NULL);
+	ck_assert_uint_gt(hook_live, before);
+	test_step_ok(w, 1e-3);
+	hsph_world_destroy(w);
+	ck_assert_uint_eq(hook_live, 0);
+	ck_assert_int_eq(hsph_set_allocator(NULL), HSPH_OK);
 }
 END_TEST
 
@@ -637,6 +723,7 @@ Suite *plugin_suite(void)
 	tcase_add_test(tc, test_failed_create_is_undone);
 	tcase_add_test(tc, test_load_refused_in_callback);
 	tcase_add_test(tc, test_compiled_in_plugin);
+	tcase_add_test(tc, test_plugin_memory_goes_through_the_host);
 	tcase_add_test(tc, test_windkessel_rc_decay);
 	tcase_add_test(tc, test_windkessel_bleeds_through_emitter);
 	tcase_add_test(tc, test_windkessel_haemorrhage_lowers_pressure);

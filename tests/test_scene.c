@@ -304,6 +304,63 @@ START_TEST(test_mesh_wound_and_coupling)
 }
 END_TEST
 
+// [simulation] on_instability / max_particles / max_memory_mib, and the caps of a host that loads a
+// scene it does not trust (hsph_scene_create_world_limited).
+START_TEST(test_limits_and_instability_policy)
+{
+	hsph_scene *s = parse_ok("[simulation]\non_instability = recover\nmax_particles = 5000\nmax_memory_mib = 64\n");
+	const hsph_world_def *def = hsph_scene_world_def(s);
+	ck_assert_int_eq(def->on_instability, HSPH_INSTABILITY_RECOVER);
+	ck_assert_uint_eq(def->max_particles, 5000);
+	ck_assert_uint_eq(def->max_memory_mib, 64);
+	hsph_scene_destroy(s);
+	s = parse_ok("");
+	ck_assert_int_eq(hsph_scene_world_def(s)->on_instability, HSPH_INSTABILITY_STOP);
+	hsph_scene_destroy(s);
+	expect_error("[simulation]\non_instability = maybe\n", HSPH_ERROR_PARSE, 2, "on_instability = maybe");
+	expect_error("[simulation]\n\nmax_particles = -1\n", HSPH_ERROR_INVALID_ARGUMENT, 3, "max_particles = -1");
+
+	// A block of 10 x 10 x 10 = 1000 particles (defaults: 1 mm lattice in a 10 cm box).
+	static const char block[] = "[block b]\nmin = 0 0 0\nmax = 0.01 0.01 0.01\n"
+	                            "[mesh m]\ngenerator = box\nmin = 0.05 0.05 0.05\nmax = 0.06 0.06 0.06\ncells = 2 2 2\n"
+	                            "[plugin p]\npath = /nonexistent/p.so\n";
+	s = parse_ok(block);
+	char error[1024];
+	hsph_world *w = (hsph_world *)error;
+	hsph_scene_limits limits;
+	hsph_scene_limits_init(&limits, sizeof limits);
+	ck_assert_int_eq(limits.allow_plugins, 1);
+	limits.max_particles = 999;
+	ck_assert_int_eq(hsph_scene_create_world_limited(s, &limits, &w, error, sizeof error), HSPH_ERROR_LIMIT);
+	ck_assert_ptr_null(w);
+	ck_assert_msg(strstr(error, NAME ":1: [block b]") && strstr(error, "max_particles = 999"), "%s", error);
+	limits.max_particles = 0;
+	limits.max_mesh_tets = 47; // the 2 x 2 x 2 box has 8 x 6 = 48
+	ck_assert_int_eq(hsph_scene_create_world_limited(s, &limits, &w, error, sizeof error), HSPH_ERROR_LIMIT);
+	ck_assert_msg(strstr(error, NAME ":4: [mesh m]") && strstr(error, "48 tetrahedra"), "%s", error);
+	limits.max_mesh_tets = 48;
+	limits.allow_plugins = 0;
+	ck_assert_int_eq(hsph_scene_create_world_limited(s, &limits, &w, error, sizeof error), HSPH_ERROR_LIMIT);
+	ck_assert_msg(strstr(error, NAME ":9: [plugin p]") && strstr(error, "does not allow"), "%s", error);
+	hsph_scene_limits raw;
+	memset(&raw, 0, sizeof raw);
+	ck_assert_int_eq(hsph_scene_create_world_limited(s, &raw, &w, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_msg(strstr(error, "hsph_scene_limits_init") != NULL, "%s", error);
+	hsph_scene_destroy(s);
+	// Without the plugin the same limits build the world, and the world carries the cap.
+	s = parse_ok("[simulation]\nmax_particles = 5000\n[block b]\nmin = 0 0 0\nmax = 0.01 0.01 0.01\n");
+	limits.max_particles = 2000;
+	ck_assert_msg(hsph_scene_create_world_limited(s, &limits, &w, error, sizeof error) == HSPH_OK, "%s", error);
+	uint32_t ids[1];
+	float p[3] = { 0.05f, 0.05f, 0.05f };
+	for (int k = 0; k < 1000; ++k)
+		ck_assert_int_eq(hsph_world_add_particles(w, 1, p, NULL, ids), HSPH_OK);
+	ck_assert_int_eq(hsph_world_add_particles(w, 1, p, NULL, ids), HSPH_ERROR_LIMIT);
+	hsph_world_destroy(w);
+	hsph_scene_destroy(s);
+}
+END_TEST
+
 START_TEST(test_unknown_key)
 {
 	expect_error("[fluid]\nspacing = 0.01\nstifness = 5\n", HSPH_ERROR_PARSE, 3, "[fluid] stifness = 5: unknown key");
@@ -1207,6 +1264,7 @@ Suite *scene_suite(void)
 	tcase_add_test(tc, test_unknown_key);
 	tcase_add_test(tc, test_render_section);
 	tcase_add_test(tc, test_mesh_wound_and_coupling);
+	tcase_add_test(tc, test_limits_and_instability_policy);
 	tcase_add_test(tc, test_duplicate_key);
 	tcase_add_test(tc, test_duplicate_section);
 	tcase_add_test(tc, test_bad_block_names);

@@ -113,8 +113,11 @@ HSPH_API hsph_result hsph_world_get_particles(const hsph_world *world, hsph_part
 #define HSPH_DT_AUTO 0.0
 
 /// Advance the world by one step of `dt` seconds (or an adaptive step for HSPH_DT_AUTO).
-/// On HSPH_ERROR_UNSTABLE the particles are left as they were before the step, and
-/// hsph_world_last_error() names the particle and the quantity that went wrong.
+/// On HSPH_ERROR_UNSTABLE from the fluid the particles are left as they were before the step (an
+/// unstable mesh step comes after the fluid's: the fluid has moved, the mesh has not), and
+/// hsph_world_last_error() and hsph_world_get_failure() name the particle or element and the quantity
+/// that went wrong. With hsph_world_def.on_instability = HSPH_INSTABILITY_RECOVER the step instead
+/// removes or clamps what blew up and goes on (docs/robustness.md).
 HSPH_API hsph_result hsph_world_step(hsph_world *world, double dt);
 
 /// Take one adaptive step toward the simulated time `end_time` (s): never past it, and landing exactly
@@ -139,6 +142,10 @@ HSPH_API hsph_result hsph_world_get_step_stats(const hsph_world *world, hsph_ste
 
 /// Derived quantities: particle mass, sound speed, step limits.
 HSPH_API hsph_result hsph_world_get_info(const hsph_world *world, hsph_world_info *info, size_t info_size);
+
+/// The last blow-up of the world (what, where, when), stopped or recovered; result HSPH_OK when there
+/// was none. @param info_size sizeof(hsph_failure_info) as the caller compiled it.
+HSPH_API hsph_result hsph_world_get_failure(const hsph_world *world, hsph_failure_info *info, size_t info_size);
 
 /// @}
 

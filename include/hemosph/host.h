@@ -125,7 +125,11 @@ typedef enum hsph_tool_shape {
 	HSPH_TOOL_BOX = 2         ///< half_extents in the tool's local axes
 } hsph_tool_shape;
 
-/// Initialise with hsph_tool_def_init(&def, sizeof def).
+/// A rigid tool acts on the fluid as the fluid it displaces: it counts in the density of the particles
+/// within h of its surface and pushes them with the mirrored pressure (the coupling's wall model,
+/// docs/coupling.md, integrated over the tool's volume); closer than dx/2 a penalty keeps them out.
+/// A tool held still in fluid at rest feels the buoyancy (tests/test_host.c: -10 % for a 3 mm sphere
+/// at dx = 1 mm, 3.6 % rms fluctuation). Initialise with hsph_tool_def_init(&def, sizeof def).
 typedef struct hsph_tool_def {
 	uint32_t struct_size;
 	uint32_t internal_cookie;

@@ -68,7 +68,7 @@ HSPH_C_BEGIN
 
 /// ABI version of the plugin interface: a plugin is accepted when its major equals the library's.
 #define HSPH_PLUGIN_ABI_MAJOR 1
-#define HSPH_PLUGIN_ABI_MINOR 0
+#define HSPH_PLUGIN_ABI_MINOR 1
 /// (major << 16) | minor, as stored in `abi_version`.
 #define HSPH_PLUGIN_ABI_VERSION ((uint32_t)((HSPH_PLUGIN_ABI_MAJOR << 16) | HSPH_PLUGIN_ABI_MINOR))
 #define HSPH_PLUGIN_ABI_MAJOR_OF(version) ((uint32_t)(version) >> 16)
@@ -178,6 +178,13 @@ typedef struct hsph_plugin_api {
 	/// Writes "FILE:LINE: [plugin NAME] KEY = VALUE: message" (or as much of it as is known) to `error`.
 	void (*config_message)(const hsph_plugin_config *config, const char *key, const char *message, char *error,
 	                       size_t error_size);
+
+	// --- ABI 1.1 -------------------------------------------------------------------------------
+	/// The library's allocator (the host's hook, hsph_set_allocator): a plugin's memory is the host's
+	/// to account for like the library's own. mem_calloc returns NULL when count * size overflows.
+	void *(*mem_alloc)(size_t size);
+	void *(*mem_calloc)(size_t count, size_t size);
+	void (*mem_free)(void *ptr);
 } hsph_plugin_api;
 
 /// Set up the plugin for `world` from `config`; `*out_user` is handed to destroy and get_value. On

@@ -48,6 +48,28 @@ HSPH_API hsph_result hsph_scene_get_run_settings(const hsph_scene *scene, hsph_r
 HSPH_API hsph_result hsph_scene_create_world(const hsph_scene *scene, hsph_world **out_world, char *error,
                                              size_t error_size);
 
+/// Caps a host puts on what a scene may build, for scenes from sources it does not control (a trainee's
+/// file, a download): 0 = no cap. A scene's own `max_particles` / `max_memory_mib` are lowered to the
+/// caps; a mesh with more nodes or tetrahedra than allowed is refused before it is added. Plugins are
+/// loaded only when `allow_plugins` is nonzero (a plugin is native code: docs/robustness.md).
+/// Initialise with hsph_scene_limits_init(&limits, sizeof limits).
+typedef struct hsph_scene_limits {
+	uint32_t struct_size;     ///< sizeof(hsph_scene_limits) as the host compiled it (set by init)
+	uint32_t internal_cookie; ///< set by hsph_scene_limits_init()
+	uint32_t max_particles;   ///< default 0 (no cap)
+	uint32_t max_memory_mib;  ///< cap on the world's hsph_world_def.max_memory_mib; default 0 (no cap)
+	uint32_t max_mesh_nodes;  ///< per mesh; default 0 (no cap)
+	uint32_t max_mesh_tets;   ///< per mesh; default 0 (no cap)
+	int32_t allow_plugins;    ///< default 1
+} hsph_scene_limits;
+
+HSPH_API void hsph_scene_limits_init(hsph_scene_limits *limits, size_t struct_size);
+
+/// hsph_scene_create_world() under `limits` (NULL: none). A cap that stops the scene gives
+/// HSPH_ERROR_LIMIT with the file, line and the number that was too large.
+HSPH_API hsph_result hsph_scene_create_world_limited(const hsph_scene *scene, const hsph_scene_limits *limits,
+                                                     hsph_world **out_world, char *error, size_t error_size);
+
 /// Renderer settings of the `[render]` section (defaults where it is absent; `surface` defaults to
 /// off). A camera given by `eye` without `target` looks at the centre of the domain.
 /// @param settings_size sizeof(hsph_render_settings) as the caller compiled it.

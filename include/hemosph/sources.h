@@ -167,6 +167,8 @@ typedef struct hsph_volume_stats {
 	double suction_volume;           ///< m^3
 	double host_removed_volume;      ///< m^3
 	double present_volume;           ///< m^3
+	uint64_t unstable_particles;     ///< removed as blown up (HSPH_INSTABILITY_RECOVER)
+	double unstable_volume;          ///< m^3
 } hsph_volume_stats;
 
 /// Defaults of the definitions (see the field comments).

@@ -49,6 +49,17 @@ typedef enum hsph_surface_tension_model {
 	HSPH_TENSION_PAPER = 1
 } hsph_surface_tension_model;
 
+/// What a step does when it finds a particle or element that has blown up (docs/robustness.md).
+typedef enum hsph_instability_policy {
+	/// Return HSPH_ERROR_UNSTABLE with a message and hsph_world_get_failure() naming the particle or
+	/// element and the quantity; the particles keep the state of the start of the step.
+	HSPH_INSTABILITY_STOP = 0,
+	/// Remove the offending particles (non-finite, or denser than 3 rho0), clamp the speed of the ones
+	/// that only went too fast, keep an inverted or runaway mesh at its previous pose at rest, and go
+	/// on; the step reports what it did (hsph_step_stats.recovered_*, a warning to the log sink).
+	HSPH_INSTABILITY_RECOVER = 1
+} hsph_instability_policy;
+
 /// Parameters of a world. Initialise with hsph_world_def_init(&def, sizeof def), then change fields.
 /// Every value is copied by hsph_world_create(); the struct may be discarded afterwards.
 typedef struct hsph_world_def {
@@ -79,6 +90,9 @@ typedef struct hsph_world_def {
 	float surface_tension;    ///< sigma, N/m; 0 turns the pass off (no cost); default 0.055 (blood)
 	int32_t surface_tension_model; ///< hsph_surface_tension_model; default HSPH_TENSION_MORRIS
 	float surface_threshold;  ///< |grad c| above which a particle is at the surface, in units of 1/h; default 0.3
+
+	int32_t on_instability;   ///< hsph_instability_policy: stop (default) or recover when a step blows up
+	uint32_t max_memory_mib;  ///< refuse growth that would take the world's arrays above this many MiB; 0 = no limit
 } hsph_world_def;
 
 /// A box of fluid filled on a cubic lattice with the world's spacing. Initialise with
@@ -159,6 +173,9 @@ typedef struct hsph_step_stats {
 	double fem_ms;            ///< ms; all tissue meshes (mesh.h)
 	double coupling_ms;       ///< ms; fluid-tissue coupling (pseudo-particles, pairs, forces on both sides); part of grid_ms and forces_ms
 	double sources_ms;        ///< ms; emitters, outlets, wounds and suction tools (sources.h)
+	uint32_t recovered_removed; ///< particles this step removed as blown up (HSPH_INSTABILITY_RECOVER)
+	uint32_t recovered_clamped; ///< particles whose speed this step clamped (HSPH_INSTABILITY_RECOVER)
+	uint32_t recovered_meshes;  ///< meshes this step kept at their previous pose (HSPH_INSTABILITY_RECOVER)
 } hsph_step_stats;
 
 /// Derived quantities of a world, for reports such as `hemosph info`.
@@ -176,7 +193,36 @@ typedef struct hsph_world_info {
 	uint64_t steps;           ///< steps taken
 	float domain_min[3];      ///< m; the walls of the domain
 	float domain_max[3];      ///< m
+	uint64_t memory_bytes;    ///< bytes held by the world's arrays (particles, lists, grid, meshes, coupling)
+	uint64_t recovered_particles; ///< particles removed as blown up since the world was created
 } hsph_world_info;
+
+/// What blew up, for the last HSPH_ERROR_UNSTABLE (or a recovery) of a world: hsph_world_get_failure().
+typedef enum hsph_failure_kind {
+	HSPH_FAILURE_NONE = 0,
+	HSPH_FAILURE_NONFINITE = 1,     ///< NaN or Inf in a particle's density, velocity or acceleration
+	HSPH_FAILURE_DENSITY = 2,       ///< density above 3 rest densities (particles on top of each other)
+	HSPH_FAILURE_SPEED = 3,         ///< speed above the sound speed (weakly compressible SPH has diverged)
+	HSPH_FAILURE_INVERTED_ELEMENT = 4, ///< a tetrahedron of a mesh turned inside out during the step
+	HSPH_FAILURE_MESH_NODE = 5,     ///< a mesh node got a non-finite or runaway position or velocity
+	HSPH_FAILURE_COUPLING = 6       ///< a non-finite fluid-tissue or tool force
+} hsph_failure_kind;
+
+/// Where and what: `particle_id` for the particle kinds, `mesh_index`/`element`/`node` for the mesh kinds.
+typedef struct hsph_failure_info {
+	int32_t result;           ///< HSPH_OK when nothing has failed yet
+	int32_t kind;             ///< hsph_failure_kind
+	uint64_t step;            ///< step index
+	double time;              ///< s; start of the step
+	uint32_t particle_id;     ///< UINT32_MAX when no particle is involved
+	int32_t mesh_index;       ///< -1 when no mesh is involved; else the index of hsph_world_mesh_at()
+	uint32_t element;         ///< tetrahedron (HSPH_FAILURE_INVERTED_ELEMENT), else UINT32_MAX
+	uint32_t node;            ///< node (HSPH_FAILURE_MESH_NODE), else UINT32_MAX
+	float position[3];        ///< m; the particle's or node's position, or the element's centroid
+	float value;              ///< the offending value in SI units: density, speed, signed volume (m^3)
+	uint32_t count;           ///< how many particles or elements failed the same step
+	int32_t recovered;        ///< nonzero: HSPH_INSTABILITY_RECOVER dealt with it and the step went on
+} hsph_failure_info;
 
 /// Tunables with documented ranges; hsph_param_get_info() gives the range the library enforces.
 typedef enum hsph_param {

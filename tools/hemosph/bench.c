@@ -3,6 +3,7 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
+#include <stddef.h>
 #include <inttypes.h>
 #include <math.h>
 #include <stdio.h>
@@ -14,8 +15,71 @@
 #ifdef HSPH_HAVE_RENDER
 #include "hemosph/render.h"
 #endif
+#include "hemosph/host.h"
 #include "hemosph/mesh.h"
 #include "hemosph/surface.h"
+
+// Bytes the library holds, counted through the allocator hook (host.h): every block carries its size
+// in a 16-byte header (which keeps malloc's alignment). The library grows the neighbour buffers inside
+// its parallel loops, so the counters are atomic where the compiler offers it.
+typedef struct alloc_counter {
+	size_t live, peak;
+} alloc_counter;
+static alloc_counter bench_bytes;
+#define ALLOC_HEADER 16
+
+static void count_bytes(ptrdiff_t delta)
+{
+#if defined(__GNUC__)
+	size_t live = __atomic_add_fetch(&bench_bytes.live, (size_t)delta, __ATOMIC_RELAXED);
+	size_t peak = __atomic_load_n(&bench_bytes.peak, __ATOMIC_RELAXED);
+	while (live > peak && !__atomic_compare_exchange_n(&bench_bytes.peak, &peak, live, 1, __ATOMIC_RELAXED,
+	                                                    __ATOMIC_RELAXED))
+		;
+#else
+	bench_bytes.live += (size_t)delta;
+	if (bench_bytes.live > bench_bytes.peak)
+		bench_bytes.peak = bench_bytes.live;
+#endif
+}
+
+static void *counting_alloc(size_t size, void *user)
+{
+	(void)user;
+	char *p = malloc(size + ALLOC_HEADER);
+	if (p == NULL)
+		return NULL;
+	memcpy(p, &size, sizeof size);
+	count_bytes((ptrdiff_t)size);
+	return p + ALLOC_HEADER;
+}
+
+static void *counting_realloc(void *ptr, size_t size, void *user)
+{
+	if (ptr == NULL)
+		return counting_alloc(size, user);
+	char *base = (char *)ptr - ALLOC_HEADER;
+	size_t old;
+	memcpy(&old, base, sizeof old);
+	char *p = realloc(base, size + ALLOC_HEADER);
+	if (p == NULL)
+		return NULL;
+	memcpy(p, &size, sizeof size);
+	count_bytes((ptrdiff_t)size - (ptrdiff_t)old);
+	return p + ALLOC_HEADER;
+}
+
+static void counting_free(void *ptr, void *user)
+{
+	(void)user;
+	if (ptr == NULL)
+		return;
+	char *base = (char *)ptr - ALLOC_HEADER;
+	size_t old;
+	memcpy(&old, base, sizeof old);
+	count_bytes(-(ptrdiff_t)old);
+	free(base);
+}
 
 // One measurement: ns_per_particle_step is the mean cost (total step time / particle-steps: steps that
 // rebuild the neighbour lists are part of the price), ns_median the median step (robust to the odd
@@ -23,12 +87,15 @@
 typedef struct bench_row {
 	uint32_t particles;
 	unsigned threads;
+	int tension;          // surface tension on (the default sigma) or off
 	uint64_t steps;
 	double ns_per_particle_step;
 	double ns_median;
 	double steps_per_s;
 	double neighbours;
 	double grid_ms, density_ms, forces_ms, integrate_ms, step_ms;
+	double bytes_per_particle; // bytes the library holds after the run, per particle
+	double peak_per_particle;  // the most it held at any time (creation included), per particle
 } bench_row;
 
 static int compare_double(const void *a, const void *b)
@@ -39,7 +106,7 @@ static int compare_double(const void *a, const void *b)
 
 // The dam break of the brief: a block a x 2a x a at the corner of a 4a x 2.5a x a box, spacing
 // 0.01 m, water-like fluid. a is a whole number of spacings so the lattice fills the block exactly.
-static int make_world(uint64_t n, unsigned threads, hsph_world **out)
+static int make_world(uint64_t n, unsigned threads, int tension, hsph_world **out)
 {
 	const float dx = 0.01f;
 	double cells = round(cbrt((double)n / 2.0));
@@ -57,6 +124,8 @@ static int make_world(uint64_t n, unsigned threads, hsph_world **out)
 	def.gravity[1] = -9.81f;
 	def.gravity[2] = 0.0f;
 	def.num_threads = (int)threads;
+	if (!tension)
+		def.surface_tension = 0.0f; // 0 turns the colour-field passes off
 	float extent[3] = { 4.0f * a, 2.5f * a, a };
 	for (int k = 0; k < 3; ++k) {
 		def.domain_min[k] = 0.0f;
@@ -97,10 +166,12 @@ static int step_once(hsph_world *w, hsph_step_stats *st)
 // *steps == 0: choose the count from the warm-up (about 2 s of stepping) and return it, so the other
 // thread counts of the same size time the very same steps (the results are bitwise the same for any
 // thread count, so every row of a size covers the same stretch of the flow).
-static int measure(uint64_t size, unsigned threads, uint64_t warmup, uint64_t *steps_io, bench_row *row)
+static int measure(uint64_t size, unsigned threads, int tension, uint64_t warmup, uint64_t *steps_io, bench_row *row)
 {
 	hsph_world *w;
-	if (make_world(size, threads, &w) != 0)
+	size_t live0 = bench_bytes.live;
+	bench_bytes.peak = live0;
+	if (make_world(size, threads, tension, &w) != 0)
 		return -1;
 	hsph_step_stats st;
 	double warm_ms = 0.0;
@@ -130,6 +201,7 @@ static int measure(uint64_t size, unsigned threads, uint64_t warmup, uint64_t *s
 	}
 	memset(row, 0, sizeof *row);
 	row->threads = threads;
+	row->tension = tension;
 	row->steps = steps;
 	for (uint64_t i = 0; i < steps; ++i) {
 		if (step_once(w, &st) != 0) {
@@ -157,6 +229,10 @@ static int measure(uint64_t size, unsigned threads, uint64_t warmup, uint64_t *s
 	row->forces_ms *= inv;
 	row->integrate_ms *= inv;
 	row->step_ms *= inv;
+	if (row->particles > 0) {
+		row->bytes_per_particle = (double)(bench_bytes.live - live0) / row->particles;
+		row->peak_per_particle = (double)(bench_bytes.peak - live0) / row->particles;
+	}
 	hsph_world_destroy(w);
 	return 0;
 fail:
@@ -179,7 +255,7 @@ typedef struct surface_row {
 static int measure_surface(uint64_t size, unsigned threads, uint64_t settle, float cell_fraction, surface_row *row)
 {
 	hsph_world *w;
-	if (make_world(size, threads, &w) != 0)
+	if (make_world(size, threads, 1, &w) != 0)
 		return -1;
 	hsph_surface *surface = NULL;
 	double *ms = NULL;
@@ -342,6 +418,7 @@ typedef struct scene_row {
 	uint64_t steps;
 	uint32_t particles;
 	double step_ms, median_ms, fluid_ms, coupling_ms, fem_ms, sources_ms, realtime;
+	double grid_ms, density_ms, forces_ms, integrate_ms; // the fluid's phases as hsph_step_stats has them
 } scene_row;
 
 static int measure_scene(const char *path, unsigned threads, uint64_t warmup, uint64_t steps, scene_row *row)
@@ -388,6 +465,12 @@ static int measure_scene(const char *path, unsigned threads, uint64_t warmup, ui
 		row->step_ms += st.wall_ms;
 		row->fluid_ms += st.grid_ms + st.density_ms + st.forces_ms + st.integrate_ms - st.coupling_ms;
 		row->coupling_ms += st.coupling_ms;
+		// The coupling's pair search runs inside grid_ms and its forces inside forces_ms (world.c):
+		// the two parts are not told apart, so both columns are shown without the coupling.
+		row->grid_ms += st.grid_ms;
+		row->density_ms += st.density_ms;
+		row->forces_ms += st.forces_ms;
+		row->integrate_ms += st.integrate_ms;
 		row->fem_ms += st.fem_ms;
 		row->sources_ms += st.sources_ms;
 		row->particles = st.particles;
@@ -400,6 +483,10 @@ static int measure_scene(const char *path, unsigned threads, uint64_t warmup, ui
 	row->coupling_ms *= inv;
 	row->fem_ms *= inv;
 	row->sources_ms *= inv;
+	row->grid_ms *= inv;
+	row->density_ms *= inv;
+	row->forces_ms *= inv;
+	row->integrate_ms *= inv;
 	row->realtime = wall > 0.0 ? simulated / wall : 0.0;
 	free(ms);
 	hsph_world_destroy(w);
@@ -411,7 +498,7 @@ static int measure_scene(const char *path, unsigned threads, uint64_t warmup, ui
 static int measure_render(uint64_t size, double *ms_out, uint32_t *particles)
 {
 	hsph_world *w;
-	if (make_world(size, 1, &w) != 0)
+	if (make_world(size, 1, 1, &w) != 0)
 		return -1;
 	for (int i = 0; i < 20; ++i)
 		hsph_world_step(w, HSPH_DT_AUTO);
@@ -439,18 +526,102 @@ static int measure_render(uint64_t size, double *ms_out, uint32_t *particles)
 }
 #endif
 
-static const char csv_header[] = "particles,threads,steps,ns_per_particle_step,ns_median,steps_per_s,neighbours_mean,"
-                                 "grid_ms,density_ms,forces_ms,integrate_ms,step_ms\n";
+// One CSV row per size and thread count (the table's rows with surface tension on, then the same
+// columns with the prefix off_ for the run without it; empty where that run was not asked for), so
+// a consumer of the older columns reads the same values.
+#define CSV_COLUMNS "steps,ns_per_particle_step,ns_median,steps_per_s,neighbours_mean,grid_ms,density_ms,forces_ms," \
+                    "integrate_ms,step_ms,bytes_per_particle,peak_bytes_per_particle"
+static const char csv_header[] = "particles,threads," CSV_COLUMNS ",off_particles,"
+                                 "off_steps,off_ns_per_particle_step,off_ns_median,off_steps_per_s,off_neighbours_mean,"
+                                 "off_grid_ms,off_density_ms,off_forces_ms,off_integrate_ms,off_step_ms,"
+                                 "off_bytes_per_particle,off_peak_bytes_per_particle\n";
+
+static void csv_fields(FILE *csv, const bench_row *r)
+{
+	if (r == NULL) {
+		fputs(",,,,,,,,,,,", csv);
+		return;
+	}
+	fprintf(csv, "%" PRIu64 ",%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r->steps, r->ns_per_particle_step,
+	        r->ns_median, r->steps_per_s, r->neighbours, r->grid_ms, r->density_ms, r->forces_ms, r->integrate_ms,
+	        r->step_ms, r->bytes_per_particle, r->peak_per_particle);
+}
+
+// Of `repeats` measurements of the same thing, the one with the median ns per particle-step: the
+// machine's noise (other processes, frequency changes) only ever makes a run slower.
+static int measure_median(uint64_t size, unsigned threads, int tension, uint64_t warmup, uint64_t *steps,
+                          unsigned repeats, bench_row *out)
+{
+	bench_row runs[16];
+	if (repeats > 16)
+		repeats = 16;
+	for (unsigned k = 0; k < repeats; ++k)
+		if (measure(size, threads, tension, warmup, steps, &runs[k]) != 0)
+			return -1;
+	for (unsigned k = 1; k < repeats; ++k) // insertion sort by cost
+		for (unsigned m = k; m > 0 && runs[m].ns_per_particle_step < runs[m - 1].ns_per_particle_step; --m) {
+			bench_row t = runs[m];
+			runs[m] = runs[m - 1];
+			runs[m - 1] = t;
+		}
+	*out = runs[repeats / 2];
+	return 0;
+}
+
+static void print_row(const bench_row *r)
+{
+	printf("%9" PRIu32 " %7u %7s %6" PRIu64 " %9.1f %7.1f %9.1f %6.2f %8.3f %9.3f %9.3f %9.3f %9.3f %7.0f\n", r->particles,
+	       r->threads, r->tension ? "on" : "off", r->steps, r->ns_per_particle_step, r->ns_median, r->steps_per_s,
+	       r->neighbours, r->grid_ms, r->density_ms, r->forces_ms, r->integrate_ms, r->step_ms, r->bytes_per_particle);
+	fflush(stdout);
+}
+
+// The scaling table: ns per particle-step of every size for each thread count, the speed-up of the
+// last thread count over the first, the cost relative to the size nearest 30000 (flat is 1.00) and
+// the memory.
+static void print_scaling(const bench_row *rows, const uint64_t *sizes, size_t nsizes, size_t nthreads, int tension,
+                          size_t tension_index, size_t ntension)
+{
+	size_t ref = 0;
+	for (size_t i = 1; i < nsizes; ++i)
+		if (fabs(log((double)sizes[i] / 30000.0)) < fabs(log((double)sizes[ref] / 30000.0)))
+			ref = i;
+#define ROW(i, t, j) (&rows[((i) * (ntension) + (t)) * (nthreads) + (j)])
+	printf("\nscaling, surface tension %s: ns per particle-step for each thread count; speedup = first / last\n"
+	       "thread count; vs_%" PRIu32 " = ns at this size / ns at %" PRIu32 " particles (last thread count);\n"
+	       "MiB and bytes/p: what the library holds after the run.\n\n",
+	       tension ? "on" : "off", ROW(ref, tension_index, 0)->particles, ROW(ref, tension_index, 0)->particles);
+	printf("%9s", "particles");
+	for (size_t j = 0; j < nthreads; ++j)
+		printf(" %6uthr", ROW(0, tension_index, j)->threads);
+	printf(" %8s %8s %8s %8s\n", "speedup", "vs_ref", "MiB", "bytes/p");
+	double ref_ns = ROW(ref, tension_index, nthreads - 1)->ns_per_particle_step;
+	for (size_t i = 0; i < nsizes; ++i) {
+		const bench_row *first = ROW(i, tension_index, 0), *last = ROW(i, tension_index, nthreads - 1);
+		printf("%9" PRIu32, first->particles);
+		for (size_t j = 0; j < nthreads; ++j)
+			printf(" %9.1f", ROW(i, tension_index, j)->ns_per_particle_step);
+		printf(" %8.2f %8.2f %8.1f %8.0f\n",
+		       last->ns_per_particle_step > 0.0 ? first->ns_per_particle_step / last->ns_per_particle_step : 0.0,
+		       ref_ns > 0.0 ? last->ns_per_particle_step / ref_ns : 0.0,
+		       last->bytes_per_particle * last->particles / (1024.0 * 1024.0), last->bytes_per_particle);
+	}
+#undef ROW
+	fflush(stdout);
+}
 
 int hsph_cli_bench(int argc, char **argv)
 {
 	hsph_cli_args a = { argc, argv, 1, "bench" };
 	const char *name, *value, *csv_path = NULL;
 	char name_buf[64];
-	uint64_t *sizes = NULL, *threads = NULL, *surface_sizes = NULL, steps = 0, warmup = 20;
+	uint64_t *sizes = NULL, *threads = NULL, *surface_sizes = NULL, steps = 0, warmup = 20, repeats = 1;
 	size_t nsizes = 0, nthreads = 0, nsurface = 0;
-	int status = HSPH_EXIT_USAGE;
+	int status = HSPH_EXIT_USAGE, want_scene = 1;
+	int tensions[2] = { 1, 0 };
+	size_t ntension = 2;
 	FILE *csv = NULL;
+	bench_row *rows = NULL;
 	while (hsph_cli_next(&a, &name, &value, name_buf, sizeof name_buf)) {
 		if (name == NULL) {
 			hsph_cli_error("bench: unexpected argument '%s'", value);
@@ -461,10 +632,15 @@ int hsph_cli_bench(int argc, char **argv)
 			status = HSPH_EXIT_OK;
 			goto done;
 		}
+		if (strcmp(name, "--no-scene") == 0) {
+			want_scene = 0;
+			continue;
+		}
 		int is_sizes = strcmp(name, "--sizes") == 0, is_threads = strcmp(name, "--threads") == 0;
 		int is_steps = strcmp(name, "--steps") == 0, is_warmup = strcmp(name, "--warmup") == 0;
 		int is_csv = strcmp(name, "--csv") == 0, is_surface = strcmp(name, "--surface-sizes") == 0;
-		if (!(is_sizes || is_threads || is_steps || is_warmup || is_csv || is_surface)) {
+		int is_tension = strcmp(name, "--tension") == 0, is_repeats = strcmp(name, "--repeats") == 0;
+		if (!(is_sizes || is_threads || is_steps || is_warmup || is_csv || is_surface || is_tension || is_repeats)) {
 			hsph_cli_error("bench: unknown option '%s' (try 'hemosph bench --help')", name);
 			goto done;
 		}
@@ -493,6 +669,19 @@ int hsph_cli_bench(int argc, char **argv)
 			bad = hsph_cli_parse_u64(v, "bench: --steps", 1, 1000000000, &steps);
 		} else if (is_warmup) {
 			bad = hsph_cli_parse_u64(v, "bench: --warmup", 0, 1000000000, &warmup);
+		} else if (is_repeats) {
+			bad = hsph_cli_parse_u64(v, "bench: --repeats", 1, 16, &repeats);
+		} else if (is_tension) {
+			if (strcmp(v, "on") == 0)
+				ntension = 1, tensions[0] = 1;
+			else if (strcmp(v, "off") == 0)
+				ntension = 1, tensions[0] = 0;
+			else if (strcmp(v, "both") == 0)
+				ntension = 2, tensions[0] = 1, tensions[1] = 0;
+			else {
+				hsph_cli_error("bench: --tension must be on, off or both, not '%s'", v);
+				bad = 1;
+			}
 		} else if (v[0] == '\0') {
 			hsph_cli_error("bench: --csv needs a non-empty path");
 			bad = 1;
@@ -502,7 +691,8 @@ int hsph_cli_bench(int argc, char **argv)
 		if (bad)
 			goto done;
 	}
-	if (sizes == NULL && hsph_cli_parse_list("3000,30000,100000", "sizes", 1, 100000000, &sizes, &nsizes) != 0)
+	if (sizes == NULL &&
+	    hsph_cli_parse_list("3000,30000,100000,300000,1000000", "sizes", 1, 100000000, &sizes, &nsizes) != 0)
 		goto done;
 	if (threads == NULL && hsph_cli_parse_list("1,2", "threads", 1, 1024, &threads, &nthreads) != 0)
 		goto done;
@@ -518,35 +708,65 @@ int hsph_cli_bench(int argc, char **argv)
 				surface_sizes[nsurface++] = sizes[i];
 	}
 	status = HSPH_EXIT_RUNTIME;
+	if ((rows = calloc(nsizes * ntension * nthreads, sizeof *rows)) == NULL) {
+		hsph_cli_error("bench: out of memory");
+		goto done;
+	}
+	// Count the library's bytes. Set before the first world (the hook is process-wide).
+	hsph_allocator counting = { counting_alloc, counting_realloc, counting_free, NULL };
+	if (hsph_set_allocator(&counting) != HSPH_OK) {
+		hsph_cli_error("bench: cannot set the counting allocator");
+		goto done;
+	}
 	if (csv_path != NULL && ((csv = fopen(csv_path, "w")) == NULL || fputs(csv_header, csv) == EOF)) {
 		hsph_cli_error("%s: cannot write: %s", csv_path, strerror(errno));
 		goto done;
 	}
 
-	printf("dam break, dx = 0.01 m, adaptive steps, %" PRIu64 " warm-up steps per measurement; every thread\n"
+	printf("dam break, dx = 0.01 m, adaptive steps, %" PRIu64 " warm-up steps per measurement%s; every thread\n"
 	       "count of a size times the same steps. ns/p-step: total step time / particle-steps; median: the\n"
 	       "median step; steps/s: steps / total step time; the phase columns are mean ms per step\n"
-	       "(grid = cell sort and neighbour-list build, on the steps that rebuild).\n\n",
-	       warmup);
-	printf("%9s %7s %6s %9s %7s %9s %6s %8s %9s %9s %9s %9s\n", "particles", "threads", "steps", "ns/p-step", "median",
-	       "steps/s", "neigh", "grid_ms", "density", "forces", "integrate", "step_ms");
+	       "(grid = cell sort and neighbour-list build, on the steps that rebuild; density includes the\n"
+	       "colour-field passes of the surface tension when it is on); bytes/p: bytes the library holds\n"
+	       "after the run per particle (counted through the allocator hook).\n\n",
+	       warmup, repeats > 1 ? ", median of several runs" : "");
+	printf("%9s %7s %7s %6s %9s %7s %9s %6s %8s %9s %9s %9s %9s %7s\n", "particles", "threads", "tension", "steps",
+	       "ns/p-step", "median", "steps/s", "neigh", "grid_ms", "density", "forces", "integrate", "step_ms", "bytes/p");
 	fflush(stdout);
-	for (size_t i = 0; i < nsizes; ++i) {
-		uint64_t size_steps = steps;
-		for (size_t j = 0; j < nthreads; ++j) {
-			bench_row r;
-			if (measure(sizes[i], (unsigned)threads[j], warmup, &size_steps, &r) != 0)
-				goto done;
-			printf("%9" PRIu32 " %7u %6" PRIu64 " %9.1f %7.1f %9.1f %6.2f %8.3f %9.3f %9.3f %9.3f %9.3f\n", r.particles,
-			       r.threads, r.steps, r.ns_per_particle_step, r.ns_median, r.steps_per_s, r.neighbours, r.grid_ms,
-			       r.density_ms, r.forces_ms, r.integrate_ms, r.step_ms);
-			fflush(stdout);
-			if (csv != NULL)
-				fprintf(csv, "%" PRIu32 ",%u,%" PRIu64 ",%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.particles,
-				        r.threads, r.steps, r.ns_per_particle_step, r.ns_median, r.steps_per_s, r.neighbours,
-				        r.grid_ms, r.density_ms, r.forces_ms, r.integrate_ms, r.step_ms);
+	for (size_t i = 0; i < nsizes; ++i)
+		for (size_t t = 0; t < ntension; ++t) {
+			uint64_t size_steps = steps;
+			for (size_t j = 0; j < nthreads; ++j) {
+				bench_row *r = &rows[(i * ntension + t) * nthreads + j];
+				if (measure_median(sizes[i], (unsigned)threads[j], tensions[t], warmup, &size_steps,
+				                   (unsigned)repeats, r) != 0)
+					goto done;
+				print_row(r);
+			}
 		}
-	}
+	if (csv != NULL)
+		for (size_t i = 0; i < nsizes; ++i)
+			for (size_t j = 0; j < nthreads; ++j) {
+				const bench_row *on = NULL, *off = NULL;
+				for (size_t t = 0; t < ntension; ++t) {
+					const bench_row *r = &rows[(i * ntension + t) * nthreads + j];
+					if (r->tension)
+						on = r;
+					else
+						off = r;
+				}
+				const bench_row *any = on ? on : off;
+				fprintf(csv, "%" PRIu32 ",%u,", any->particles, any->threads);
+				csv_fields(csv, on);
+				if (off != NULL)
+					fprintf(csv, ",%" PRIu32 ",", off->particles);
+				else
+					fputs(",,", csv);
+				csv_fields(csv, off);
+				fputc('\n', csv);
+			}
+	for (size_t t = 0; t < ntension; ++t)
+		print_scaling(rows, sizes, nsizes, nthreads, tensions[t], t, ntension);
 	if (nsurface > 0) {
 		// The dam after this many steps (t ~ 0.02 s at dx = 0.01 m: the block has begun to slump).
 		const uint64_t settle = 100;
@@ -587,7 +807,7 @@ int hsph_cli_bench(int argc, char **argv)
 			fflush(stdout);
 		}
 	}
-	{
+	if (want_scene) {
 		const char *vessel = "scenes/vessel_flow.ini";
 		FILE *probe = fopen(vessel, "r");
 		if (probe == NULL) {
@@ -600,14 +820,17 @@ int hsph_cli_bench(int argc, char **argv)
 			       " steps after %" PRIu64 " warm-up steps; mean and median ms per world step, mean ms of each part,\n"
 			       "and the real-time factor (simulated seconds per wall second).\n\n",
 			       vessel, scene_steps, scene_warmup);
-			printf("%9s %7s %8s %8s %8s %9s %8s %8s %9s\n", "particles", "threads", "step_ms", "median", "fluid",
-			       "coupling", "fem", "sources", "realtime");
+			printf("fluid = grid + density + forces + integrate - coupling: grid (cell sort, lists) and forces below\n"
+			       "still hold the coupling's pair search and forces.\n\n");
+			printf("%9s %7s %8s %8s %8s %9s %8s %8s %9s %8s %8s %8s %9s\n", "particles", "threads", "step_ms", "median",
+			       "fluid", "coupling", "fem", "sources", "realtime", "grid", "density", "forces", "integrate");
 			for (size_t j = 0; j < nthreads; ++j) {
 				scene_row r;
 				if (measure_scene(vessel, (unsigned)threads[j], scene_warmup, scene_steps, &r) != 0)
 					goto done;
-				printf("%9" PRIu32 " %7u %8.3f %8.3f %8.3f %9.3f %8.3f %8.3f %9.4f\n", r.particles, r.threads,
-				       r.step_ms, r.median_ms, r.fluid_ms, r.coupling_ms, r.fem_ms, r.sources_ms, r.realtime);
+				printf("%9" PRIu32 " %7u %8.3f %8.3f %8.3f %9.3f %8.3f %8.3f %9.4f %8.3f %8.3f %8.3f %9.3f\n", r.particles,
+				       r.threads, r.step_ms, r.median_ms, r.fluid_ms, r.coupling_ms, r.fem_ms, r.sources_ms, r.realtime,
+				       r.grid_ms, r.density_ms, r.forces_ms, r.integrate_ms);
 				fflush(stdout);
 			}
 		}
@@ -639,5 +862,6 @@ done:
 	free(sizes);
 	free(threads);
 	free(surface_sizes);
+	free(rows);
 	return status;
 }

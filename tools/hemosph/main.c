@@ -35,17 +35,22 @@ static const char usage_render[] =
     "      radius in m (default: half the scene's spacing, or a guess from the particle density).\n";
 
 static const char usage_bench[] =
-    "  hemosph bench [--sizes 3000,30000,100000] [--threads 1,2] [--steps N] [--warmup N] [--csv FILE]\n"
-    "                [--surface-sizes 3000,30000]\n"
+    "  hemosph bench [--sizes 3000,30000,100000,300000,1000000] [--threads 1,2] [--tension on|off|both]\n"
+    "                [--steps N] [--warmup N] [--repeats N] [--csv FILE] [--surface-sizes 3000,30000]\n"
+    "                [--no-scene]\n"
     "      Time the solver on dam breaks of about the given particle counts (spacing 0.01 m), for\n"
-    "      each thread count. Each measurement runs --warmup steps (default 20), then --steps steps\n"
-    "      (default: about 2 s worth with the first thread count, the same count for the others).\n"
-    "      Prints ns per particle-step (total step time / particle-steps, and the median step),\n"
-    "      steps/s and the ms per step of each phase; --csv writes the same rows.\n"
-    "      Then times the free-surface extraction (cells of 0.5 h and 0.25 h) on the dam breaks of\n"
-    "      --surface-sizes (default: the --sizes up to 30000; 'none' skips it): ms per extraction and\n"
-    "      the mesh size. Last, the tissue FEM on the 576-tetrahedron vessel of scenes/vessel.ini\n"
-    "      (element and vertex rotations): ms per step of rotations, assembly and CG, CG iterations.\n";
+    "      each thread count, with surface tension on and off (--tension; default both). Each\n"
+    "      measurement runs --warmup steps (default 20), then --steps steps (default: about 2 s worth\n"
+    "      with the first thread count, the same count for the others); --repeats N keeps the median\n"
+    "      of N runs. Prints ns per particle-step (total step time / particle-steps, and the median\n"
+    "      step), steps/s, the ms per step of each phase and bytes per particle (through the\n"
+    "      allocator hook), then a scaling table per tension setting (ns per particle-step per thread\n"
+    "      count, speed-up, cost relative to 30k, MiB). --csv writes one row per size and thread\n"
+    "      count: the tension-on run, then the tension-off run as off_* columns.\n"
+    "      Then scenes/vessel_flow.ini (coupling; --no-scene skips it) with its phases, the\n"
+    "      free-surface extraction (cells of 0.5 h and 0.25 h) on the dam breaks of --surface-sizes\n"
+    "      (default: the --sizes up to 30000; 'none' skips it), and the tissue FEM on the\n"
+    "      576-tetrahedron vessel of scenes/vessel.ini (element and vertex rotations).\n";
 
 void hsph_cli_usage(const char *command, void *out)
 {

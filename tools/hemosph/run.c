@@ -456,6 +456,14 @@ int hsph_cli_run(int argc, char **argv)
 		if (o.stats_path != NULL)
 			printf("; statistics in %s", o.stats_path);
 		printf(".\n");
+		if (info.recovered_particles > 0) {
+			hsph_failure_info f;
+			memset(&f, 0, sizeof f);
+			hsph_world_get_failure(world, &f, sizeof f);
+			printf("run: on_instability = recover removed %" PRIu64 " blown-up particles in all; the last "
+			       "recovery at t = %.6g s: %s\n",
+			       info.recovered_particles, f.time, hsph_world_last_error(world));
+		}
 		if (fflush(stdout) != 0) {
 			hsph_cli_error("run: writing to stdout failed");
 			goto done;
