@@ -200,7 +200,7 @@ endif
 	$(BUILD)/bin/trainer_host_cpp $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host_cpp.out && tail -n 2 $(BUILD)/trainer_host_cpp.out
 	$(MAKE) --no-print-directory abi-check
 	$(MAKE) --no-print-directory fuzz-replay
-	$(MAKE) --no-print-directory check-determinism
+	$(MAKE) --no-print-directory check-determinism $(if $(filter 1,$(HSPH_SHORT_TESTS)),DETERMINISM_STEPS=60)
 ifneq ($(HSPH_SHORT_TESTS),1)
 	$(MAKE) --no-print-directory check-tsan
 endif

@@ -112,8 +112,11 @@ hsph_result hsph_recover_particles(hsph_world *w, hsph_result result, int attemp
 	uint8_t *remove = NULL;
 	if (recover && ps->count > 0) {
 		remove = hsph_mem_calloc(ps->count, 1);
-		if (remove == NULL)
-			return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory recovering from: %s", w->last_error);
+		if (remove == NULL) {
+			char cause[WORLD_ERROR_SIZE];
+			memcpy(cause, w->last_error, sizeof cause);
+			return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory recovering from: %s", cause);
+		}
 	}
 	uint32_t removed = 0, clamped = 0;
 	for (size_t i = 0; i < ps->count; ++i) {
@@ -146,8 +149,11 @@ hsph_result hsph_recover_particles(hsph_world *w, hsph_result result, int attemp
 		hsph_mem_free(remove);
 		if (f->count == 0 || !recover)
 			return result; // nothing on the particles to repair (a mesh or tool force), or stop
+		f->recovered = 0;
+		char cause[WORLD_ERROR_SIZE]; // last_error is rewritten below: not a source of its own format
+		memcpy(cause, w->last_error, sizeof cause);
 		return hsph_world_fail(w, result, "recovery gave up after %d tries in the step at t = %.6g s: %s", attempt,
-		                       w->time, w->last_error);
+		                       w->time, cause);
 	}
 	if (removed > 0) {
 		hsph_particles_compact(ps, remove);

@@ -247,6 +247,28 @@ START_TEST(test_recover_clamps_a_fast_particle)
 }
 END_TEST
 
+// A fixed step 20 times the CFL limit (0.4 h / c = 0.25 ms): the tries of a step blow up again, and the
+// recovery gives up after RECOVERY_MAX_ATTEMPTS with a message that names the cause once (measured:
+// after 5 steps and 294 removed particles; at 0.02 s steps it instead removes all but one particle).
+START_TEST(test_recovery_gives_up_on_a_hopeless_step)
+{
+	hsph_world *w = block_world(HSPH_INSTABILITY_RECOVER, NULL);
+	hsph_result r = HSPH_OK;
+	for (int s = 0; s < 50 && r == HSPH_OK; ++s)
+		r = hsph_world_step(w, 0.005);
+	ck_assert_int_eq(r, HSPH_ERROR_UNSTABLE);
+	const char *msg = hsph_world_last_error(w);
+	const char *first = strstr(msg, "recovery gave up after 3 tries");
+	ck_assert_msg(first != NULL, "%s", msg);
+	ck_assert_msg(strstr(first + 1, "recovery gave up") == NULL, "the cause is quoted more than once: %s", msg);
+	ck_assert_msg(strstr(msg, "particle id") != NULL, "%s", msg);
+	hsph_failure_info f = failure_of(w);
+	ck_assert_int_eq(f.recovered, 0);
+	ck_assert_int_ne(f.kind, HSPH_FAILURE_NONE);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 // A host acceleration field that hands one particle a NaN.
 static void nan_field(const hsph_field_batch *b, void *user)
 {
@@ -401,6 +423,7 @@ Suite *recovery_suite(void)
 	tcase_add_test(tc, test_dense_cluster_is_reported);
 	tcase_add_test(tc, test_recover_removes_the_cluster_and_goes_on);
 	tcase_add_test(tc, test_recover_clamps_a_fast_particle);
+	tcase_add_test(tc, test_recovery_gives_up_on_a_hopeless_step);
 	tcase_add_test(tc, test_nan_from_the_host_is_named_or_removed);
 	tcase_add_test(tc, test_inverted_element_is_reported_or_held);
 	tcase_add_test(tc, test_memory_limit);
