@@ -5,6 +5,7 @@
 #   make check-sanitize  the same under AddressSanitizer + UBSan
 #   make demo          the built-in dam break into build/demo/
 #   make bench         the timing harness
+#   make fuzz          libFuzzer harnesses of the parsers (clang); make soak, make valgrind (long runs)
 #   make install PREFIX=/usr/local
 #   make deps          install the Debian packages the build needs (as root) or print the command
 

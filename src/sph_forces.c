@@ -7,12 +7,75 @@
 // -(p_i V_i^2 + p_j V_j^2) grad W and that of the viscosity mu_ij V_i V_j (v_j - v_i) lap W, both
 // antisymmetric, divided by m_i. With one phase this is exactly eq. 10 and the usual symmetric form
 // -m sum (p_i / rho_i^2 + p_j / rho_j^2) grad W. Between phases mu_ij = (mu_i + mu_j) / 2.
+//
+// With surface tension the same neighbour loop also sums the colour-field normals (eq. 11), and a
+// second loop over the surface particles adds the curvature and tension force (sph_tension.h).
 #include <math.h>
 #include <stdint.h>
 
 #include "parallel.h"
 #include "sph_tension.h"
 #include "world.h"
+
+// What finish_particle needs besides the particle: the half step of the leap-frog velocity and the
+// blow-up speed.
+typedef struct step_limits {
+	float half_prev;
+	float speed_limit2;
+} step_limits;
+
+static step_limits limits_of(const hsph_world *w)
+{
+	step_limits l;
+	l.half_prev = 0.5f * (float)w->dt_prev;
+	// Weakly compressible SPH needs flow speeds well below the sound speed; a particle faster than
+	// BLOW_UP_MACH times it (with the corrected sound speed sqrt(alpha k)) means the step diverged.
+	l.speed_limit2 = BLOW_UP_MACH * BLOW_UP_MACH * w->gradient_scale * w->sph.stiffness;
+	return l;
+}
+
+// Gravity (eq. 9 divided by rho_i), the stored acceleration, and the largest acceleration and speed
+// (CFL limit) or the blow-up check of particle i. Gravity is added last, after the tension force of
+// a surface particle, so the sums are those of the unfused passes bit for bit.
+static void finish_particle(hsph_world *w, size_t i, float ax, float ay, float az, step_limits l,
+                            chunk_result *res)
+{
+	particle_store *ps = &w->particles;
+	const sph_settings *s = &w->sph;
+	const float half_prev = l.half_prev, speed_limit2 = l.speed_limit2;
+	const float rho_i = ps->rho[i];
+	const unsigned phase_i = ps->phase[i];
+	ax += s->gravity[0];
+	ay += s->gravity[1];
+	az += s->gravity[2];
+	ps->ax[i] = ax;
+	ps->ay[i] = ay;
+	ps->az[i] = az;
+	// The leap-frog velocity at this time (integrator.c), for the CFL limit and the blow-up check.
+	float vx = ps->vx[i], vy = ps->vy[i], vz = ps->vz[i];
+	if (!(ps->flags[i] & PARTICLE_FRESH)) {
+		vx = ps->vhx[i] + half_prev * ax;
+		vy = ps->vhy[i] + half_prev * ay;
+		vz = ps->vhz[i] + half_prev * az;
+	}
+	float a2 = ax * ax + ay * ay + az * az;
+	float v2 = vx * vx + vy * vy + vz * vz;
+	int bad = !isfinite(a2) || !isfinite(rho_i) || !isfinite(v2) ? BLOW_UP_NONFINITE
+	          : rho_i > BLOW_UP_DENSITY * s->phase_rho0[phase_i]   ? BLOW_UP_DENSITY_HIGH
+	          : v2 > speed_limit2                                   ? BLOW_UP_SPEED
+	                                                                : 0;
+	if (bad) {
+		// The first of the chunk in particle order, also when the surface particles are finished
+		// after the others (tension_range).
+		if (i < res->bad_index) {
+			res->bad_index = i;
+			res->bad_reason = bad;
+		}
+		return;
+	}
+	res->a_max2 = a2 > res->a_max2 ? a2 : res->a_max2;
+	res->v_max2 = v2 > res->v_max2 ? v2 : res->v_max2;
+}
 
 static void forces_range(void *context, size_t begin, size_t end, int chunk)
 {
@@ -26,10 +89,16 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 	const int symmetric = s->pressure_form == HSPH_PRESSURE_SYMMETRIC;
 	const float alpha = w->gradient_scale; // gradient correction (sph_density.c), 1 when off
 	const float min_r = 1e-6f * s->h;
-	const float half_prev = 0.5f * (float)w->dt_prev;
-	// Weakly compressible SPH needs flow speeds well below the sound speed; a particle faster than
-	// BLOW_UP_MACH times it (with the corrected sound speed sqrt(alpha k)) means the step diverged.
-	const float speed_limit2 = BLOW_UP_MACH * BLOW_UP_MACH * alpha * s->stiffness;
+	// Surface tension: the colour-field gradient n (eq. 11 differentiated: sum_j V_j grad W_poly6,
+	// V_j = m_j / rho_j) over the same list entries, and its Laplacian where the paper model of
+	// eq. 12 needs it.
+	const int colour = s->surface_tension > 0.0f;
+	const int laplacian = colour && s->tension_model == HSPH_TENSION_PAPER;
+	const float h2 = s->h2, grad_c = s->kern.poly6_grad, h2_3 = 3.0f * h2;
+	// Laplacian of poly6 at r = 0: the particle's own term (its gradient term is zero).
+	const float lap_self = s->kern.poly6_grad * h2 * 3.0f * h2;
+	const float threshold = s->tension_threshold;
+	const step_limits limits = limits_of(w);
 
 	res->a_max2 = 0.0f;
 	res->v_max2 = 0.0f;
@@ -43,11 +112,11 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 	for (size_t i = begin; i < end; ++i) {
 		const float xi = ps->x[i], yi = ps->y[i], zi = ps->z[i];
 		const float vxi = ps->vx[i], vyi = ps->vy[i], vzi = ps->vz[i];
-		const float rho_i = ps->rho[i], p_i = ps->p[i];
+		const float p_i = ps->p[i];
 		const float inv_rho_i = ps->inv_rho[i], vol_i = ps->vol[i];
 		const float p_term_i = ps->p_term[i];
 		const unsigned phase_i = ps->phase[i];
-		const float m_i = s->phase_mass[phase_i], inv_m_i = s->phase_inv_mass[phase_i];
+		const float inv_m_i = s->phase_inv_mass[phase_i];
 		const float mu_i = ps->mu[i];
 		const uint32_t *list = nb->data + ps->nbr_offset[i];
 		const uint32_t count = ps->nbr_count[i];
@@ -57,8 +126,10 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		const float pressure_i = alpha * inv_m_i;
 		const float h = s->kern.h;
 		float ax = 0.0f, ay = 0.0f, az = 0.0f;
+		float nx = 0.0f, ny = 0.0f, nz = 0.0f, lap = vol_i * lap_self;
 
-		// List entries in the skin beyond h (neighbours.h) get hr = 0, which zeroes every term.
+		// List entries in the skin beyond h (neighbours.h) get hr = 0 (and h^2 - r^2 clamped to 0),
+		// which zeroes every term.
 		if (!mixed_viscosity && symmetric) {
 			// The usual case (one viscosity, symmetric pressure) without the per-pair choices, and
 			// each pair's viscous and pressure terms added as one: a loop without control flow and
@@ -72,6 +143,52 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 			const float *restrict pvx = ps->vx, *restrict pvy = ps->vy, *restrict pvz = ps->vz;
 			const float *restrict pvol = ps->vol, *restrict pterm = ps->p_term;
 			const float spiky_grad = s->kern.spiky_grad;
+			if (colour && !laplacian) {
+				// The same loop with the colour-field gradient: the pass is bound by the scattered
+				// loads of each neighbour (~9 cycles per entry), which a separate normal pass used
+				// to repeat (docs/performance.md). The expressions and order are those of that pass,
+				// so the normals and the results are the same bit for bit.
+				for (uint32_t k = 0; k < count; ++k) {
+					const uint32_t j = list[k];
+					float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
+					float r2 = dx * dx + dy * dy + dz * dz;
+					float r = sqrtf(r2);
+					float hr = h - r > 0.0f ? h - r : 0.0f;
+					float visc = visc_i * pvol[j] * hr;
+					float g = spiky_grad * hr * hr / (r > min_r ? r : min_r);
+					float coef = -(pressure_i * (p_term_i + pterm[j])) * g;
+					ax += visc * (pvx[j] - vxi) + coef * dx;
+					ay += visc * (pvy[j] - vyi) + coef * dy;
+					az += visc * (pvz[j] - vzi) + coef * dz;
+					float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f;
+					float grad = pvol[j] * grad_c * dq * dq; // times (x_i - x_j)
+					nx += grad * dx;
+					ny += grad * dy;
+					nz += grad * dz;
+				}
+			} else if (colour) {
+				// And with the Laplacian of the paper model: a fourth in-order sum costs ~2.5 ms per
+				// step at 100k particles (1 thread), so the default model does without it.
+				for (uint32_t k = 0; k < count; ++k) {
+					const uint32_t j = list[k];
+					float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
+					float r2 = dx * dx + dy * dy + dz * dz;
+					float r = sqrtf(r2);
+					float hr = h - r > 0.0f ? h - r : 0.0f;
+					float visc = visc_i * pvol[j] * hr;
+					float g = spiky_grad * hr * hr / (r > min_r ? r : min_r);
+					float coef = -(pressure_i * (p_term_i + pterm[j])) * g;
+					ax += visc * (pvx[j] - vxi) + coef * dx;
+					ay += visc * (pvy[j] - vyi) + coef * dy;
+					az += visc * (pvz[j] - vzi) + coef * dz;
+					float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f;
+					float grad = pvol[j] * grad_c * dq * dq;
+					nx += grad * dx;
+					ny += grad * dy;
+					nz += grad * dz;
+					lap += pvol[j] * grad_c * dq * (h2_3 - 7.0f * r2);
+				}
+			} else
 			for (uint32_t k = 0; k < count; ++k) {
 				const uint32_t j = list[k];
 				float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
@@ -88,7 +205,8 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		for (uint32_t k = 0; k < count; ++k) {
 			const uint32_t j = list[k];
 			float dx = xi - ps->x[j], dy = yi - ps->y[j], dz = zi - ps->z[j];
-			float r = sqrtf(dx * dx + dy * dy + dz * dz);
+			float r2 = dx * dx + dy * dy + dz * dz;
+			float r = sqrtf(r2);
 			float hr = h - r > 0.0f ? h - r : 0.0f;
 			// Viscosity, eq. 10 divided by rho_i: mu m (v_j - v_i) / (rho_i rho_j) lap W_visc (eq. 16)
 			// with one phase; the pair term is antisymmetric, so momentum is conserved.
@@ -106,12 +224,22 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 			ax += coef * dx;
 			ay += coef * dy;
 			az += coef * dz;
+			if (colour) {
+				float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f;
+				float grad = ps->vol[j] * grad_c * dq * dq;
+				nx += grad * dx;
+				ny += grad * dy;
+				nz += grad * dz;
+				if (laplacian)
+					lap += ps->vol[j] * grad_c * dq * (h2_3 - 7.0f * r2);
+			}
 		}
 
 		const uint32_t images = ps->nbr_images[i];
 		if (images) {
 			// Wall images (walls.h): j reflected across the faces near i, with j's density, the
-			// hydrostatic continuation of j's pressure and velocity -v_j (no-slip).
+			// hydrostatic continuation of j's pressure and velocity -v_j (no-slip). The colour field
+			// counts them too, so a wall is not a surface.
 			float face[3];
 			wall_faces(&s->walls, ps->wall_sides[i], face);
 			for (uint32_t k = count; k < count + images; ++k) {
@@ -122,7 +250,8 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 				float xg[3];
 				wall_reflect(face, code, pj, xg);
 				float dx = xi - xg[0], dy = yi - xg[1], dz = zi - xg[2];
-				float r = sqrtf(dx * dx + dy * dy + dz * dz);
+				float r2 = dx * dx + dy * dy + dz * dz;
+				float r = sqrtf(r2);
 				float hr = h - r > 0.0f ? h - r : 0.0f;
 				float vol_j = ps->vol[j];
 				float visc = visc_i * (mixed_viscosity ? mu_i + ps->mu[j] : 1.0f) * vol_j * hr;
@@ -140,51 +269,74 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 				ax += coef * dx;
 				ay += coef * dy;
 				az += coef * dz;
+				if (colour) {
+					float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f;
+					float grad = vol_j * grad_c * dq * dq;
+					nx += grad * dx;
+					ny += grad * dy;
+					nz += grad * dz;
+					if (laplacian)
+						lap += vol_j * grad_c * dq * (h2_3 - 7.0f * r2);
+				}
 			}
 		}
 
-		if (s->surface_tension > 0.0f && ps->curvature[i] != 0.0f) {
+		if (colour) {
+			float len = sqrtf(nx * nx + ny * ny + nz * nz);
+			float inv = len > 0.0f ? 1.0f / len : 0.0f;
+			ps->normal_x[i] = nx * inv;
+			ps->normal_y[i] = ny * inv;
+			ps->normal_z[i] = nz * inv;
+			ps->normal_len[i] = len;
+			if (laplacian)
+				ps->color_lap[i] = lap; // read by the paper model's curvature only
+			if (len > threshold) {
+				// At the surface: its curvature needs the normals of all its neighbours, so
+				// tension_range adds the tension force and gravity and checks it after this pass.
+				ps->ax[i] = ax;
+				ps->ay[i] = ay;
+				ps->az[i] = az;
+				continue;
+			}
+			ps->curvature[i] = 0.0f; // not at the surface: eq. 12 acts only where |n| is large
+		}
+		finish_particle(w, i, ax, ay, az, limits, res);
+	}
+}
+
+// After forces_range, with every normal of the step known: the curvature and tension force of the
+// surface particles, which forces_range left without gravity and unchecked.
+static void tension_range(void *context, size_t begin, size_t end, int chunk)
+{
+	hsph_world *w = context;
+	particle_store *ps = &w->particles;
+	const sph_settings *s = &w->sph;
+	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
+	chunk_result *res = &w->chunk_results[chunk];
+	const float threshold = s->tension_threshold;
+	const step_limits limits = limits_of(w);
+
+	for (size_t i = begin; i < end; ++i) {
+		if (!(ps->normal_len[i] > threshold))
+			continue; // finished by forces_range
+		float kappa = hsph_tension_curvature(w, nb, i);
+		ps->curvature[i] = kappa;
+		float ax = ps->ax[i], ay = ps->ay[i], az = ps->az[i];
+		if (kappa != 0.0f) {
 			float tension[3];
 			hsph_tension_acceleration(w, i, tension);
 			ax += tension[0];
 			ay += tension[1];
 			az += tension[2];
+			const float m_i = s->phase_mass[ps->phase[i]];
 			block_stats *bs = &w->blocks[i / PARALLEL_BLOCK];
 			bs->tension_force[0] += (double)m_i * tension[0];
 			bs->tension_force[1] += (double)m_i * tension[1];
 			bs->tension_force[2] += (double)m_i * tension[2];
-			bs->tension_measure += (double)vol_i * ps->normal_len[i];
+			bs->tension_measure += (double)ps->vol[i] * ps->normal_len[i];
 			bs->tension_walls |= ps->wall_sides[i] & 7u;
 		}
-
-		ax += s->gravity[0]; // eq. 9 divided by rho_i
-		ay += s->gravity[1];
-		az += s->gravity[2];
-		ps->ax[i] = ax;
-		ps->ay[i] = ay;
-		ps->az[i] = az;
-		// The leap-frog velocity at this time (integrator.c), for the CFL limit and the blow-up check.
-		float vx = vxi, vy = vyi, vz = vzi;
-		if (!(ps->flags[i] & PARTICLE_FRESH)) {
-			vx = ps->vhx[i] + half_prev * ax;
-			vy = ps->vhy[i] + half_prev * ay;
-			vz = ps->vhz[i] + half_prev * az;
-		}
-		float a2 = ax * ax + ay * ay + az * az;
-		float v2 = vx * vx + vy * vy + vz * vz;
-		int bad = !isfinite(a2) || !isfinite(rho_i) || !isfinite(v2) ? BLOW_UP_NONFINITE
-		          : rho_i > BLOW_UP_DENSITY * s->phase_rho0[phase_i]   ? BLOW_UP_DENSITY_HIGH
-		          : v2 > speed_limit2                                   ? BLOW_UP_SPEED
-		                                                                : 0;
-		if (bad) {
-			if (res->bad_index == SIZE_MAX) {
-				res->bad_index = i;
-				res->bad_reason = bad;
-			}
-			continue;
-		}
-		res->a_max2 = a2 > res->a_max2 ? a2 : res->a_max2;
-		res->v_max2 = v2 > res->v_max2 ? v2 : res->v_max2;
+		finish_particle(w, i, ax, ay, az, limits, res);
 	}
 }
 
@@ -194,6 +346,8 @@ hsph_result hsph_force_pass(hsph_world *w, float *a_max, float *v_max)
 	if (hsph_parallel_chunk_count(ps->count, w->workers) != w->nbr_chunks)
 		return hsph_world_fail(w, HSPH_ERROR_STATE, "internal: force pass chunking differs from the list build");
 	hsph_parallel_for(&w->exec, ps->count, forces_range, w);
+	if (w->sph.surface_tension > 0.0f)
+		hsph_parallel_for(&w->exec, ps->count, tension_range, w);
 	float a2 = 0.0f, v2 = 0.0f;
 	for (int c = 0; c < w->nbr_chunks; ++c) {
 		const chunk_result *r = &w->chunk_results[c];

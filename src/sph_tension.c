@@ -5,7 +5,7 @@
 #include "parallel.h"
 #include "walls.h"
 
-// One neighbour of a particle as the colour-field sums see it: the pair vector x_i - x_j (to the
+// One neighbour of a particle as the curvature sum sees it: the pair vector x_i - x_j (to the
 // image of j where the entry is an image), (h^2 - r^2) clamped at the support, and which axes the
 // image reflects.
 typedef struct pair {
@@ -29,111 +29,39 @@ static void pair_at(const particle_store *ps, const float face[3], float xi, flo
 	out->dq = h2 - out->r2 > 0.0f ? h2 - out->r2 : 0.0f; // list entries in the skin give zero
 }
 
-static void normal_range(void *context, size_t begin, size_t end, int chunk)
+float hsph_tension_curvature(const hsph_world *w, const neighbour_buffer *nb, size_t i)
 {
-	hsph_world *w = context;
-	particle_store *ps = &w->particles;
+	const particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
 	const kernel_coeffs *k = &s->kern;
-	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
-	const float h2 = s->h2;
-	// Laplacian of poly6 at r = 0: the particle's own term of eq. 4 (its gradient term is zero).
-	const float lap_self = k->poly6_grad * h2 * 3.0f * h2;
-
-	for (size_t i = begin; i < end; ++i) {
-		const uint32_t *list = nb->data + ps->nbr_offset[i];
-		const uint32_t entries = ps->nbr_count[i] + ps->nbr_images[i];
-		float face[3];
-		wall_faces(&s->walls, ps->wall_sides[i], face);
-		float nx = 0.0f, ny = 0.0f, nz = 0.0f, lap = ps->vol[i] * lap_self;
-		// Fluid entries first, without the image reflection: a loop without control flow that GCC
-		// vectorises (in-order sums). With pair_at for every entry this pass cost twice the density
-		// pass (perf, dam break at 100k particles: 23 % of the step against 11 %).
-		const uint32_t fluid = ps->nbr_count[i];
-		const float xi = ps->x[i], yi = ps->y[i], zi = ps->z[i];
-		const float *restrict px = ps->x, *restrict py = ps->y, *restrict pz = ps->z, *restrict pvol = ps->vol;
-		const float grad_c = k->poly6_grad, h2_3 = 3.0f * h2;
-		for (uint32_t e = 0; e < fluid; ++e) {
-			const uint32_t j = list[e];
-			float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
-			float r2 = dx * dx + dy * dy + dz * dz;
-			float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f; // list entries in the skin give zero
-			float grad = pvol[j] * grad_c * dq * dq;    // m_j / rho_j of eq. 11, times (x_i - x_j)
-			nx += grad * dx;
-			ny += grad * dy;
-			nz += grad * dz;
-			lap += pvol[j] * grad_c * dq * (h2_3 - 7.0f * r2);
-		}
-		for (uint32_t e = fluid; e < entries; ++e) {
-			pair q;
-			pair_at(ps, face, ps->x[i], ps->y[i], ps->z[i], h2, list[e], &q);
-			float volume = ps->vol[q.j];                    // m_j / rho_j of eq. 11
-			float grad = volume * k->poly6_grad * q.dq * q.dq; // times (x_i - x_j)
-			nx += grad * q.dx;
-			ny += grad * q.dy;
-			nz += grad * q.dz;
-			lap += volume * k->poly6_grad * q.dq * (3.0f * h2 - 7.0f * q.r2);
-		}
-		float len = sqrtf(nx * nx + ny * ny + nz * nz);
-		float inv = len > 0.0f ? 1.0f / len : 0.0f;
-		ps->normal_x[i] = nx * inv;
-		ps->normal_y[i] = ny * inv;
-		ps->normal_z[i] = nz * inv;
-		ps->normal_len[i] = len;
-		ps->color_lap[i] = lap;
-	}
-}
-
-static void curvature_range(void *context, size_t begin, size_t end, int chunk)
-{
-	hsph_world *w = context;
-	particle_store *ps = &w->particles;
-	const sph_settings *s = &w->sph;
-	const kernel_coeffs *k = &s->kern;
-	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
 	const float h2 = s->h2, threshold = s->tension_threshold;
-
-	for (size_t i = begin; i < end; ++i) {
-		const float len_i = ps->normal_len[i];
-		if (!(len_i > threshold)) {
-			ps->curvature[i] = 0.0f; // not at the surface: eq. 12 acts only where |n| is large
+	const float len_i = ps->normal_len[i];
+	if (s->tension_model == HSPH_TENSION_PAPER)
+		return -ps->color_lap[i] / len_i; // eq. 12 as printed
+	// Morris 2000: kappa = -div(n / |n|) = -sum_j V_j (nhat_j - nhat_i) . grad W_ij over the
+	// neighbours whose normal is reliable too, divided by their Shepard sum (below 1 at the
+	// surface, where half the neighbourhood is missing).
+	const uint32_t *list = nb->data + ps->nbr_offset[i];
+	const uint32_t entries = ps->nbr_count[i] + ps->nbr_images[i];
+	const float ni[3] = { ps->normal_x[i], ps->normal_y[i], ps->normal_z[i] };
+	float face[3];
+	wall_faces(&s->walls, ps->wall_sides[i], face);
+	float divergence = 0.0f, shepard = ps->vol[i] * k->poly6 * h2 * h2 * h2;
+	for (uint32_t e = 0; e < entries; ++e) {
+		pair q;
+		pair_at(ps, face, ps->x[i], ps->y[i], ps->z[i], h2, list[e], &q);
+		if (!(ps->normal_len[q.j] > threshold))
 			continue;
-		}
-		if (s->tension_model == HSPH_TENSION_PAPER) {
-			ps->curvature[i] = -ps->color_lap[i] / len_i; // eq. 12 as printed
-			continue;
-		}
-		// Morris 2000: kappa = -div(n / |n|) = -sum_j V_j (nhat_j - nhat_i) . grad W_ij over the
-		// neighbours whose normal is reliable too, divided by their Shepard sum (below 1 at the
-		// surface, where half the neighbourhood is missing).
-		const uint32_t *list = nb->data + ps->nbr_offset[i];
-		const uint32_t entries = ps->nbr_count[i] + ps->nbr_images[i];
-		const float ni[3] = { ps->normal_x[i], ps->normal_y[i], ps->normal_z[i] };
-		float face[3];
-		wall_faces(&s->walls, ps->wall_sides[i], face);
-		float divergence = 0.0f, shepard = ps->vol[i] * k->poly6 * h2 * h2 * h2;
-		for (uint32_t e = 0; e < entries; ++e) {
-			pair q;
-			pair_at(ps, face, ps->x[i], ps->y[i], ps->z[i], h2, list[e], &q);
-			if (!(ps->normal_len[q.j] > threshold))
-				continue;
-			// An image's normal is the mirror image of j's: reflected components change sign.
-			float nj[3] = { ps->normal_x[q.j], ps->normal_y[q.j], ps->normal_z[q.j] };
-			for (int a = 0; a < 3; ++a)
-				nj[a] = (q.code >> a & 1u) ? -nj[a] : nj[a];
-			float volume = ps->vol[q.j];
-			float grad = volume * k->poly6_grad * q.dq * q.dq;
-			divergence += grad * ((nj[0] - ni[0]) * q.dx + (nj[1] - ni[1]) * q.dy + (nj[2] - ni[2]) * q.dz);
-			shepard += volume * k->poly6 * q.dq * q.dq * q.dq;
-		}
-		ps->curvature[i] = -divergence / shepard;
+		// An image's normal is the mirror image of j's: reflected components change sign.
+		float nj[3] = { ps->normal_x[q.j], ps->normal_y[q.j], ps->normal_z[q.j] };
+		for (int a = 0; a < 3; ++a)
+			nj[a] = (q.code >> a & 1u) ? -nj[a] : nj[a];
+		float volume = ps->vol[q.j];
+		float grad = volume * k->poly6_grad * q.dq * q.dq;
+		divergence += grad * ((nj[0] - ni[0]) * q.dx + (nj[1] - ni[1]) * q.dy + (nj[2] - ni[2]) * q.dz);
+		shepard += volume * k->poly6 * q.dq * q.dq * q.dq;
 	}
-}
-
-void hsph_tension_passes(hsph_world *w)
-{
-	hsph_parallel_for(&w->exec, w->particles.count, normal_range, w);
-	hsph_parallel_for(&w->exec, w->particles.count, curvature_range, w);
+	return -divergence / shepard;
 }
 
 void hsph_tension_acceleration(const hsph_world *w, size_t i, float accel[3])

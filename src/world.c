@@ -622,9 +622,9 @@ static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int
 	tm->t_grid = now_ms();
 	if (r == HSPH_OK)
 		r = hsph_density_pass(w);
-	if (r == HSPH_OK && w->sph.surface_tension > 0.0f)
-		hsph_tension_passes(w);
 	tm->t_density = now_ms();
+	// With surface tension the force pass also sums the colour-field normals in its neighbour loop
+	// and then runs the curvature of the surface particles (sph_tension.h), so its time includes them.
 	if (r == HSPH_OK)
 		r = hsph_force_pass(w, a_max, v_max);
 	double t_coupling = now_ms();

@@ -266,7 +266,8 @@ START_TEST(test_flat_face_feels_no_force)
 		ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
 		ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
 		ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
-		hsph_tension_passes(w);
+		float a_max, v_max; // the force pass computes the normals and curvatures
+		ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
 		const particle_store *ps = &w->particles;
 		double top = 0.0;
 		int count = 0;

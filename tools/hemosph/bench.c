@@ -726,8 +726,8 @@ int hsph_cli_bench(int argc, char **argv)
 	printf("dam break, dx = 0.01 m, adaptive steps, %" PRIu64 " warm-up steps per measurement%s; every thread\n"
 	       "count of a size times the same steps. ns/p-step: total step time / particle-steps; median: the\n"
 	       "median step; steps/s: steps / total step time; the phase columns are mean ms per step\n"
-	       "(grid = cell sort and neighbour-list build, on the steps that rebuild; density includes the\n"
-	       "colour-field passes of the surface tension when it is on); bytes/p: bytes the library holds\n"
+	       "(grid = cell sort and neighbour-list build, on the steps that rebuild; forces includes the\n"
+	       "colour field and curvature of the surface tension when it is on); bytes/p: bytes the library holds\n"
 	       "after the run per particle (counted through the allocator hook).\n\n",
 	       warmup, repeats > 1 ? ", median of several runs" : "");
 	printf("%9s %7s %7s %6s %9s %7s %9s %6s %8s %9s %9s %9s %9s %7s\n", "particles", "threads", "tension", "steps",
