@@ -25,48 +25,24 @@ void hsph_failure_reset(hsph_failure_info *f)
 	f->node = UINT32_MAX;
 }
 
-// The speed limit of the force pass, and the velocity at this time that it compares with it.
-static float speed_limit2(const hsph_world *w)
-{
-	return BLOW_UP_MACH * BLOW_UP_MACH * w->gradient_scale * w->sph.stiffness;
-}
-
-static void velocity_now(const hsph_world *w, size_t i, float v[3])
-{
-	const particle_store *ps = &w->particles;
-	if (ps->flags[i] & PARTICLE_FRESH) {
-		v[0] = ps->vx[i];
-		v[1] = ps->vy[i];
-		v[2] = ps->vz[i];
-		return;
-	}
-	const float half_prev = 0.5f * (float)w->dt_prev;
-	v[0] = ps->vhx[i] + half_prev * ps->ax[i];
-	v[1] = ps->vhy[i] + half_prev * ps->ay[i];
-	v[2] = ps->vhz[i] + half_prev * ps->az[i];
-}
-
+// The force pass's test (world.h: blow_up_reason), plus a non-finite position.
 static int classify(const hsph_world *w, size_t i, float limit2, float *value)
 {
 	const particle_store *ps = &w->particles;
 	float v[3];
-	velocity_now(w, i, v);
+	leapfrog_velocity_now(ps, i, 0.5f * (float)w->dt_prev, v);
 	float a2 = ps->ax[i] * ps->ax[i] + ps->ay[i] * ps->ay[i] + ps->az[i] * ps->az[i];
 	float v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
 	float rho = ps->rho[i];
-	if (!isfinite(a2) || !isfinite(rho) || !isfinite(v2) || !isfinite(ps->x[i] + ps->y[i] + ps->z[i])) {
-		*value = !isfinite(rho) ? rho : !isfinite(v2) ? v2 : a2;
-		return BLOW_UP_NONFINITE;
-	}
-	if (rho > BLOW_UP_DENSITY * w->sph.phase_rho0[ps->phase[i]]) {
-		*value = rho;
-		return BLOW_UP_DENSITY_HIGH;
-	}
-	if (v2 > limit2) {
-		*value = sqrtf(v2);
-		return BLOW_UP_SPEED;
-	}
-	return 0;
+	int reason = blow_up_reason(a2, rho, w->sph.phase_rho0[ps->phase[i]], v2, limit2);
+	if (reason == 0 && !isfinite(ps->x[i] + ps->y[i] + ps->z[i]))
+		reason = BLOW_UP_NONFINITE;
+	*value = reason == BLOW_UP_DENSITY_HIGH ? rho
+	         : reason == BLOW_UP_SPEED      ? sqrtf(v2)
+	         : !isfinite(rho)               ? rho
+	         : !isfinite(v2)                ? v2
+	                                        : a2;
+	return reason;
 }
 
 static int failure_kind(int reason)
@@ -82,7 +58,7 @@ static void clamp_speed(hsph_world *w, size_t i)
 {
 	particle_store *ps = &w->particles;
 	float v[3];
-	velocity_now(w, i, v);
+	leapfrog_velocity_now(ps, i, 0.5f * (float)w->dt_prev, v);
 	float speed = sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
 	float keep = CLAMP_MACH * sqrtf(w->gradient_scale * w->sph.stiffness);
 	float scale = speed > keep ? keep / speed : 1.0f;
@@ -100,7 +76,7 @@ static void clamp_speed(hsph_world *w, size_t i)
 hsph_result hsph_recover_particles(hsph_world *w, hsph_result result, int attempt, int source)
 {
 	particle_store *ps = &w->particles;
-	const float limit2 = speed_limit2(w);
+	const float limit2 = blow_up_speed_limit2(w);
 	const int recover = w->def.on_instability == HSPH_INSTABILITY_RECOVER;
 	hsph_failure_info *f = &w->failure;
 	hsph_failure_reset(f);

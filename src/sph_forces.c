@@ -30,7 +30,7 @@ static step_limits limits_of(const hsph_world *w)
 	l.half_prev = 0.5f * (float)w->dt_prev;
 	// Weakly compressible SPH needs flow speeds well below the sound speed; a particle faster than
 	// BLOW_UP_MACH times it (with the corrected sound speed sqrt(alpha k)) means the step diverged.
-	l.speed_limit2 = BLOW_UP_MACH * BLOW_UP_MACH * w->gradient_scale * w->sph.stiffness;
+	l.speed_limit2 = blow_up_speed_limit2(w);
 	return l;
 }
 
@@ -51,19 +51,12 @@ static void finish_particle(hsph_world *w, size_t i, float ax, float ay, float a
 	ps->ax[i] = ax;
 	ps->ay[i] = ay;
 	ps->az[i] = az;
-	// The leap-frog velocity at this time (integrator.c), for the CFL limit and the blow-up check.
-	float vx = ps->vx[i], vy = ps->vy[i], vz = ps->vz[i];
-	if (!(ps->flags[i] & PARTICLE_FRESH)) {
-		vx = ps->vhx[i] + half_prev * ax;
-		vy = ps->vhy[i] + half_prev * ay;
-		vz = ps->vhz[i] + half_prev * az;
-	}
+	// The leap-frog velocity at this time, for the CFL limit and the blow-up check.
+	float v[3];
+	leapfrog_velocity_now(ps, i, half_prev, v);
 	float a2 = ax * ax + ay * ay + az * az;
-	float v2 = vx * vx + vy * vy + vz * vz;
-	int bad = !isfinite(a2) || !isfinite(rho_i) || !isfinite(v2) ? BLOW_UP_NONFINITE
-	          : rho_i > BLOW_UP_DENSITY * s->phase_rho0[phase_i]   ? BLOW_UP_DENSITY_HIGH
-	          : v2 > speed_limit2                                   ? BLOW_UP_SPEED
-	                                                                : 0;
+	float v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+	int bad = blow_up_reason(a2, rho_i, s->phase_rho0[phase_i], v2, speed_limit2);
 	if (bad) {
 		// The first of the chunk in particle order, also when the surface particles are finished
 		// after the others (tension_range).

@@ -6,6 +6,8 @@
 
 #include "hemosph/hemosph.h"
 #include "grid.h"
+#include <math.h>
+
 #include "kernels.h"
 #include "parallel.h"
 #include "particles.h"
@@ -141,6 +143,37 @@ struct hsph_world {
 #define BLOW_UP_MACH 1.0f // weakly compressible SPH is only valid well below the sound speed
 #define BLOW_UP_DENSITY 3.0f
 enum { BLOW_UP_NONFINITE = 1, BLOW_UP_DENSITY_HIGH = 2, BLOW_UP_SPEED = 3 };
+
+// The squared speed limit (m^2/s^2): BLOW_UP_MACH times the corrected sound speed sqrt(alpha k).
+static inline float blow_up_speed_limit2(const hsph_world *w)
+{
+	return BLOW_UP_MACH * BLOW_UP_MACH * w->gradient_scale * w->sph.stiffness;
+}
+
+// Which criterion a particle with |a|^2 = a2, density rho (rest density rho0) and |v|^2 = v2 fails,
+// 0 when none: the one test of the force pass and of the recovery.
+static inline int blow_up_reason(float a2, float rho, float rho0, float v2, float speed_limit2)
+{
+	return !isfinite(a2) || !isfinite(rho) || !isfinite(v2) ? BLOW_UP_NONFINITE
+	       : rho > BLOW_UP_DENSITY * rho0                    ? BLOW_UP_DENSITY_HIGH
+	       : v2 > speed_limit2                               ? BLOW_UP_SPEED
+	                                                         : 0;
+}
+
+// The leap-frog velocity v_n of particle i at the start of the step (integrator.c), from its
+// acceleration a_n: a fresh particle's is its given velocity.
+static inline void leapfrog_velocity_now(const particle_store *ps, size_t i, float half_prev, float v[3])
+{
+	if (ps->flags[i] & PARTICLE_FRESH) {
+		v[0] = ps->vx[i];
+		v[1] = ps->vy[i];
+		v[2] = ps->vz[i];
+	} else {
+		v[0] = ps->vhx[i] + half_prev * ps->ax[i];
+		v[1] = ps->vhy[i] + half_prev * ps->ay[i];
+		v[2] = ps->vhz[i] + half_prev * ps->az[i];
+	}
+}
 
 // Record a message for hsph_world_last_error() and return `result`.
 hsph_result hsph_world_fail(hsph_world *w, hsph_result result, const char *fmt, ...)
