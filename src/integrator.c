@@ -26,6 +26,15 @@ static double internal_energy(const sph_settings *s, float rho, float rho0)
 	double u = ((double)rho - rho0) / rho0;
 	if (u <= 0.0 && s->clamp_negative_pressure)
 		return 0.0;
+	if (fabs(u) < 0.03) {
+		// The series of ln(1 + u) - u / (1 + u) = sum_{n >= 2} (-1)^n (n - 1) / n u^n to u^12 (the
+		// next term is below 1e-16 of the sum): the usual density errors of weakly compressible SPH
+		// are a few per cent, and log1p per particle and step was ~7 % of the dam break's step.
+		double sum = 11.0 / 12.0;
+		for (int n = 11; n >= 2; --n)
+			sum = (n % 2 ? -1.0 : 1.0) * (n - 1) / n + u * sum;
+		return s->stiffness * (u * u * sum);
+	}
 	return s->stiffness * (log1p(u) - u / (1.0 + u));
 }
 

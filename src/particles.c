@@ -23,6 +23,7 @@ static const particle_field particle_fields[] = {
 	FIELD(p_term, float, 0), FIELD(wall_delta, float, 0),
 	FIELD(normal_x, float, 0), FIELD(normal_y, float, 0), FIELD(normal_z, float, 0),
 	FIELD(normal_len, float, 0), FIELD(color_lap, float, 0), FIELD(curvature, float, 0),
+	FIELD(pos_vol, float[4], 0), FIELD(vel_pterm, float[4], 0),
 	FIELD(nbr_offset, uint32_t, 0), FIELD(nbr_count, uint32_t, 0), FIELD(nbr_images, uint32_t, 0),
 	FIELD(cell, uint32_t, 0), FIELD(order, uint32_t, 0),
 	FIELD(x_ref, float, 0), FIELD(y_ref, float, 0), FIELD(z_ref, float, 0), FIELD(wall_sides, uint8_t, 0),

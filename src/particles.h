@@ -38,6 +38,10 @@ typedef struct particle_store {
 	float *normal_len;      // |grad c|, 1/m
 	float *color_lap;       // laplacian of the colour field, 1/m^2 (paper model of eq. 12)
 	float *curvature;       // kappa of surface particles, 0 elsewhere, 1/m
+	// Written by the density pass for the force pass's neighbour loop (simd.h): a neighbour's fields
+	// in two 16-byte records instead of eight arrays.
+	float *pos_vol;         // x y z V, 4 floats per particle
+	float *vel_pterm;       // vx vy vz p V^2, 4 floats per particle
 	uint32_t *nbr_offset;   // start of the particle's neighbour list in its chunk's buffer
 	uint32_t *nbr_count;    // fluid neighbours in that list
 	uint32_t *nbr_images;   // wall images following them (walls.h)

@@ -6,6 +6,7 @@
 
 #include "neighbours.h"
 #include "parallel.h"
+#include "simd.h"
 #include "world.h"
 
 // Particles whose Shepard sum sum_j V_j W_ij (1 inside the fluid) is at least this count as interior
@@ -33,6 +34,56 @@ static inline void pair_terms(const kernel_coeffs *k, int poly6, float r2, float
 	*moment -= k->spiky_grad * hr * hr * r; // |dW/dr| r, times V_j later
 }
 
+// The fluid entries of particle i's list: the same terms as pair_terms, summed in lanes (simd.h).
+// `within` counts the entries inside h.
+static inline void fluid_terms(const particle_store *ps, const kernel_coeffs *k, int poly6, size_t i,
+                               const uint32_t *list, uint32_t count, float *sum_w, float *moment, float *within)
+{
+	const f4 xi = f4_set1(ps->x[i]), yi = f4_set1(ps->y[i]), zi = f4_set1(ps->z[i]);
+	const f4 h = f4_set1(k->h), h2 = f4_set1(k->h2), zero = f4_zero(), one = f4_set1(1.0f);
+	const f4 kernel = f4_set1(poly6 ? k->poly6 : k->spiky), grad = f4_set1(k->spiky_grad);
+	f4 acc_w = zero, acc_moment = zero, acc_within = zero;
+	for (uint32_t e = 0; e < count; e += SIMD_LANES) {
+		uint32_t j[SIMD_LANES];
+		const f4 mask = simd_entries(list, e, count, (uint32_t)i, j);
+		f4 dx = f4_sub(xi, f4_gather(ps->x, j)), dy = f4_sub(yi, f4_gather(ps->y, j));
+		f4 dz = f4_sub(zi, f4_gather(ps->z, j));
+		f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
+		f4 r = f4_sqrt(r2);
+		f4 hr = f4_max(f4_sub(h, r), zero);
+		f4 base = poly6 ? f4_max(f4_sub(h2, r2), zero) : hr;
+		f4 w = f4_mul(f4_mul(f4_mul(kernel, base), base), base);
+		f4 m = f4_mul(f4_mul(f4_mul(grad, hr), hr), r);
+		acc_w = f4_add(acc_w, f4_and(w, mask));
+		acc_moment = f4_add(acc_moment, f4_and(m, mask));
+		acc_within = f4_add(acc_within, f4_and(f4_and(f4_less(r2, h2), one), mask));
+	}
+	*sum_w += f4_sum(acc_w);
+	*moment -= f4_sum(acc_moment);
+	*within = f4_sum(acc_within);
+}
+
+// The force pass's packed copy of particle i (particle_store.pos_vol, vel_pterm).
+static inline void pack_particle(particle_store *ps, size_t i)
+{
+	float *pv = ps->pos_vol + 4 * i, *vp = ps->vel_pterm + 4 * i;
+	pv[0] = ps->x[i];
+	pv[1] = ps->y[i];
+	pv[2] = ps->z[i];
+	pv[3] = ps->vol[i];
+	vp[0] = ps->vx[i];
+	vp[1] = ps->vy[i];
+	vp[2] = ps->vz[i];
+	vp[3] = ps->p_term[i];
+}
+
+void hsph_density_pack(hsph_world *w)
+{
+	particle_store *ps = &w->particles;
+	for (size_t i = 0; i < ps->count; ++i)
+		pack_particle(ps, i);
+}
+
 static void density_range(void *context, size_t begin, size_t end, int chunk)
 {
 	hsph_world *w = context;
@@ -41,7 +92,6 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 	const kernel_coeffs *k = &s->kern;
 	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
 	const int poly6 = s->density_kernel == HSPH_DENSITY_POLY6;
-	const float h2 = s->h2;
 
 	for (size_t b = begin / PARALLEL_BLOCK; b * PARALLEL_BLOCK < end; ++b) {
 		w->blocks[b].moment_sum = 0.0;
@@ -52,15 +102,8 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 		const float xi = ps->x[i], yi = ps->y[i], zi = ps->z[i];
 		const uint32_t *list = nb->data + ps->nbr_offset[i];
 		const uint32_t fluid = ps->nbr_count[i], images = ps->nbr_images[i];
-		float sum_w = s->w_self, moment = 0.0f;
-		uint32_t within = 0;
-		for (uint32_t e = 0; e < fluid; ++e) {
-			const uint32_t j = list[e];
-			float dx = xi - ps->x[j], dy = yi - ps->y[j], dz = zi - ps->z[j];
-			float r2 = dx * dx + dy * dy + dz * dz;
-			within += (uint32_t)(r2 < h2);
-			pair_terms(k, poly6, r2, &sum_w, &moment);
-		}
+		float sum_w = s->w_self, moment = 0.0f, within = 0.0f;
+		fluid_terms(ps, k, poly6, i, list, fluid, &sum_w, &moment, &within);
 		if (images) {
 			float face[3];
 			wall_faces(&s->walls, ps->wall_sides[i], face);
@@ -89,8 +132,9 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 		ps->inv_rho[i] = 1.0f / rho;
 		ps->vol[i] = vol;
 		ps->p_term[i] = pressure * vol * vol;
+		pack_particle(ps, i);
 		block_stats *bs = &w->blocks[i / PARALLEL_BLOCK];
-		bs->neighbours += within;
+		bs->neighbours += (uint32_t)within;
 		if (s->volume * sum_w >= INTERIOR_SHEPARD) {
 			bs->moment_sum += s->volume * moment;
 			bs->moment_count++;

@@ -14,6 +14,7 @@
 #include <stdint.h>
 
 #include "parallel.h"
+#include "simd.h"
 #include "sph_tension.h"
 #include "world.h"
 
@@ -70,13 +71,77 @@ static void finish_particle(hsph_world *w, size_t i, float ax, float ay, float a
 	res->v_max2 = v2 > res->v_max2 ? v2 : res->v_max2;
 }
 
+// What the lane loop of one particle needs.
+typedef struct pair_constants {
+	float xi, yi, zi, vxi, vyi, vzi;
+	float h, min_r, visc_i, neg_pressure_i, p_term_i, spiky_grad;
+	float h2, grad_c, h2_3;
+} pair_constants;
+
+// Viscosity and symmetric pressure of the fluid entries of one list (one viscosity), and with
+// `colour` the colour-field gradient, with `laplacian` its Laplacian (the paper model of eq. 12):
+// sums[0..2] the acceleration, [3..5] n, [6] the Laplacian. Entry k goes into lane k % 4 (simd.h);
+// the neighbour's x y z V and vx vy vz pV^2 come from the density pass's packed records. Entries in
+// the skin beyond h get hr = 0 and h^2 - r^2 clamped to 0, which zeroes every term.
+static inline void fluid_pair_sums(const particle_store *ps, const pair_constants *c, uint32_t self,
+                                   const uint32_t *list, uint32_t count, int colour, int laplacian, float sums[7])
+{
+	const f4 xi = f4_set1(c->xi), yi = f4_set1(c->yi), zi = f4_set1(c->zi);
+	const f4 vxi = f4_set1(c->vxi), vyi = f4_set1(c->vyi), vzi = f4_set1(c->vzi);
+	const f4 h = f4_set1(c->h), min_r = f4_set1(c->min_r), visc_i = f4_set1(c->visc_i);
+	const f4 neg_pressure_i = f4_set1(c->neg_pressure_i), p_term_i = f4_set1(c->p_term_i);
+	const f4 spiky_grad = f4_set1(c->spiky_grad), h2 = f4_set1(c->h2), grad_c = f4_set1(c->grad_c);
+	const f4 h2_3 = f4_set1(c->h2_3), seven = f4_set1(7.0f), zero = f4_zero();
+	f4 ax = zero, ay = zero, az = zero, nx = zero, ny = zero, nz = zero, lap = zero;
+	for (uint32_t k = 0; k < count; k += SIMD_LANES) {
+		uint32_t j[SIMD_LANES];
+		const f4 mask = simd_entries(list, k, count, self, j);
+		f4 xj, yj, zj, vol_j, vxj, vyj, vzj, p_term_j;
+		f4_gather4(ps->pos_vol, j, &xj, &yj, &zj, &vol_j);
+		f4_gather4(ps->vel_pterm, j, &vxj, &vyj, &vzj, &p_term_j);
+		f4 dx = f4_sub(xi, xj), dy = f4_sub(yi, yj), dz = f4_sub(zi, zj);
+		f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
+		f4 r = f4_sqrt(r2);
+		f4 hr = f4_max(f4_sub(h, r), zero);
+		// Viscosity, eq. 10 divided by rho_i: mu V_i V_j (v_j - v_i) lap W_visc / m_i (eq. 16).
+		f4 visc = f4_mul(f4_mul(visc_i, vol_j), hr);
+		// grad W_ij = g (x_i - x_j) with the spiky dW/dr (eq. 14); for coincident particles the
+		// direction is undefined and |x_i - x_j| < min_r keeps the term harmless.
+		f4 g = f4_div(f4_mul(f4_mul(spiky_grad, hr), hr), f4_max(r, min_r));
+		f4 coef = f4_mul(f4_mul(neg_pressure_i, f4_add(p_term_i, p_term_j)), g);
+		ax = f4_add(ax, f4_and(f4_add(f4_mul(visc, f4_sub(vxj, vxi)), f4_mul(coef, dx)), mask));
+		ay = f4_add(ay, f4_and(f4_add(f4_mul(visc, f4_sub(vyj, vyi)), f4_mul(coef, dy)), mask));
+		az = f4_add(az, f4_and(f4_add(f4_mul(visc, f4_sub(vzj, vzi)), f4_mul(coef, dz)), mask));
+		if (colour) {
+			f4 dq = f4_max(f4_sub(h2, r2), zero);
+			f4 grad = f4_and(f4_mul(f4_mul(f4_mul(vol_j, grad_c), dq), dq), mask); // times x_i - x_j
+			nx = f4_add(nx, f4_mul(grad, dx));
+			ny = f4_add(ny, f4_mul(grad, dy));
+			nz = f4_add(nz, f4_mul(grad, dz));
+			if (laplacian) {
+				f4 term = f4_mul(f4_mul(f4_mul(vol_j, grad_c), dq), f4_sub(h2_3, f4_mul(seven, r2)));
+				lap = f4_add(lap, f4_and(term, mask));
+			}
+		}
+	}
+	sums[0] = f4_sum(ax);
+	sums[1] = f4_sum(ay);
+	sums[2] = f4_sum(az);
+	sums[3] = f4_sum(nx);
+	sums[4] = f4_sum(ny);
+	sums[5] = f4_sum(nz);
+	sums[6] = f4_sum(lap);
+}
+
 static void forces_range(void *context, size_t begin, size_t end, int chunk)
 {
 	hsph_world *w = context;
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
 	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
-	chunk_result *res = &w->chunk_results[chunk];
+	// The chunk's maxima are kept here and stored once at the end: the chunks' results share cache
+	// lines, and a store per particle into them made 2 threads each ~1.5x slower per particle.
+	chunk_result local, *res = &local;
 	const float mu = s->viscosity;
 	const int mixed_viscosity = !s->uniform_viscosity;
 	const int symmetric = s->pressure_form == HSPH_PRESSURE_SYMMETRIC;
@@ -124,76 +189,24 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		// List entries in the skin beyond h (neighbours.h) get hr = 0 (and h^2 - r^2 clamped to 0),
 		// which zeroes every term.
 		if (!mixed_viscosity && symmetric) {
-			// The usual case (one viscosity, symmetric pressure) without the per-pair choices, and
-			// each pair's viscous and pressure terms added as one: a loop without control flow and
-			// one update per sum, which GCC vectorises with SSE2 (gathers emulated, the sums kept in
-			// order, so the bits do not depend on the vector width). Measured on the dam break at
-			// 100k particles, 1 thread: the pass went from ~29 to ~20 ms. Packing x y z V and
-			// vx vy vz pV^2 into two float4 arrays so that a neighbour costs two cache lines was
-			// tried and was no faster (slower at 1M particles: 250-280 -> 320 ms, the packing pass
-			// included).
-			const float *restrict px = ps->x, *restrict py = ps->y, *restrict pz = ps->z;
-			const float *restrict pvx = ps->vx, *restrict pvy = ps->vy, *restrict pvz = ps->vz;
-			const float *restrict pvol = ps->vol, *restrict pterm = ps->p_term;
-			const float spiky_grad = s->kern.spiky_grad;
-			if (colour && !laplacian) {
-				// The same loop with the colour-field gradient: the pass is bound by the scattered
-				// loads of each neighbour (~9 cycles per entry), which a separate normal pass used
-				// to repeat (docs/performance.md). The expressions and order are those of that pass,
-				// so the normals and the results are the same bit for bit.
-				for (uint32_t k = 0; k < count; ++k) {
-					const uint32_t j = list[k];
-					float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
-					float r2 = dx * dx + dy * dy + dz * dz;
-					float r = sqrtf(r2);
-					float hr = h - r > 0.0f ? h - r : 0.0f;
-					float visc = visc_i * pvol[j] * hr;
-					float g = spiky_grad * hr * hr / (r > min_r ? r : min_r);
-					float coef = -(pressure_i * (p_term_i + pterm[j])) * g;
-					ax += visc * (pvx[j] - vxi) + coef * dx;
-					ay += visc * (pvy[j] - vyi) + coef * dy;
-					az += visc * (pvz[j] - vzi) + coef * dz;
-					float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f;
-					float grad = pvol[j] * grad_c * dq * dq; // times (x_i - x_j)
-					nx += grad * dx;
-					ny += grad * dy;
-					nz += grad * dz;
-				}
-			} else if (colour) {
-				// And with the Laplacian of the paper model: a fourth in-order sum costs ~2.5 ms per
-				// step at 100k particles (1 thread), so the default model does without it.
-				for (uint32_t k = 0; k < count; ++k) {
-					const uint32_t j = list[k];
-					float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
-					float r2 = dx * dx + dy * dy + dz * dz;
-					float r = sqrtf(r2);
-					float hr = h - r > 0.0f ? h - r : 0.0f;
-					float visc = visc_i * pvol[j] * hr;
-					float g = spiky_grad * hr * hr / (r > min_r ? r : min_r);
-					float coef = -(pressure_i * (p_term_i + pterm[j])) * g;
-					ax += visc * (pvx[j] - vxi) + coef * dx;
-					ay += visc * (pvy[j] - vyi) + coef * dy;
-					az += visc * (pvz[j] - vzi) + coef * dz;
-					float dq = h2 - r2 > 0.0f ? h2 - r2 : 0.0f;
-					float grad = pvol[j] * grad_c * dq * dq;
-					nx += grad * dx;
-					ny += grad * dy;
-					nz += grad * dz;
-					lap += pvol[j] * grad_c * dq * (h2_3 - 7.0f * r2);
-				}
-			} else
-			for (uint32_t k = 0; k < count; ++k) {
-				const uint32_t j = list[k];
-				float dx = xi - px[j], dy = yi - py[j], dz = zi - pz[j];
-				float r = sqrtf(dx * dx + dy * dy + dz * dz);
-				float hr = h - r > 0.0f ? h - r : 0.0f;
-				float visc = visc_i * pvol[j] * hr;
-				float g = spiky_grad * hr * hr / (r > min_r ? r : min_r);
-				float coef = -(pressure_i * (p_term_i + pterm[j])) * g;
-				ax += visc * (pvx[j] - vxi) + coef * dx;
-				ay += visc * (pvy[j] - vyi) + coef * dy;
-				az += visc * (pvz[j] - vzi) + coef * dz;
-			}
+			// The usual case (one viscosity, symmetric pressure): the pair terms in lanes (simd.h),
+			// specialised for the three surface-tension settings.
+			const pair_constants pc = { xi, yi, zi, vxi, vyi, vzi, h, min_r, visc_i, -pressure_i, p_term_i,
+			                            s->kern.spiky_grad, h2, grad_c, h2_3 };
+			float sums[7];
+			if (!colour)
+				fluid_pair_sums(ps, &pc, (uint32_t)i, list, count, 0, 0, sums);
+			else if (!laplacian)
+				fluid_pair_sums(ps, &pc, (uint32_t)i, list, count, 1, 0, sums);
+			else
+				fluid_pair_sums(ps, &pc, (uint32_t)i, list, count, 1, 1, sums);
+			ax = sums[0];
+			ay = sums[1];
+			az = sums[2];
+			nx = sums[3];
+			ny = sums[4];
+			nz = sums[5];
+			lap += sums[6];
 		} else
 		for (uint32_t k = 0; k < count; ++k) {
 			const uint32_t j = list[k];
@@ -295,6 +308,7 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		}
 		finish_particle(w, i, ax, ay, az, limits, res);
 	}
+	w->chunk_results[chunk] = local;
 }
 
 // After forces_range, with every normal of the step known: the curvature and tension force of the
@@ -305,7 +319,7 @@ static void tension_range(void *context, size_t begin, size_t end, int chunk)
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
 	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
-	chunk_result *res = &w->chunk_results[chunk];
+	chunk_result local = w->chunk_results[chunk], *res = &local; // see forces_range
 	const float threshold = s->tension_threshold;
 	const step_limits limits = limits_of(w);
 
@@ -331,6 +345,7 @@ static void tension_range(void *context, size_t begin, size_t end, int chunk)
 		}
 		finish_particle(w, i, ax, ay, az, limits, res);
 	}
+	w->chunk_results[chunk] = local;
 }
 
 hsph_result hsph_force_pass(hsph_world *w, float *a_max, float *v_max)

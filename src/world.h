@@ -204,6 +204,10 @@ int hsph_lattice_neighbours(float h, float dx);
 // The passes of one step, in order (sph_density.c, sph_forces.c, integrator.c).
 // Each returns HSPH_OK or an error recorded with hsph_world_fail.
 hsph_result hsph_density_pass(hsph_world *w);
+// The density pass also writes the packed copies of x y z V and vx vy vz pV^2 that the force pass
+// reads (particle_store.pos_vol, vel_pterm); whoever changes those fields in between (a test) packs
+// them again with this.
+void hsph_density_pack(hsph_world *w);
 hsph_result hsph_force_pass(hsph_world *w, float *a_max, float *v_max);
 void hsph_integrate_pass(hsph_world *w, double dt);
 

@@ -134,6 +134,7 @@ static double lattice_gradient_ratio(int pressure_form, int corrected)
 			centre = i;
 	}
 	ck_assert(fabsf(ps->x[centre] - 0.455f) < 1e-4f);
+	hsph_density_pack(w);
 	float a_max, v_max;
 	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
 	double exact = -G / w->sph.rho0;
