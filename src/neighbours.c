@@ -6,6 +6,7 @@
 #include <stdlib.h>
 
 #include "parallel.h"
+#include "simd.h"
 
 static int buffer_reserve(neighbour_buffer *nb, size_t needed)
 {
@@ -22,14 +23,13 @@ static int buffer_reserve(neighbour_buffer *nb, size_t needed)
 	return 0;
 }
 
-// Candidates per tile of the distance loop: small enough for the stack, long enough to vectorise.
-#define GATHER_TILE 64
-
 // Append the particles within `reach` of the point q (the particle itself for code 0, else its
 // reflection across the faces in `code`) to the list, images tagged with their code.
-// Two loops per tile of candidates: squared distances of contiguous particles (vectorised), then a
-// branch-free compaction that writes every candidate and advances only for those in reach -- about
-// 5 in 6 candidates of the 27 cells are rejected, so a branch would mispredict often.
+// The candidates of a row of cells are contiguous: their squared distances four at a time (simd.h),
+// then a branch-free append that writes every candidate and advances only for those in reach --
+// about 5 in 6 candidates are rejected, so a branch would mispredict often. The rows are short (a
+// few particles each), which is why this is not left to the compiler's vectoriser: a tile of
+// distances stored and read back cost ~4 ns per candidate.
 static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigned code, size_t self, float reach,
                   uint32_t *count)
 {
@@ -39,28 +39,33 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 	size_t upper = 0;
 	for (int r = 0; r < nranges; ++r)
 		upper += ranges[r].end - ranges[r].begin;
-	if (buffer_reserve(nb, nb->size + *count + upper + 1) != 0)
+	if (buffer_reserve(nb, nb->size + *count + upper + SIMD_LANES) != 0)
 		return -1;
 	uint32_t *list = nb->data + nb->size;
 	const uint32_t tag = (uint32_t)code << WALL_IMAGE_SHIFT;
+	// A particle is not its own neighbour, but it does see its own image.
+	const uint32_t skip = code == 0 ? (uint32_t)self : UINT32_MAX;
 	const float qx = q[0], qy = q[1], qz = q[2], reach2 = reach * reach;
-	float r2[GATHER_TILE];
+	const f4 qx4 = f4_set1(qx), qy4 = f4_set1(qy), qz4 = f4_set1(qz), reach2_4 = f4_set1(reach2);
+	const float *px = ps->x, *py = ps->y, *pz = ps->z;
 	uint32_t n = *count;
 	for (int r = 0; r < nranges; ++r) {
-		for (uint32_t b = ranges[r].begin; b < ranges[r].end; b += GATHER_TILE) {
-			uint32_t len = ranges[r].end - b < GATHER_TILE ? ranges[r].end - b : GATHER_TILE;
-			const float *restrict px = ps->x + b, *restrict py = ps->y + b, *restrict pz = ps->z + b;
-			for (uint32_t k = 0; k < len; ++k) {
-				float dx = qx - px[k], dy = qy - py[k], dz = qz - pz[k];
-				r2[k] = dx * dx + dy * dy + dz * dz;
+		const uint32_t e = ranges[r].end;
+		uint32_t k = ranges[r].begin;
+		for (; k + SIMD_LANES <= e; k += SIMD_LANES) {
+			f4 dx = f4_sub(qx4, f4_load(px + k)), dy = f4_sub(qy4, f4_load(py + k)), dz = f4_sub(qz4, f4_load(pz + k));
+			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
+			unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4));
+			for (uint32_t l = 0; l < SIMD_LANES; ++l) {
+				list[n] = (k + l) | tag;
+				n += ((in_reach >> l) & 1u) & (uint32_t)(k + l != skip);
 			}
-			// A particle is not its own neighbour, but it does see its own image.
-			if (code == 0 && self >= b && self < b + len)
-				r2[self - b] = INFINITY;
-			for (uint32_t k = 0; k < len; ++k) {
-				list[n] = (b + k) | tag;
-				n += (uint32_t)(r2[k] < reach2);
-			}
+		}
+		for (; k < e; ++k) {
+			float dx = qx - px[k], dy = qy - py[k], dz = qz - pz[k];
+			float r2 = dx * dx + dy * dy + dz * dz;
+			list[n] = k | tag;
+			n += (uint32_t)(r2 < reach2) & (uint32_t)(k != skip);
 		}
 	}
 	*count = n;

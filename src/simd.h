@@ -37,6 +37,9 @@ static inline f4 f4_max(f4 a, f4 b) { return _mm_max_ps(a, b); }
 static inline f4 f4_less(f4 a, f4 b) { return _mm_cmplt_ps(a, b); }
 static inline f4 f4_and(f4 a, f4 mask) { return _mm_and_ps(a, mask); }
 static inline void f4_store(float out[4], f4 a) { _mm_storeu_ps(out, a); }
+static inline f4 f4_load(const float *a) { return _mm_loadu_ps(a); }
+// Bit l set where lane l of the mask is set.
+static inline int f4_movemask(f4 mask) { return _mm_movemask_ps(mask); }
 static inline f4 f4_gather(const float *base, const uint32_t j[4])
 {
 	return _mm_setr_ps(base[j[0]], base[j[1]], base[j[2]], base[j[3]]);
@@ -88,6 +91,14 @@ static inline float f4_float(uint32_t u)
 static inline f4 f4_less(f4 a, f4 b) { F4_MAP(f4_float(a.v[l] < b.v[l] ? 0xffffffffu : 0u)); }
 static inline f4 f4_and(f4 a, f4 mask) { F4_MAP(f4_float(f4_bits(a.v[l]) & f4_bits(mask.v[l]))); }
 static inline void f4_store(float out[4], f4 a) { memcpy(out, a.v, sizeof a.v); }
+static inline f4 f4_load(const float *a) { F4_MAP(a[l]); }
+static inline int f4_movemask(f4 mask)
+{
+	int bits = 0;
+	for (int l = 0; l < 4; ++l)
+		bits |= (int)(f4_bits(mask.v[l]) >> 31) << l;
+	return bits;
+}
 static inline f4 f4_gather(const float *base, const uint32_t j[4]) { F4_MAP(base[j[l]]); }
 static inline void f4_gather4(const float *base, const uint32_t j[4], f4 *c0, f4 *c1, f4 *c2, f4 *c3)
 {
