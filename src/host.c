@@ -96,6 +96,7 @@ typedef struct contact_buffer {
 	tool_contact *items;
 	size_t count, capacity;
 	int failed;
+	char pad[PARALLEL_CACHE_LINE]; // a chunk's count changes per contact (parallel.h)
 } contact_buffer;
 
 typedef struct host_state {

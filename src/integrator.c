@@ -30,10 +30,13 @@ static double internal_energy(const sph_settings *s, float rho, float rho0)
 		// The series of ln(1 + u) - u / (1 + u) = sum_{n >= 2} (-1)^n (n - 1) / n u^n to u^12 (the
 		// next term is below 1e-16 of the sum): the usual density errors of weakly compressible SPH
 		// are a few per cent, and log1p per particle and step was ~7 % of the dam break's step.
-		double sum = 11.0 / 12.0;
-		for (int n = 11; n >= 2; --n)
-			sum = (n % 2 ? -1.0 : 1.0) * (n - 1) / n + u * sum;
-		return s->stiffness * (u * u * sum);
+		// Estrin's scheme: a chain of ~6 dependent operations instead of Horner's 20.
+		double u2 = u * u, u4 = u2 * u2, u8 = u4 * u4;
+		double p01 = 1.0 / 2.0 - 2.0 / 3.0 * u, p23 = 3.0 / 4.0 - 4.0 / 5.0 * u;
+		double p45 = 5.0 / 6.0 - 6.0 / 7.0 * u, p67 = 7.0 / 8.0 - 8.0 / 9.0 * u;
+		double p89 = 9.0 / 10.0 - 10.0 / 11.0 * u;
+		double sum = (p01 + p23 * u2) + (p45 + p67 * u2) * u4 + (p89 + 11.0 / 12.0 * u2) * u8;
+		return s->stiffness * (u2 * sum);
 	}
 	return s->stiffness * (log1p(u) - u / (1.0 + u));
 }
@@ -73,6 +76,17 @@ static void integrate_range(void *context, size_t begin, size_t end, int chunk)
 
 	const float *corr = w->tension_correction;
 	const int tension_fix = corr[0] != 0.0f || corr[1] != 0.0f || corr[2] != 0.0f;
+	// The arrays in locals: the store to flags (a char type may alias anything) otherwise makes the
+	// compiler reload every pointer of the store for each particle.
+	float *restrict px = ps->x, *restrict py = ps->y, *restrict pz = ps->z;
+	float *restrict pvx = ps->vx, *restrict pvy = ps->vy, *restrict pvz = ps->vz;
+	float *restrict pvhx = ps->vhx, *restrict pvhy = ps->vhy, *restrict pvhz = ps->vhz;
+	float *restrict pax = ps->ax, *restrict pay = ps->ay, *restrict paz = ps->az;
+	const float *restrict prho = ps->rho, *restrict pinv_rho = ps->inv_rho;
+	const float *restrict pcurvature = ps->curvature, *restrict pnormal_len = ps->normal_len;
+	const float *restrict px_ref = ps->x_ref, *restrict py_ref = ps->y_ref, *restrict pz_ref = ps->z_ref;
+	uint8_t *restrict pflags = ps->flags;
+	const uint8_t *restrict pphase = ps->phase;
 	for (size_t b0 = begin; b0 < end; b0 += PARALLEL_BLOCK) {
 		size_t b1 = b0 + PARALLEL_BLOCK < end ? b0 + PARALLEL_BLOCK : end;
 		block_stats st = w->blocks[b0 / PARALLEL_BLOCK]; // keeps the density pass's fields
@@ -82,63 +96,63 @@ static void integrate_range(void *context, size_t begin, size_t end, int chunk)
 		st.wall_clamps = 0;
 		st.displacement2 = 0.0f;
 		for (size_t i = b0; i < b1; ++i) {
-			if (tension_fix && ps->curvature[i] != 0.0f) {
+			if (tension_fix && pcurvature[i] != 0.0f) {
 				// Net surface-tension residual, removed as a uniform traction (sph_tension.h):
 				// V_i |n_i| / m = |n_i| / rho_i.
-				float share = ps->normal_len[i] * ps->inv_rho[i];
-				ps->ax[i] += share * corr[0];
-				ps->ay[i] += share * corr[1];
-				ps->az[i] += share * corr[2];
+				float share = pnormal_len[i] * pinv_rho[i];
+				pax[i] += share * corr[0];
+				pay[i] += share * corr[1];
+				paz[i] += share * corr[2];
 			}
 			float vx, vy, vz;
-			if (ps->flags[i] & PARTICLE_FRESH) {
-				vx = ps->vx[i];
-				vy = ps->vy[i];
-				vz = ps->vz[i];
+			if (pflags[i] & PARTICLE_FRESH) {
+				vx = pvx[i];
+				vy = pvy[i];
+				vz = pvz[i];
 			} else {
-				vx = ps->vhx[i] + half_prev * ps->ax[i];
-				vy = ps->vhy[i] + half_prev * ps->ay[i];
-				vz = ps->vhz[i] + half_prev * ps->az[i];
+				vx = pvhx[i] + half_prev * pax[i];
+				vy = pvhy[i] + half_prev * pay[i];
+				vz = pvhz[i] + half_prev * paz[i];
 			}
 			// Statistics of the state at t_n: exact leap-frog velocity, positions, densities.
 			float v2 = vx * vx + vy * vy + vz * vz;
-			float rho = ps->rho[i];
-			const unsigned phase = ps->phase[i];
+			float rho = prho[i];
+			const unsigned phase = pphase[i];
 			const double m = s->phase_mass[phase];
 			st.mass += m;
 			st.e_kin += 0.5 * m * v2;
-			st.e_pot -= m * ((double)s->gravity[0] * (ps->x[i] - lo[0]) + (double)s->gravity[1] * (ps->y[i] - lo[1]) +
-			                 (double)s->gravity[2] * (ps->z[i] - lo[2]));
+			st.e_pot -= m * ((double)s->gravity[0] * (px[i] - lo[0]) + (double)s->gravity[1] * (py[i] - lo[1]) +
+			                 (double)s->gravity[2] * (pz[i] - lo[2]));
 			st.e_int += m * internal_energy(s, rho, s->phase_rho0[phase]);
 			st.rho_sum += rho;
 			st.rho_min = rho < st.rho_min ? rho : st.rho_min;
 			st.rho_max = rho > st.rho_max ? rho : st.rho_max;
 			st.v_max2 = v2 > st.v_max2 ? v2 : st.v_max2;
 
-			float vhx = vx + half_dt * ps->ax[i];
-			float vhy = vy + half_dt * ps->ay[i];
-			float vhz = vz + half_dt * ps->az[i];
-			float x = ps->x[i] + dt * vhx, y = ps->y[i] + dt * vhy, z = ps->z[i] + dt * vhz;
-			vx = vhx + half_dt * ps->ax[i];
-			vy = vhy + half_dt * ps->ay[i];
-			vz = vhz + half_dt * ps->az[i];
+			float vhx = vx + half_dt * pax[i];
+			float vhy = vy + half_dt * pay[i];
+			float vhz = vz + half_dt * paz[i];
+			float x = px[i] + dt * vhx, y = py[i] + dt * vhy, z = pz[i] + dt * vhz;
+			vx = vhx + half_dt * pax[i];
+			vy = vhy + half_dt * pay[i];
+			vz = vhz + half_dt * paz[i];
 			int clamped = clamp_axis(&x, &vhx, &vx, lo[0], hi[0]);
 			clamped |= clamp_axis(&y, &vhy, &vy, lo[1], hi[1]);
 			clamped |= clamp_axis(&z, &vhz, &vz, lo[2], hi[2]);
 			st.wall_clamps += (uint32_t)clamped;
-			float ex = x - ps->x_ref[i], ey = y - ps->y_ref[i], ez = z - ps->z_ref[i];
+			float ex = x - px_ref[i], ey = y - py_ref[i], ez = z - pz_ref[i];
 			float d2 = ex * ex + ey * ey + ez * ez;
 			st.displacement2 = d2 > st.displacement2 ? d2 : st.displacement2;
-			ps->x[i] = x;
-			ps->y[i] = y;
-			ps->z[i] = z;
-			ps->vhx[i] = vhx;
-			ps->vhy[i] = vhy;
-			ps->vhz[i] = vhz;
-			ps->vx[i] = vx;
-			ps->vy[i] = vy;
-			ps->vz[i] = vz;
-			ps->flags[i] &= (uint8_t)~PARTICLE_FRESH;
+			px[i] = x;
+			py[i] = y;
+			pz[i] = z;
+			pvhx[i] = vhx;
+			pvhy[i] = vhy;
+			pvhz[i] = vhz;
+			pvx[i] = vx;
+			pvy[i] = vy;
+			pvz[i] = vz;
+			pflags[i] &= (uint8_t)~PARTICLE_FRESH;
 		}
 		w->blocks[b0 / PARALLEL_BLOCK] = st;
 	}

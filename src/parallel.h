@@ -12,6 +12,11 @@
 
 #define PARALLEL_BLOCK 256
 
+// Per-chunk state that a chunk updates item by item (maxima, counts) ends with this much padding, so
+// that the hot fields of two chunks never share a cache line: one shared line made each of 2 threads
+// ~1.5x slower per particle in the force pass (docs/performance.md).
+#define PARALLEL_CACHE_LINE 64
+
 typedef void parallel_range_fn(void *context, size_t begin, size_t end, int chunk);
 
 // Who runs the chunks: OpenMP threads (enqueue NULL) or the host's task system (host.h). `workers`

@@ -63,6 +63,7 @@ typedef struct chunk_result {
 	float v_max2;           // largest |v_n|^2 (the leap-frog velocity at this time)
 	size_t bad_index;       // first particle that blew up, or SIZE_MAX
 	int bad_reason;         // why (sph_forces.c)
+	char pad[PARALLEL_CACHE_LINE];
 } chunk_result;
 
 // Per-block sums of the integrator, combined in block order (deterministic for any thread count).
