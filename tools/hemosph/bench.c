@@ -191,7 +191,9 @@ static int measure(uint64_t size, unsigned threads, int tension, uint64_t warmup
 		if (per_step <= 0.0 && step_once(w, &st) == 0)
 			per_step = st.wall_ms;
 		double target = per_step > 0.0 ? 2000.0 / per_step : 1000.0;
-		steps = target < 10.0 ? 10 : target > 1e6 ? 1000000 : (uint64_t)target;
+		// At least 30 steps: the lists are rebuilt every few steps, and a shorter window at the
+		// largest sizes could hold no rebuild at all and look cheaper than it is.
+		steps = target < 30.0 ? 30 : target > 1e6 ? 1000000 : (uint64_t)target;
 		*steps_io = steps;
 	}
 	double *ns = malloc(steps * sizeof *ns);
