@@ -139,8 +139,9 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
 	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
-	// The chunk's maxima are kept here and stored once at the end: the chunks' results share cache
-	// lines, and a store per particle into them made 2 threads each ~1.5x slower per particle.
+	// The chunk's maxima are kept here and stored once at the end. Stored per particle into
+	// w->chunk_results, whose entries then shared a cache line, they made each of 2 threads ~1.5x
+	// slower per particle (the entries are padded now, parallel.h, but a local also stays in registers).
 	chunk_result local, *res = &local;
 	const float mu = s->viscosity;
 	const int mixed_viscosity = !s->uniform_viscosity;

@@ -3,6 +3,7 @@
 #include <math.h>
 
 #include "parallel.h"
+#include "simd.h"
 #include "walls.h"
 
 // One neighbour of a particle as the curvature sum sees it: the pair vector x_i - x_j (to the
@@ -47,7 +48,37 @@ float hsph_tension_curvature(const hsph_world *w, const neighbour_buffer *nb, si
 	float face[3];
 	wall_faces(&s->walls, ps->wall_sides[i], face);
 	float divergence = 0.0f, shepard = ps->vol[i] * k->poly6 * h2 * h2 * h2;
-	for (uint32_t e = 0; e < entries; ++e) {
+	// The fluid entries in lanes (simd.h), reading x y z V from the density pass's packed records;
+	// then the images in list order.
+	const uint32_t fluid = ps->nbr_count[i];
+	{
+		const f4 xi = f4_set1(ps->x[i]), yi = f4_set1(ps->y[i]), zi = f4_set1(ps->z[i]);
+		const f4 nix = f4_set1(ni[0]), niy = f4_set1(ni[1]), niz = f4_set1(ni[2]);
+		const f4 h2_4 = f4_set1(h2), grad_c = f4_set1(k->poly6_grad), poly6 = f4_set1(k->poly6);
+		const f4 reliable = f4_set1(threshold), zero = f4_zero();
+		f4 div4 = zero, shepard4 = zero;
+		for (uint32_t e = 0; e < fluid; e += SIMD_LANES) {
+			uint32_t j[SIMD_LANES];
+			f4 mask = simd_entries(list, e, fluid, (uint32_t)i, j);
+			f4 xj, yj, zj, vol_j;
+			f4_gather4(ps->pos_vol, j, &xj, &yj, &zj, &vol_j);
+			f4 len_j = f4_gather(ps->normal_len, j);
+			mask = f4_and(mask, f4_less(reliable, len_j)); // only neighbours with a reliable normal
+			f4 dx = f4_sub(xi, xj), dy = f4_sub(yi, yj), dz = f4_sub(zi, zj);
+			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
+			f4 dq = f4_max(f4_sub(h2_4, r2), zero); // list entries in the skin give zero
+			f4 grad = f4_mul(f4_mul(f4_mul(vol_j, grad_c), dq), dq);
+			f4 dot = f4_add(f4_add(f4_mul(f4_sub(f4_gather(ps->normal_x, j), nix), dx),
+			                       f4_mul(f4_sub(f4_gather(ps->normal_y, j), niy), dy)),
+			                f4_mul(f4_sub(f4_gather(ps->normal_z, j), niz), dz));
+			div4 = f4_add(div4, f4_and(f4_mul(grad, dot), mask));
+			f4 kernel = f4_mul(f4_mul(f4_mul(f4_mul(vol_j, poly6), dq), dq), dq);
+			shepard4 = f4_add(shepard4, f4_and(kernel, mask));
+		}
+		divergence += f4_sum(div4);
+		shepard += f4_sum(shepard4);
+	}
+	for (uint32_t e = fluid; e < entries; ++e) {
 		pair q;
 		pair_at(ps, face, ps->x[i], ps->y[i], ps->z[i], h2, list[e], &q);
 		if (!(ps->normal_len[q.j] > threshold))

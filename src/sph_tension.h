@@ -21,7 +21,8 @@
 #include "world.h"
 
 // Curvature kappa of a surface particle i (normal_len[i] above tension_threshold) from the normals and
-// colour Laplacians of this step; nb is the neighbour buffer of i's chunk.
+// colour Laplacians of this step; nb is the neighbour buffer of i's chunk. Reads the neighbours'
+// x y z V from the density pass's packed records (particle_store.pos_vol).
 float hsph_tension_curvature(const hsph_world *w, const neighbour_buffer *nb, size_t i);
 
 // Surface-tension acceleration f / rho of particle i from its normal and curvature (force pass).
