@@ -419,6 +419,39 @@ START_TEST(test_wound)
 }
 END_TEST
 
+// A wound cut while the simulation runs switches off the same pseudo-particles as one opened before
+// the first step (it does not build the pseudo-particles again: that would stall a trainer at the cut).
+START_TEST(test_wound_during_run)
+{
+	const float dx = 0.001f, R = 0.003f, L = 0.024f;
+	const float lo[3] = { 0.0f, -0.02f, -0.008f }, hi[3] = { L, 0.008f, 0.008f };
+	const float wmin[3] = { 0.009f, -1.0f, -0.0025f }, wmax[3] = { 0.015f, -0.002f, 0.0025f };
+	size_t off[2] = { 0, 0 }, active[2] = { 0, 0 };
+	for (int late = 0; late < 2; ++late) {
+		hsph_world *w = make_world(dx, -9.81f, lo, hi, 0.0035f);
+		hsph_mesh_data md;
+		make_tube(R, 0.0015f, L, 12, 8, &md);
+		hsph_mesh_id id = add_mesh(w, &md, 1e5f, "vessel");
+		fix_ends(w, id, L);
+		fill_tube(w, dx, R, L, 0.0f);
+		if (late)
+			test_step_ok(w, HSPH_DT_AUTO); // builds the pseudo-particles
+		ck_assert_int_eq(hsph_mesh_open_wound(w, id, wmin, wmax, &off[late]), HSPH_OK);
+		test_step_ok(w, HSPH_DT_AUTO);
+		hsph_coupling_stats cs;
+		ck_assert_int_eq(hsph_mesh_get_coupling_stats(w, id, &cs, sizeof cs), HSPH_OK);
+		active[late] = cs.active;
+		hsph_mesh_data_free(&md);
+		hsph_world_destroy(w);
+	}
+	printf("coupling: wound before the run: %zu pseudo-particles off (%zu active); cut during the run: %zu off (%zu "
+	       "active)\n", off[0], active[0], off[1], active[1]);
+	ck_assert_uint_gt(off[0], 0);
+	ck_assert_uint_eq(off[1], off[0]);
+	ck_assert_uint_eq(active[1], active[0]);
+}
+END_TEST
+
 // scenes/vessel_flow.ini as it ships (pulsatile inlet, outlet, 576-tet vessel): checked every 5
 // steps, no particle is inside the tissue and none outside the lumen, and every particle that left the
 // world left through the outlet (the volume bookkeeping adds up exactly with outlet removals only).
@@ -437,8 +470,13 @@ START_TEST(test_vessel_flow_scene)
 	const double end = test_run_time(0.15, 0.02);
 	size_t entered = 0, outside = 0, checks = 0;
 	uint64_t steps = 0;
+	double pairs = 0.0;
+	hsph_coupling_stats cs;
+	memset(&cs, 0, sizeof cs);
 	while (hsph_world_time(w) < end) {
 		test_step_ok(w, HSPH_DT_AUTO);
+		ck_assert_int_eq(hsph_mesh_get_coupling_stats(w, id, &cs, sizeof cs), HSPH_OK);
+		pairs += cs.pairs;
 		if (++steps % 5 != 0)
 			continue;
 		hsph_particle_view pv;
@@ -461,6 +499,11 @@ START_TEST(test_vessel_flow_scene)
 	       hsph_world_time(w), (unsigned long long)steps, checks, entered, outside,
 	       (unsigned long long)vs.initial_particles, (unsigned long long)vs.emitted_particles,
 	       (unsigned long long)vs.present_particles, (unsigned long long)vs.outlet_particles);
+	printf("coupling: vessel_flow.ini: %u pseudo-particles, %.0f fluid-pseudo pairs per step\n", cs.pseudo_particles,
+	       pairs / (double)steps);
+	// The sampling of docs/coupling.md puts 12 864 on this tube (the n x n sub-triangles before it
+	// 36 480, ~3.4x the pairs): a guard against oversampling creeping back.
+	ck_assert_uint_lt(cs.pseudo_particles, 16000);
 	ck_assert_uint_eq(entered, 0);
 	ck_assert_uint_eq(outside, 0);
 	ck_assert_uint_gt(vs.emitted_particles, 0);
@@ -612,6 +655,7 @@ Suite *coupling_suite(void)
 	tcase_add_test(tc, test_vessel_carries_weight);
 	tcase_add_test(tc, test_no_crossing);
 	tcase_add_test(tc, test_wound);
+	tcase_add_test(tc, test_wound_during_run);
 	tcase_add_test(tc, test_vessel_flow_scene);
 	tcase_add_test(tc, test_lame_cylinder);
 	tcase_add_test(tc, test_coupling_errors);
