@@ -170,12 +170,14 @@ static int mesh_alloc(fem_mesh *m)
 	m->eps_new = hsph_mem_calloc(6 * t, sizeof *m->eps_new);
 	m->rot = hsph_mem_alloc(9 * r * sizeof *m->rot); // per tet or per node, whichever the mode needs
 	m->force = hsph_mem_alloc(3 * n * sizeof *m->force);
-	double **work[] = { &m->rhs, &m->res, &m->dir, &m->aux, &m->zvec, &m->pre, &m->x_new, &m->v_new };
+	double **work[] = { &m->rhs, &m->res, &m->dir, &m->aux, &m->zvec, &m->x_new, &m->v_new };
 	int failed = 0;
 	for (size_t i = 0; i < sizeof work / sizeof work[0]; ++i) {
 		*work[i] = hsph_mem_calloc(3 * n, sizeof **work[i]);
 		failed |= *work[i] == NULL;
 	}
+	m->pre = hsph_mem_calloc(9 * n, sizeof *m->pre);
+	failed |= m->pre == NULL;
 	m->xf = hsph_mem_alloc(3 * n * sizeof *m->xf);
 	m->vf = hsph_mem_calloc(3 * n, sizeof *m->vf);
 	m->x0f = hsph_mem_alloc(3 * n * sizeof *m->x0f);

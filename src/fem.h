@@ -72,7 +72,8 @@ typedef struct fem_mesh {
 	// Work arrays of a step (fem_solver.c)
 	fem_csr K;            // the system matrix M + dt C + dt^2 K'
 	uint32_t *tet_slot;   // 16 per tet: index in K of block (a, b), a, b = 0..3
-	double *rhs, *res, *dir, *aux, *zvec, *pre; // 3 per node: right-hand side and CG vectors
+	double *rhs, *res, *dir, *aux, *zvec; // 3 per node: right-hand side and CG vectors
+	double *pre;            // 9 per node: inverse of the node's 3 x 3 diagonal block (0 on fixed nodes)
 	double *x_new, *v_new;
 	double *force;        // 3 per node, N: elastic forces at the start of the step
 

@@ -196,6 +196,41 @@ static double dot(const double *a, const double *b, size_t n)
 	return s;
 }
 
+// The inverse of a symmetric 3 x 3 block (by cofactors), or zeros for a fixed node or a singular
+// block (which then drops out of the preconditioner, as a zero diagonal would).
+static void invert_block(const double *D, int fixed, double *inv)
+{
+	double c00 = D[4] * D[8] - D[5] * D[7], c01 = D[5] * D[6] - D[3] * D[8], c02 = D[3] * D[7] - D[4] * D[6];
+	double det = D[0] * c00 + D[1] * c01 + D[2] * c02;
+	if (fixed || !(det > 0.0) || !isfinite(det)) {
+		for (int k = 0; k < 9; ++k)
+			inv[k] = 0.0;
+		return;
+	}
+	double s = 1.0 / det;
+	inv[0] = c00 * s;
+	inv[1] = (D[2] * D[7] - D[1] * D[8]) * s;
+	inv[2] = (D[1] * D[5] - D[2] * D[4]) * s;
+	inv[3] = c01 * s;
+	inv[4] = (D[0] * D[8] - D[2] * D[6]) * s;
+	inv[5] = (D[2] * D[3] - D[0] * D[5]) * s;
+	inv[6] = c02 * s;
+	inv[7] = (D[1] * D[6] - D[0] * D[7]) * s;
+	inv[8] = (D[0] * D[4] - D[1] * D[3]) * s;
+}
+
+// z = P r, node by node.
+static void apply_blocks(const double *pre, const double *r, double *z, size_t nodes)
+{
+	for (size_t i = 0; i < nodes; ++i) {
+		const double *P = pre + 9 * i, *ri = r + 3 * i;
+		double *zi = z + 3 * i;
+		zi[0] = P[0] * ri[0] + P[1] * ri[1] + P[2] * ri[2];
+		zi[1] = P[3] * ri[0] + P[4] * ri[1] + P[5] * ri[2];
+		zi[2] = P[6] * ri[0] + P[7] * ri[1] + P[8] * ri[2];
+	}
+}
+
 uint32_t hsph_fem_solve(fem_mesh *m, double *v, double force_scale2, double *residual)
 {
 	const fem_csr *K = &m->K;
@@ -203,11 +238,12 @@ uint32_t hsph_fem_solve(fem_mesh *m, double *v, double force_scale2, double *res
 	double *b = m->rhs, *r = m->res, *p = m->dir, *q = m->aux, *z = m->zvec, *pre = m->pre;
 	const fem_params *par = &m->params;
 	int moving_fixed = 0;
-	// The inverse diagonal, 0 on fixed nodes: applying it also removes them from the system.
+	// Block-Jacobi preconditioner: the inverse of each node's 3 x 3 diagonal block, 0 on fixed nodes
+	// (applying it also removes them from the system). At a fluid's time step (~50 us) the stiffness
+	// damping dt beta K outweighs the mass, and the scalar diagonal left the CG of
+	// scenes/vessel_flow.ini at ~55 iterations per step.
 	for (uint32_t i = 0; i < m->node_count; ++i) {
-		const double *D = K->val + 9 * (size_t)K->diag[i];
-		for (int d = 0; d < 3; ++d)
-			pre[3 * (size_t)i + d] = m->fixed[i] ? 0.0 : 1.0 / D[4 * d];
+		invert_block(K->val + 9 * (size_t)K->diag[i], m->fixed[i], pre + 9 * (size_t)i);
 		if (m->fixed[i] && (v[3 * (size_t)i] != 0.0 || v[3 * (size_t)i + 1] != 0.0 || v[3 * (size_t)i + 2] != 0.0))
 			moving_fixed = 1;
 	}
@@ -241,14 +277,15 @@ uint32_t hsph_fem_solve(fem_mesh *m, double *v, double force_scale2, double *res
 	double rr = dot(r, r, n);
 	uint32_t it = 0;
 	if (rr > tol2) {
+		apply_blocks(pre, r, z, m->node_count);
 		for (size_t k = 0; k < n; ++k)
-			p[k] = z[k] = pre[k] * r[k];
+			p[k] = z[k];
 		double rz = dot(r, z, n);
 		while (it < par->cg_max_iterations) {
 			++it;
 			hsph_fem_multiply(K, p, q);
 			for (size_t k = 0; k < n; ++k)
-				if (pre[k] == 0.0)
+				if (m->fixed[k / 3])
 					q[k] = 0.0;
 			double pq = dot(p, q, n);
 			if (!(pq > 0.0)) // breakdown (or NaN): keep what we have; the caller checks the result
@@ -261,8 +298,7 @@ uint32_t hsph_fem_solve(fem_mesh *m, double *v, double force_scale2, double *res
 			rr = dot(r, r, n);
 			if (!(rr > tol2))
 				break;
-			for (size_t k = 0; k < n; ++k)
-				z[k] = pre[k] * r[k];
+			apply_blocks(pre, r, z, m->node_count);
 			double rz_new = dot(r, z, n), beta = rz_new / rz;
 			rz = rz_new;
 			for (size_t k = 0; k < n; ++k)
