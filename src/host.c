@@ -654,17 +654,11 @@ static int near_tool(const hsph_tool_def *d, const float p[3], float bound2, flo
 	return *dist < reach;
 }
 
-typedef struct tool_density_context {
-	hsph_world *w;
-	host_state *h;
-} tool_density_context;
-
 static void tool_density_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)chunk;
-	tool_density_context *tc = context;
-	hsph_world *w = tc->w;
-	host_state *h = tc->h;
+	hsph_world *w = context;
+	const host_state *h = w->host;
 	particle_store *ps = &w->particles;
 	const float reach = w->sph.h, inv_step = (float)TOOL_TABLE / w->sph.h;
 	for (uint32_t k = 0; k < h->tool_count; ++k) {
@@ -688,8 +682,7 @@ hsph_result hsph_host_prepare_density(hsph_world *w)
 	// otherwise the array holds an old step's values.
 	if (!w->coupling_density)
 		memset(ps->wall_delta, 0, ps->count * sizeof *ps->wall_delta);
-	tool_density_context tc = { w, h };
-	hsph_parallel_for(&w->exec, ps->count, tool_density_range, &tc);
+	hsph_parallel_for(&w->exec, ps->count, tool_density_range, w);
 	w->coupling_density = 1;
 	return HSPH_OK;
 }

@@ -29,7 +29,8 @@ static double internal_energy(const sph_settings *s, float rho, float rho0)
 	if (fabs(u) < 0.03) {
 		// The series of ln(1 + u) - u / (1 + u) = sum_{n >= 2} (-1)^n (n - 1) / n u^n to u^12 (the
 		// next term is below 1e-16 of the sum): the usual density errors of weakly compressible SPH
-		// are a few per cent, and log1p per particle and step was ~7 % of the dam break's step.
+		// are a few per cent, and log1p per particle and step was ~2 % of a 100k dam break's profile
+		// (docs/performance.md: no change in the pass's time could be told apart from the noise).
 		// Estrin's scheme: a chain of ~6 dependent operations instead of Horner's 20.
 		double u2 = u * u, u4 = u2 * u2, u8 = u4 * u4;
 		double p01 = 1.0 / 2.0 - 2.0 / 3.0 * u, p23 = 3.0 / 4.0 - 4.0 / 5.0 * u;

@@ -15,18 +15,13 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include <inttypes.h>
-#include <math.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-#include "hemosph/hemosph.h"
-#include "hemosph/host.h"
-#include "hemosph/mesh.h"
-#include "hemosph/scene.h"
-#include "hemosph/sources.h"
+#include "../soak/vessel_probe.h"
 
 // ---------------------------------------------------------------------------------------------------
 // The host's thread pool. enqueue() cuts [0, count) into ranges of at least min_range items (about
@@ -222,44 +217,18 @@ static void *reader_thread(void *arg)
 
 // ---------------------------------------------------------------------------------------------------
 
-typedef struct result {
-	size_t particles;
-	float *state;             // 8 floats per particle (x y z vx vy vz density pressure), sorted by id
-	uint32_t *ids;            // sorted
-	size_t nodes;
-	float *nodes_xyz;         // mesh node positions, meshes in order
-	hsph_tool_feedback feedback;
-	hsph_volume_stats volume;
-	double time;
-} result;
-
-static const uint32_t *sort_ids;
-
-static int by_id(const void *a, const void *b)
-{
-	uint32_t x = sort_ids[*(const size_t *)a], y = sort_ids[*(const size_t *)b];
-	return (x > y) - (x < y);
-}
-
 static int fail(const char *what, hsph_world *w)
 {
 	fprintf(stderr, "tsan_host_tasks: %s: %s\n", what, w ? hsph_world_last_error(w) : "");
 	return -1;
 }
 
-static int run(const char *scene_path, int workers, int steps, result *out)
+static int run(const char *scene_path, int workers, int steps, snapshot *out)
 {
-	char error[1024] = "";
-	hsph_scene *scene = NULL;
-	hsph_world *world = NULL;
 	memset(out, 0, sizeof *out);
-	if (hsph_scene_load(scene_path, &scene, error, sizeof error) != HSPH_OK ||
-	    hsph_scene_create_world(scene, &world, error, sizeof error) != HSPH_OK) {
-		fprintf(stderr, "tsan_host_tasks: %s\n", error);
-		hsph_scene_destroy(scene);
+	hsph_world *world = probe_load_world(scene_path, "tsan_host_tasks");
+	if (world == NULL)
 		return -1;
-	}
-	hsph_scene_destroy(scene);
 
 	// Three times the scene's heart output, so that the emitter (id 0) emits within the first few
 	// dozen steps and its path runs under TSan too.
@@ -272,15 +241,8 @@ static int run(const char *scene_path, int workers, int steps, result *out)
 	if (hsph_world_set_task_system(world, pool_enqueue, pool_finish, workers, &p) != HSPH_OK)
 		return fail("set_task_system", world);
 
-	// A 0.4 mm sphere in the gap between the square block of fluid and the round lumen (so it starts
-	// clear of the fluid), pushed 0.6 mm into the flow and back at 100 Hz.
-	hsph_tool_def def;
-	hsph_tool_def_init(&def, sizeof def);
-	def.shape = HSPH_TOOL_SPHERE;
-	def.radius = 0.0004f;
-	def.position[0] = 0.012f, def.position[1] = 0.005f, def.position[2] = 0.0076f;
 	uint32_t tool = 0;
-	if (hsph_world_add_tool(world, &def, &tool) != HSPH_OK)
+	if (probe_add(world, &tool) != HSPH_OK)
 		return fail("add_tool", world);
 
 	reader rd;
@@ -293,11 +255,7 @@ static int run(const char *scene_path, int workers, int steps, result *out)
 
 	int status = 0;
 	for (int s = 0; s < steps && status == 0; ++s) {
-		double t = hsph_world_time(world);
-		const double f = 100.0, a = 0.0006, w = 2.0 * 3.141592653589793 * f; // Hz, m, rad/s
-		float pos[3] = { 0.012f, 0.005f, 0.0076f - (float)(a * sin(w * t)) };
-		float vel[3] = { 0.0f, 0.0f, -(float)(a * w * cos(w * t)) };
-		if (hsph_tool_set_pose(world, tool, pos, NULL, vel, NULL) != HSPH_OK)
+		if (probe_move(world, tool) != HSPH_OK)
 			status = fail("tool_set_pose", world);
 		else if (hsph_world_step(world, HSPH_DT_AUTO) != HSPH_OK)
 			status = fail("step", world);
@@ -308,47 +266,8 @@ static int run(const char *scene_path, int workers, int steps, result *out)
 	pool_stop(&p);
 
 	if (status == 0) {
-		hsph_particle_view v;
-		hsph_world_get_particles(world, &v, sizeof v);
-		out->particles = v.count;
-		size_t *order = malloc((v.count ? v.count : 1) * sizeof *order);
-		out->state = malloc((v.count ? v.count : 1) * 8 * sizeof *out->state);
-		out->ids = malloc((v.count ? v.count : 1) * sizeof *out->ids);
-		if (order == NULL || out->state == NULL || out->ids == NULL) {
-			free(order);
+		if (snapshot_take(world, tool, out) != 0)
 			return fail("out of memory", world);
-		}
-		for (size_t i = 0; i < v.count; ++i)
-			order[i] = i;
-		sort_ids = v.id;
-		qsort(order, v.count, sizeof *order, by_id);
-		const float *arrays[8] = { v.x, v.y, v.z, v.vx, v.vy, v.vz, v.density, v.pressure };
-		for (size_t i = 0; i < v.count; ++i) {
-			out->ids[i] = v.id[order[i]];
-			for (int k = 0; k < 8; ++k)
-				out->state[8 * i + (size_t)k] = arrays[k][order[i]];
-		}
-		free(order);
-		size_t nodes = 0;
-		for (size_t k = 0; k < hsph_world_mesh_count(world); ++k) {
-			hsph_mesh_view m;
-			hsph_mesh_get_view(world, hsph_world_mesh_at(world, k), &m, sizeof m);
-			nodes += m.node_count;
-		}
-		out->nodes = nodes;
-		out->nodes_xyz = malloc((nodes ? nodes : 1) * 3 * sizeof *out->nodes_xyz);
-		if (out->nodes_xyz == NULL)
-			return fail("out of memory", world);
-		nodes = 0;
-		for (size_t k = 0; k < hsph_world_mesh_count(world); ++k) {
-			hsph_mesh_view m;
-			hsph_mesh_get_view(world, hsph_world_mesh_at(world, k), &m, sizeof m);
-			memcpy(out->nodes_xyz + 3 * nodes, m.positions, 3 * m.node_count * sizeof *m.positions);
-			nodes += m.node_count;
-		}
-		hsph_tool_get_feedback(world, tool, &out->feedback, sizeof out->feedback);
-		hsph_world_get_volume_stats(world, HSPH_ALL_PHASES, &out->volume, sizeof out->volume);
-		out->time = hsph_world_time(world);
 		printf("  %d worker%s: %d steps to t = %.6f s, %zu particles (%" PRIu64 " emitted, %" PRIu64
 		       " removed), %zu mesh nodes; pool: %" PRIu64 " jobs (%" PRIu64 " shared by several workers), %" PRIu64
 		       " ranges (",
@@ -372,29 +291,9 @@ static int run(const char *scene_path, int workers, int steps, result *out)
 	return status;
 }
 
-static void result_free(result *r)
+static int same(const snapshot *a, const snapshot *b, int workers)
 {
-	free(r->state);
-	free(r->ids);
-	free(r->nodes_xyz);
-}
-
-static int same(const result *a, const result *b, int workers)
-{
-	const char *what = NULL;
-	if (a->particles != b->particles || a->nodes != b->nodes)
-		what = "particle or node count";
-	else if (memcmp(a->ids, b->ids, a->particles * sizeof *a->ids) != 0)
-		what = "particle ids";
-	else if (memcmp(a->state, b->state, a->particles * 8 * sizeof *a->state) != 0)
-		what = "particle state";
-	else if (memcmp(a->nodes_xyz, b->nodes_xyz, a->nodes * 3 * sizeof *a->nodes_xyz) != 0)
-		what = "mesh node positions";
-	else if (memcmp(a->feedback.force, b->feedback.force, sizeof a->feedback.force) != 0 ||
-	         memcmp(a->feedback.torque, b->feedback.torque, sizeof a->feedback.torque) != 0)
-		what = "tool feedback";
-	else if (memcmp(&a->time, &b->time, sizeof a->time) != 0)
-		what = "time";
+	const char *what = snapshot_differs(a, b);
 	if (what != NULL) {
 		fprintf(stderr, "tsan_host_tasks: %s differs between 1 and %d workers\n", what, workers);
 		return 0;
@@ -446,7 +345,7 @@ int main(int argc, char **argv)
 	clock_gettime(CLOCK_MONOTONIC, &t0);
 	printf("tsan_host_tasks: %s, %d steps, pools of 1..%d workers, a feedback reader thread\n", scene, steps,
 	       MAX_WORKERS);
-	result base, other;
+	snapshot base, other;
 	if (run(scene, 1, steps, &base) != 0)
 		return 1;
 	int ok = 1;
@@ -455,9 +354,9 @@ int main(int argc, char **argv)
 			ok = 0;
 		else
 			ok = same(&base, &other, w);
-		result_free(&other);
+		snapshot_free(&other);
 	}
-	result_free(&base);
+	snapshot_free(&base);
 	clock_gettime(CLOCK_MONOTONIC, &t1);
 	double wall = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
 	printf("tsan_host_tasks: %s (%.1f s)\n", ok ? "bitwise identical for 1..4 workers, no failure" : "FAILED", wall);
