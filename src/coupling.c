@@ -77,6 +77,11 @@ typedef struct coupling_state {
 	float *share;             // fluid particles the pseudo-particle stands for (A_b g, coupling.h)
 	uint8_t *active;          // 0 inside a wound or on a mesh whose coupling is off
 	float *pos, *vel;         // 3 per: current position (m) and velocity (m/s)
+	// pos, vel and the coarse cells below hold the placement of the surfaces at `placed_version`
+	// (placement_version): between two mesh steps (hsph_mesh_def.step_interval) nothing moves them.
+	int placed;
+	uint64_t placed_version;
+	uint64_t host_updates;    // hsph_host_surface_update calls
 	double *force;            // 3 per: force of the fluid on it this step, N
 
 	// Pairs of the step, in pseudo-particle order
@@ -307,6 +312,7 @@ static void apply_wounds(coupling_state *c, uint32_t k)
 		}
 		c->active[b] = (uint8_t)(mc->def.enabled && !in_wound(mc, rest));
 	}
+	c->placed = 0; // the coarse cells hold the active ones only
 }
 
 hsph_result hsph_mesh_open_wound(hsph_world *w, hsph_mesh_id id, const float min[3], const float max[3],
@@ -1020,7 +1026,17 @@ static hsph_result rebuild(hsph_world *w, coupling_state *c)
 		apply_wounds(c, k);
 	}
 	c->dirty = 0;
+	c->placed = 0;
 	return HSPH_OK;
+}
+
+// Changes whenever a surface may have moved: a mesh step or a host surface update.
+static uint64_t placement_version(const hsph_world *w, const coupling_state *c)
+{
+	uint64_t v = c->host_updates;
+	for (uint32_t k = 0; k < w->mesh_count; ++k)
+		v += w->meshes[k]->step_count;
+	return v;
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -1318,8 +1334,13 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 	// Place the pseudo-particles; then find the pairs from the fluid side through the coarse cells,
 	// or (a huge domain) from each pseudo-particle through the fluid grid.
 	find_context fc = { w, c, w->sph.h + w->max_displacement };
-	hsph_parallel_for(&w->exec, c->count, place_range, c);
-	c->use_cells = sort_pseudo(w, c);
+	uint64_t version = placement_version(w, c);
+	if (!c->placed || version != c->placed_version) {
+		hsph_parallel_for(&w->exec, c->count, place_range, c);
+		c->use_cells = sort_pseudo(w, c);
+		c->placed = 1;
+		c->placed_version = version;
+	}
 	size_t loop_count = c->use_cells ? w->particles.count : c->count;
 	int chunks = hsph_parallel_chunk_count(loop_count, w->workers);
 	if (chunks != c->chunks) {
@@ -1654,6 +1675,7 @@ hsph_result hsph_host_surface_update(hsph_world *w, uint32_t surface, const floa
 		hs->x[q] = positions[q];
 		hs->v[q] = velocities ? velocities[q] : 0.0;
 	}
+	c->host_updates++;
 	return HSPH_OK;
 }
 

@@ -69,6 +69,7 @@ void hsph_mesh_def_init(hsph_mesh_def *def, size_t struct_size)
 	d.plastic_yield = 0.0f;
 	d.plastic_creep = 0.0f;
 	d.plastic_max = 0.0f;
+	d.step_interval = 0.0f;
 	memcpy(def, &d, d.struct_size);
 }
 
@@ -95,7 +96,8 @@ static hsph_result params_from_def(hsph_world *w, const char *who, const hsph_me
 	    check_param(w, who, "cg_max_iterations", d->cg_max_iterations, 1.0, 100000.0, "") ||
 	    check_param(w, who, "plastic_yield", d->plastic_yield, 0.0, 10.0, "") ||
 	    check_param(w, who, "plastic_creep", d->plastic_creep, 0.0, 1e3, "1/s") ||
-	    check_param(w, who, "plastic_max", d->plastic_max, 0.0, 10.0, ""))
+	    check_param(w, who, "plastic_max", d->plastic_max, 0.0, 10.0, "") ||
+	    check_param(w, who, "step_interval", d->step_interval, 0.0, 1.0, "s"))
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (d->rotation != HSPH_FEM_ROTATION_ELEMENT && d->rotation != HSPH_FEM_ROTATION_VERTEX &&
 	    d->rotation != HSPH_FEM_ROTATION_NONE)
@@ -112,6 +114,7 @@ static hsph_result params_from_def(hsph_world *w, const char *who, const hsph_me
 	p->plastic_yield = d->plastic_yield;
 	p->plastic_creep = d->plastic_creep;
 	p->plastic_max = d->plastic_max;
+	p->step_interval = d->step_interval;
 	return HSPH_OK;
 }
 
@@ -137,7 +140,7 @@ static void mesh_free(fem_mesh *m)
 	void *arrays[] = { m->name, m->tets, m->x0, m->grad, m->vol0, m->mass, m->vertex_sinv, m->x, m->v,
 	                   m->f_ext, m->target, m->fixed, m->eps_pl, m->eps_new, m->rot, m->rhs, m->res, m->dir,
 	                   m->aux, m->zvec, m->pre, m->x_new, m->v_new, m->xf, m->vf, m->x0f, m->triangles,
-	                   m->force };
+	                   m->force, m->impulse };
 	for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i)
 		hsph_mem_free(arrays[i]);
 	hsph_mem_free(m);
@@ -164,6 +167,7 @@ static int mesh_alloc(fem_mesh *m)
 	m->x = hsph_mem_alloc(3 * n * sizeof *m->x);
 	m->v = hsph_mem_calloc(3 * n, sizeof *m->v);
 	m->f_ext = hsph_mem_calloc(3 * n, sizeof *m->f_ext);
+	m->impulse = hsph_mem_calloc(3 * n, sizeof *m->impulse);
 	m->target = hsph_mem_alloc(3 * n * sizeof *m->target);
 	m->fixed = hsph_mem_calloc(n, sizeof *m->fixed);
 	m->eps_pl = hsph_mem_calloc(6 * t, sizeof *m->eps_pl);
@@ -181,7 +185,7 @@ static int mesh_alloc(fem_mesh *m)
 	m->xf = hsph_mem_alloc(3 * n * sizeof *m->xf);
 	m->vf = hsph_mem_calloc(3 * n, sizeof *m->vf);
 	m->x0f = hsph_mem_alloc(3 * n * sizeof *m->x0f);
-	failed |= !m->x0 || !m->grad || !m->vol0 || !m->mass || !m->vertex_sinv || !m->x || !m->v || !m->f_ext ||
+	failed |= !m->x0 || !m->grad || !m->vol0 || !m->mass || !m->vertex_sinv || !m->x || !m->v || !m->f_ext || !m->impulse ||
 	          !m->target || !m->fixed || !m->eps_pl || !m->eps_new || !m->rot || !m->force || !m->xf || !m->vf ||
 	          !m->x0f;
 	return failed ? -1 : 0;
@@ -704,6 +708,7 @@ static void commit_mesh(fem_mesh *m)
 	memcpy(m->x, m->x_new, 3 * n * sizeof *m->x);
 	memcpy(m->v, m->v_new, 3 * n * sizeof *m->v);
 	memset(m->f_ext, 0, 3 * n * sizeof *m->f_ext);
+	m->step_count++;
 	if (m->params.plastic_yield > 0.0 && m->params.plastic_creep > 0.0 && m->params.plastic_max > 0.0)
 		memcpy(m->eps_pl, m->eps_new, 6 * (size_t)m->tet_count * sizeof *m->eps_pl);
 	double kinetic = 0.0;
@@ -724,16 +729,53 @@ static void commit_mesh(fem_mesh *m)
 	update_view(m);
 }
 
+// Whether mesh m takes a step at the end of this world step of dt, and of how long (*mesh_dt). With a
+// step interval the forces of the world steps since its last step are kept as impulses, f_ext dt,
+// and the step applies their sum over its own duration: the momentum the coupling gave the fluid
+// (-f dt every world step) reaches the mesh in full, only later.
+static int mesh_step_due(fem_mesh *m, double dt, double *mesh_dt)
+{
+	const size_t n = 3 * (size_t)m->node_count;
+	*mesh_dt = dt;
+	if (m->pending_dt == 0.0 && !(m->params.step_interval > dt))
+		return 1; // the plain case: f_ext is this step's force as it is
+	for (size_t k = 0; k < n; ++k) {
+		m->impulse[k] += dt * m->f_ext[k];
+		m->f_ext[k] = 0.0;
+	}
+	m->pending_dt += dt;
+	// A relative margin above float rounding (the interval comes as a float), so that steps summing
+	// to the interval make it due.
+	if (m->pending_dt < m->params.step_interval * (1.0 - 1e-6))
+		return 0;
+	*mesh_dt = m->pending_dt;
+	for (size_t k = 0; k < n; ++k) {
+		m->f_ext[k] = m->impulse[k] / m->pending_dt;
+		m->impulse[k] = 0.0;
+	}
+	m->pending_dt = 0.0;
+	return 1;
+}
+
 hsph_result hsph_fem_step(hsph_world *w, double dt)
 {
 	if (!(dt > 0.0))
 		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "FEM step of %g s: dt must be positive", dt);
-	for (uint32_t i = 0; i < w->mesh_count; ++i) {
-		hsph_result r = solve_mesh(w, w->meshes[i], (int)i, dt);
-		if (r != HSPH_OK)
-			return r;
+	// All meshes are solved before any is committed, so a failure leaves every mesh as it was.
+	uint8_t due_small[64], *due = w->mesh_count <= sizeof due_small ? due_small : hsph_mem_alloc(w->mesh_count);
+	if (due == NULL)
+		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %u mesh flags", w->mesh_count);
+	hsph_result r = HSPH_OK;
+	for (uint32_t i = 0; i < w->mesh_count && r == HSPH_OK; ++i) {
+		double mesh_dt;
+		due[i] = (uint8_t)mesh_step_due(w->meshes[i], dt, &mesh_dt);
+		if (due[i])
+			r = solve_mesh(w, w->meshes[i], (int)i, mesh_dt);
 	}
-	for (uint32_t i = 0; i < w->mesh_count; ++i)
-		commit_mesh(w->meshes[i]);
-	return HSPH_OK;
+	for (uint32_t i = 0; i < w->mesh_count && r == HSPH_OK; ++i)
+		if (due[i])
+			commit_mesh(w->meshes[i]);
+	if (due != due_small)
+		hsph_mem_free(due);
+	return r;
 }

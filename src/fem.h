@@ -40,6 +40,7 @@ typedef struct fem_params {
 	double plastic_yield; // strain norm, 1; 0 = elastic
 	double plastic_creep; // 1/s
 	double plastic_max;   // strain norm, 1
+	double step_interval; // s; 0: step with every world step (hsph_mesh_def.step_interval)
 	double lambda, mu;    // Lame constants, Pa (derived)
 } fem_params;
 
@@ -62,6 +63,10 @@ typedef struct fem_mesh {
 	// State
 	double *x, *v;        // 3 per node, m and m/s
 	double *f_ext;        // 3 per node, N: forces added by the host or other modules for the next step
+	double *impulse;      // 3 per node, N s: f_ext times dt summed over the world steps since the last
+	                      // mesh step (step_interval > 0 only)
+	double pending_dt;    // s: world time since the last mesh step that impulse covers
+	uint64_t step_count;  // mesh steps taken (the coupling re-places its pseudo-particles after each)
 	double *target;       // 3 per node, m: where each fixed node is to be at the end of the next step
 	uint8_t *fixed;       // per node
 	double *eps_pl;       // 6 per tet (xx yy zz xy yz zx): plastic strain, 1

@@ -72,6 +72,56 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 	return 0;
 }
 
+// The images of a particle near a wall, when every particle is inside the box: with p and every x_j on
+// the inner side of the faces in `code`, each reflected axis gives |x_j,a - p_a| <= |x_j,a - q_a|, so
+// |x_j - p| <= |x_j - q| and the particles within reach of the reflection q are among those within
+// reach of p -- its fluid list, list[0, fluid), plus p itself (it sees its own image). Filtering that
+// list (~35 entries) replaces a second grid search (~80-110 candidates and the row lookups); near
+// the corners of a small box most particles need one to three of them. The fluid list is in
+// ascending index order (hsph_grid_ranges yields the rows in cell order) and self is tested at its
+// place in that order, so the image entries come out as the grid search would give them.
+static int filter_images(neighbour_buffer *nb, const particle_store *ps, uint32_t fluid, const float q[3],
+                         unsigned code, size_t self, float reach, uint32_t *count)
+{
+	if (buffer_reserve(nb, nb->size + *count + fluid + 1) != 0)
+		return -1;
+	uint32_t *list = nb->data + nb->size;
+	const uint32_t tag = (uint32_t)code << WALL_IMAGE_SHIFT;
+	const float qx = q[0], qy = q[1], qz = q[2], reach2 = reach * reach;
+	const float *px = ps->x, *py = ps->y, *pz = ps->z;
+	uint32_t n = *count, m = 0;
+	for (int part = 0; part < 2; ++part) {
+		// part 0: the entries below self, then self; part 1: the rest.
+		const uint32_t stop = part == 0 ? (uint32_t)self : UINT32_MAX;
+		for (; m < fluid && list[m] < stop; ++m) {
+			uint32_t j = list[m];
+			float dx = qx - px[j], dy = qy - py[j], dz = qz - pz[j];
+			list[n] = j | tag;
+			n += (uint32_t)(dx * dx + dy * dy + dz * dz < reach2);
+		}
+		if (part == 0) {
+			float dx = qx - px[self], dy = qy - py[self], dz = qz - pz[self];
+			list[n] = (uint32_t)self | tag;
+			n += (uint32_t)(dx * dx + dy * dy + dz * dz < reach2);
+		}
+	}
+	*count = n;
+	return 0;
+}
+
+// Whether every particle lies in the closed box of the walls (filter_images needs it; the integrator
+// keeps them there, but a host or tool may have moved one outside since).
+static int all_inside_walls(const particle_store *ps, const wall_box *wb)
+{
+	const float *px = ps->x, *py = ps->y, *pz = ps->z;
+	unsigned outside = 0;
+	for (size_t i = 0; i < ps->count; ++i)
+		outside |= (unsigned)!(px[i] >= wb->min[0] && px[i] <= wb->max[0]) |
+		           (unsigned)!(py[i] >= wb->min[1] && py[i] <= wb->max[1]) |
+		           (unsigned)!(pz[i] >= wb->min[2] && pz[i] <= wb->max[2]);
+	return outside == 0;
+}
+
 static void build_range(void *context, size_t begin, size_t end, int chunk)
 {
 	hsph_world *w = context;
@@ -98,7 +148,8 @@ static void build_range(void *context, size_t begin, size_t end, int chunk)
 				continue;
 			float q[3];
 			wall_reflect(face, code, p, q);
-			failed = gather(w, nb, q, code, i, reach, &count);
+			failed = w->lists_inside_walls ? filter_images(nb, ps, fluid, q, code, i, reach, &count)
+			                               : gather(w, nb, q, code, i, reach, &count);
 		}
 		if (failed) {
 			nb->failed = 1;
@@ -139,6 +190,7 @@ hsph_result hsph_neighbours_build(hsph_world *w)
 	if (ensure_chunks(w, chunks) != 0)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %d neighbour buffers", chunks);
 	hsph_grid_sort(&w->grid, ps);
+	w->lists_inside_walls = all_inside_walls(ps, &w->sph.walls);
 	w->nbr_chunks = chunks;
 	hsph_parallel_for(&w->exec, ps->count, build_range, w);
 	for (int c = 0; c < chunks; ++c)

@@ -107,6 +107,7 @@ struct hsph_world {
 	int nbr_buffer_count;
 	int nbr_chunks;                // chunks of the last list build (every pass must match)
 	int lists_valid;               // 0 after adding/removing particles or a failed build
+	int lists_inside_walls;        // the build found every particle in the walls' box (neighbours.c)
 	float max_displacement;        // m; largest particle displacement since the last build
 	uint64_t list_builds;          // how many times the lists were rebuilt
 	chunk_result *chunk_results;

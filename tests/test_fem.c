@@ -415,6 +415,59 @@ START_TEST(test_free_mesh_conserves_momentum)
 }
 END_TEST
 
+// hsph_mesh_def.step_interval: a free mesh stepped every 4 world steps under a host force that
+// changes every world step. Between its steps it does not move; at each of them its momentum is the
+// impulse of all the forces so far, sum F_k dt (element rotations conserve momentum exactly, so
+// nothing else changes it), as it is when the mesh steps with every world step.
+START_TEST(test_step_interval_keeps_the_impulse)
+{
+	hsph_world *w = empty_world(0.0f);
+	hsph_mesh_data data = beam(0.1f, 0.02f, 6, 2, 2);
+	hsph_mesh_def def;
+	hsph_mesh_def_init(&def, sizeof def);
+	def.damping_mass = 0.0f;
+	def.cg_tolerance = 1e-12f;
+	def.cg_max_iterations = 2000;
+	const double dt = 1e-3;
+	def.step_interval = 4e-3f; // 4 world steps
+	hsph_mesh_id id = add(w, &data, &def);
+	fem_mesh *m = mesh_of(w, id);
+	const size_t n3 = 3 * (size_t)m->node_count;
+	double *held = malloc(n3 * sizeof *held);
+	ck_assert_ptr_nonnull(held);
+	memcpy(held, m->x, n3 * sizeof *held);
+	double J[3] = { 0.0, 0.0, 0.0 }, worst = 0.0, scale;
+	int mesh_steps = 0;
+	const uint32_t node = 5;
+	for (int k = 1; k <= 40; ++k) {
+		const float F[3] = { 0.3f + 0.1f * (float)k, -0.2f, 0.05f * (float)(k % 7) }; // N
+		ck_assert_int_eq(hsph_mesh_add_node_forces(w, id, 1, &node, F), HSPH_OK);
+		for (int a = 0; a < 3; ++a)
+			J[a] += (double)F[a] * dt;
+		test_step_ok(w, dt);
+		if (k % 4 != 0) {
+			ck_assert_msg(memcmp(held, m->x, n3 * sizeof *held) == 0, "the mesh moved at world step %d", k);
+			continue;
+		}
+		ck_assert_msg(memcmp(held, m->x, n3 * sizeof *held) != 0, "the mesh did not step at world step %d", k);
+		memcpy(held, m->x, n3 * sizeof *held);
+		++mesh_steps;
+		double P[3];
+		momentum(m, P, &scale);
+		for (int a = 0; a < 3; ++a)
+			worst = fmax(worst, fabs(P[a] - J[a]));
+	}
+	double Jn = sqrt(J[0] * J[0] + J[1] * J[1] + J[2] * J[2]);
+	printf("step interval 4 ms, world steps of 1 ms: %d mesh steps; momentum - impulse at most %.3e of %.3e kg m/s\n",
+	       mesh_steps, worst, Jn);
+	ck_assert_int_eq(mesh_steps, 10);
+	ck_assert_msg(worst < 1e-9 * Jn, "momentum differs from the impulse by %g kg m/s (impulse %g kg m/s)", worst, Jn);
+	free(held);
+	hsph_mesh_data_free(&data);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 START_TEST(test_fixed_nodes_follow_their_targets)
 {
 	hsph_world *w = empty_world(-9.81f);
@@ -528,6 +581,10 @@ START_TEST(test_add_mesh_refuses_bad_input)
 	def.young = NAN;
 	ck_assert_int_eq(hsph_world_add_mesh(w, &def, &id), HSPH_ERROR_INVALID_ARGUMENT);
 	def.young = 1e5f;
+	def.step_interval = -1e-3f;
+	ck_assert_int_eq(hsph_world_add_mesh(w, &def, &id), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "step_interval = -0.001 s"));
+	def.step_interval = 0.0f;
 	def.rotation = 7;
 	ck_assert_int_eq(hsph_world_add_mesh(w, &def, &id), HSPH_ERROR_INVALID_ARGUMENT);
 	ck_assert_int_eq(hsph_world_add_mesh(w, NULL, &id), HSPH_ERROR_INVALID_ARGUMENT);
@@ -730,6 +787,7 @@ Suite *fem_suite(void)
 	add_case(s, "damped", test_damped_oscillation_loses_energy_monotonically);
 	add_case(s, "undamped", test_undamped_oscillation_keeps_its_energy);
 	add_case(s, "momentum", test_free_mesh_conserves_momentum);
+	add_case(s, "step_interval", test_step_interval_keeps_the_impulse);
 	add_case(s, "fixed_nodes", test_fixed_nodes_follow_their_targets);
 	add_case(s, "bad_input", test_add_mesh_refuses_bad_input);
 	add_case(s, "failed_step", test_failed_step_names_mesh_and_element);

@@ -63,6 +63,13 @@ typedef struct hsph_mesh_def {
 	float plastic_yield;      ///< strain norm above which the element flows plastically; 0 = elastic (default)
 	float plastic_creep;      ///< 1/s; rate at which elastic strain above the yield becomes plastic
 	float plastic_max;        ///< largest plastic strain norm (plasticity is on when all three are > 0)
+	/// s; 0 (default): the mesh takes a step with every world step. > 0: it steps once this much
+	/// time has passed since its last step (at the first world step that reaches it), under the
+	/// forces of the world steps in between averaged by their durations (the coupling's impulses
+	/// on it are kept exactly); the fluid sees the mesh of its last step until then. A tissue step
+	/// of ~0.5-1 ms (a haptic rate) instead of the fluid's ~50 us saves most of the FEM's time in
+	/// a coupled scene (docs/fem.md, "Tissue steps longer than the fluid's").
+	float step_interval;
 } hsph_mesh_def;
 
 /// Read-only view of a mesh, valid until the next call that changes the world.
