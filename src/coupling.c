@@ -55,9 +55,35 @@ typedef struct pair_buffer {
 	int density;              // some pair added to wall_delta
 	size_t offset;            // where the chunk's pairs start in the merged list
 	float a_max2;             // force pass: largest |a|^2 of the chunk's coupled particles
+	size_t searched;          // fluid particles whose skin list was searched again (pair cache)
 	size_t bad_pair;          // force pass: first pair of a particle with a non-finite a, or SIZE_MAX
 	char pad[PARALLEL_CACHE_LINE]; // a chunk's count changes per particle (parallel.h)
 } pair_buffer;
+
+// The pseudo-particles within h (1 + COUPLING_SKIN) of the fluid particles of one chunk, particle
+// after particle (fluid_find_range).
+typedef struct skin_list {
+	uint32_t *b;
+	size_t count, capacity;
+	char pad[PARALLEL_CACHE_LINE];
+} skin_list;
+
+// The skin lists of each fluid particle, by its index at the last step (fluid_find_range).
+typedef struct pair_cache {
+	size_t capacity;
+	uint32_t *id;             // the particle's id
+	uint32_t *chunk;          // the skin_list that holds its list
+	uint32_t *first, *count;  // where in it
+	float *ref;               // 3 per: its position when its list was searched, m
+	double *travel;           // pseudo_travel then, m
+	skin_list *lists;         // one per chunk of that step
+	int list_count;
+} pair_cache;
+
+// Pairs are searched within h (1 + COUPLING_SKIN) and a particle keeps its pairs while it has moved
+// less than COUPLING_SKIN h, less what the pseudo-particles have moved since (fluid_find_range).
+#define COUPLING_SKIN 0.2f
+#define PLACE_STRIDE (PARALLEL_CACHE_LINE / sizeof(float))
 
 typedef struct coupling_state {
 	mesh_coupling *meshes;
@@ -75,13 +101,28 @@ typedef struct coupling_state {
 	uint32_t *nodes;          // 3 per: the triangle's nodes
 	float *bary;              // 3 per: barycentric weights of the nodes
 	float *share;             // fluid particles the pseudo-particle stands for (A_b g, coupling.h)
+	float *density_share;     // share where the surface adds to the fluid's density (wall_density), else 0
 	uint8_t *active;          // 0 inside a wound or on a mesh whose coupling is off
 	float *pos, *vel;         // 3 per: current position (m) and velocity (m/s)
+	// The same in records of 4 for the force loop (simd.h): x y z share, vx vy vz 0 (placement),
+	// and the surface's repulsion, adhesion, friction and wall_density (1 or 0; at the build).
+	float *rec_pos, *rec_vel, *rec_par;
 	// pos, vel and the coarse cells below hold the placement of the surfaces at `placed_version`
 	// (placement_version): between two mesh steps (hsph_mesh_def.step_interval) nothing moves them.
 	int placed;
 	uint64_t placed_version;
 	uint64_t host_updates;    // hsph_host_surface_update calls
+	double pseudo_travel;     // m: sum over placements of the largest displacement of one of them
+	float *place_max;         // per placement chunk (PLACE_STRIDE apart): largest displacement^2
+	int place_chunks;
+	int positions_valid;      // pos holds a placement (0 after a build)
+
+	// The pair cache: caches[cache_from] holds the last step's pairs of each fluid particle, the
+	// other one receives this step's. Valid for cache_count fluid indices, when cache_valid.
+	pair_cache caches[2];
+	int cache_from, cache_valid;
+	size_t cache_count;
+	size_t searched;          // fluid particles searched again in the last prepare
 	double *force;            // 3 per: force of the fluid on it this step, N
 
 	// Pairs of the step, in pseudo-particle order
@@ -230,14 +271,31 @@ void hsph_coupling_destroy(hsph_world *w)
 	hsph_mem_free(c->nodes);
 	hsph_mem_free(c->bary);
 	hsph_mem_free(c->share);
+	hsph_mem_free(c->density_share);
 	hsph_mem_free(c->active);
 	hsph_mem_free(c->pos);
 	hsph_mem_free(c->vel);
+	hsph_mem_free(c->rec_pos);
+	hsph_mem_free(c->rec_vel);
+	hsph_mem_free(c->rec_par);
 	hsph_mem_free(c->force);
 	free_pairs(c);
 	hsph_mem_free(c->pair_b);
 	hsph_mem_free(c->pair_i);
 	hsph_mem_free(c->pair_force);
+	hsph_mem_free(c->place_max);
+	for (int k = 0; k < 2; ++k) {
+		pair_cache *pc = &c->caches[k];
+		hsph_mem_free(pc->id);
+		hsph_mem_free(pc->first);
+		hsph_mem_free(pc->count);
+		hsph_mem_free(pc->ref);
+		hsph_mem_free(pc->travel);
+		hsph_mem_free(pc->chunk);
+		for (int l = 0; l < pc->list_count; ++l)
+			hsph_mem_free(pc->lists[l].b);
+		hsph_mem_free(pc->lists);
+	}
 	hsph_mem_free(c);
 	w->coupling = NULL;
 }
@@ -312,7 +370,8 @@ static void apply_wounds(coupling_state *c, uint32_t k)
 		}
 		c->active[b] = (uint8_t)(mc->def.enabled && !in_wound(mc, rest));
 	}
-	c->placed = 0; // the coarse cells hold the active ones only
+	c->placed = 0;      // the coarse cells hold the active ones only
+	c->cache_valid = 0; // and the cached pairs may reach switched-off ones
 }
 
 hsph_result hsph_mesh_open_wound(hsph_world *w, hsph_mesh_id id, const float min[3], const float max[3],
@@ -407,9 +466,13 @@ static int reserve_pseudo(coupling_state *c, size_t n)
 	GROW(c->nodes, 3);
 	GROW(c->bary, 3);
 	GROW(c->share, 1);
+	GROW(c->density_share, 1);
 	GROW(c->active, 1);
 	GROW(c->pos, 3);
 	GROW(c->vel, 3);
+	GROW(c->rec_pos, 4);
+	GROW(c->rec_vel, 4);
+	GROW(c->rec_par, 4);
 	GROW(c->force, 3);
 #undef GROW
 	c->capacity = cap;
@@ -1025,8 +1088,19 @@ static hsph_result rebuild(hsph_world *w, coupling_state *c)
 		mc->count = (uint32_t)(c->count - mc->first);
 		apply_wounds(c, k);
 	}
+	for (size_t b = 0; b < c->count; ++b) {
+		const hsph_coupling_def *d = &c->refs[c->mesh[b]].cfg->def;
+		c->density_share[b] = d->wall_density ? c->share[b] : 0.0f;
+		float *par = c->rec_par + 4 * b;
+		par[0] = d->repulsion;
+		par[1] = d->adhesion;
+		par[2] = d->friction;
+		par[3] = d->wall_density ? 1.0f : 0.0f;
+	}
 	c->dirty = 0;
 	c->placed = 0;
+	c->positions_valid = 0;
+	c->cache_valid = 0;
 	return HSPH_OK;
 }
 
@@ -1161,12 +1235,124 @@ static int pair_reserve(pair_buffer *pb, size_t needed)
 	return 1;
 }
 
-// The pairs of fluid particles [begin, end): the pseudo-particles within h in the 27 coarse cells
-// around each, in cell order, and their share of the particle's density (wall_delta, summed in pair
-// order). The distance loop reads the cell-sorted copies of the positions and appends every
-// candidate, advancing only past those in reach: branch-free, so it vectorises -- on
+static int reserve_cache(pair_cache *pc, size_t n, int chunks)
+{
+	if (chunks > pc->list_count) {
+		skin_list *grown = hsph_mem_realloc(pc->lists, (size_t)chunks * sizeof *grown);
+		if (grown == NULL)
+			return 0;
+		for (int k = pc->list_count; k < chunks; ++k)
+			memset(&grown[k], 0, sizeof grown[k]);
+		pc->lists = grown;
+		pc->list_count = chunks;
+	}
+	if (n <= pc->capacity)
+		return 1;
+	size_t cap = pc->capacity ? 2 * pc->capacity : 1024;
+	while (cap < n)
+		cap *= 2;
+	uint32_t **u[4] = { &pc->id, &pc->first, &pc->count, &pc->chunk };
+	for (int k = 0; k < 4; ++k) {
+		uint32_t *grown = hsph_mem_realloc(*u[k], cap * sizeof *grown);
+		if (grown == NULL)
+			return 0;
+		*u[k] = grown;
+	}
+	float *ref = hsph_mem_realloc(pc->ref, 3 * cap * sizeof *ref);
+	if (ref == NULL)
+		return 0;
+	pc->ref = ref;
+	double *travel = hsph_mem_realloc(pc->travel, cap * sizeof *travel);
+	if (travel == NULL)
+		return 0;
+	pc->travel = travel;
+	pc->capacity = cap;
+	return 1;
+}
+
+static int reserve_u32(uint32_t **data, size_t *capacity, size_t needed)
+{
+	if (needed <= *capacity)
+		return 1;
+	size_t cap = *capacity ? 2 * *capacity : 1024;
+	while (cap < needed)
+		cap *= 2;
+	uint32_t *grown = hsph_mem_realloc(*data, cap * sizeof *grown);
+	if (grown == NULL)
+		return 0;
+	*data = grown;
+	*capacity = cap;
+	return 1;
+}
+
+// Search pass of fluid particle q: the pseudo-particles within `reach` in the coarse cells around
+// it, in cell order, appended to out from n on as their cell slots (the caller turns them into
+// pseudo-particle indices). The distance loop reads the cell-sorted copies of the positions and
+// appends every candidate, advancing only past those in reach: branch-free, so it vectorises -- on
 // scenes/vessel_flow.ini ~10 candidates are read per pair found, and the branchy loop that pushed
-// pair by pair was a quarter of the whole step (perf, 1 thread).
+// pair by pair was a quarter of the whole step (perf, 1 thread). Returns the new count, or
+// SIZE_MAX when memory ran out.
+static size_t search_cells(const coupling_state *c, skin_list *out, size_t n, const float q[3], float reach)
+{
+	const int *dims = c->coarse_dims;
+	const float *restrict cx = c->cell_x, *restrict cy = c->cell_y, *restrict cz = c->cell_z;
+	const float reach2 = reach * reach;
+	const f4 reach2_4 = f4_set1(reach2);
+	const f4 qx = f4_set1(q[0]), qy = f4_set1(q[1]), qz = f4_set1(q[2]);
+	const int span = (int)ceilf(reach * c->coarse_inv); // cells of h / 2: 3 for a reach up to 1.5 h
+	int k[3] = { coarse_coord(c, q, 0), coarse_coord(c, q, 1), coarse_coord(c, q, 2) };
+	for (int z = k[2] > span ? k[2] - span : 0; z <= k[2] + span && z < dims[2]; ++z) {
+		float dz = coarse_slab_distance(c, 2, z, q[2]);
+		for (int y = k[1] > span ? k[1] - span : 0; y <= k[1] + span && y < dims[1]; ++y) {
+			float dy = coarse_slab_distance(c, 1, y, q[1]);
+			float rest = reach2 - dy * dy - dz * dz;
+			if (!(rest > 0.0f))
+				continue; // no cell of this row comes within reach
+			// The cells of a row are contiguous in cell_items; only those that the sphere reaches
+			// in this row are read.
+			float rx = sqrtf(rest);
+			const float lo[3] = { q[0] - rx, 0.0f, 0.0f }, hi[3] = { q[0] + rx, 0.0f, 0.0f };
+			int x0 = coarse_coord(c, lo, 0), x1 = coarse_coord(c, hi, 0);
+			size_t row = ((size_t)z * (size_t)dims[1] + (size_t)y) * (size_t)dims[0];
+			uint32_t e0 = c->cell_start[row + (size_t)x0], e1 = c->cell_start[row + (size_t)x1 + 1];
+			if (e1 == e0)
+				continue;
+			if (!reserve_u32(&out->b, &out->capacity, n + (e1 - e0)))
+				return SIZE_MAX;
+			uint32_t *restrict out_b = out->b;
+			uint32_t e = e0;
+			// Four candidates at a time (simd.h), the same test as the scalar tail.
+			for (; e + SIMD_LANES <= e1; e += SIMD_LANES) {
+				f4 ex = f4_sub(qx, f4_load(cx + e)), ey = f4_sub(qy, f4_load(cy + e));
+				f4 ez = f4_sub(qz, f4_load(cz + e));
+				f4 r2 = f4_add(f4_add(f4_mul(ex, ex), f4_mul(ey, ey)), f4_mul(ez, ez));
+				unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4));
+				for (uint32_t l = 0; l < SIMD_LANES; ++l) {
+					out_b[n] = e + l;
+					n += (in_reach >> l) & 1u;
+				}
+			}
+			for (; e < e1; ++e) {
+				float ex = q[0] - cx[e], ey = q[1] - cy[e], ez = q[2] - cz[e];
+				out_b[n] = e;
+				n += (size_t)(ex * ex + ey * ey + ez * ez < reach2);
+			}
+		}
+	}
+	return n;
+}
+
+// The pairs of fluid particles [begin, end) within h, in fluid order, and the wall's share of each
+// one's density (wall_delta, summed in pair order).
+//
+// They come from each particle's skin list: the pseudo-particles within h (1 + COUPLING_SKIN) of
+// where it was at its last search. It keeps that list while |x - x_search| + (pseudo_travel -
+// pseudo_travel_search) < COUPLING_SKIN h: a pseudo-particle within h now was then within h + |x -
+// x_search| + its own displacement < h (1 + skin) of the particle, so it is in the list. The
+// particle is found again through ps->origin, its index at the last step carried through every sort
+// and compaction since, and its id must match (a particle added since has none). Near a no-slip
+// wall the fluid is slow: on scenes/vessel_flow.ini 97 % of the particles keep their lists in a
+// step, and the search had been a third of the step. Only the pairs within h go on to the forces.
 static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 {
 	void **ctx = context;
@@ -1177,70 +1363,79 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 	pb->count = 0;
 	pb->failed = 0;
 	pb->density = 0;
-	const float h2 = w->sph.h2;
-	const int *dims = c->coarse_dims;
+	pb->searched = 0;
+	const float h = w->sph.h, h2 = w->sph.h2, reach = h * (1.0f + COUPLING_SKIN), skin = COUPLING_SKIN * h;
 	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
-	const float *restrict cx = c->cell_x, *restrict cy = c->cell_y, *restrict cz = c->cell_z;
-	const f4 reach2 = f4_set1(h2);
+	const pair_cache *old = &c->caches[c->cache_from];
+	pair_cache *next = &c->caches[1 - c->cache_from];
+	skin_list *out = &next->lists[chunk];
+	out->count = 0;
+	const double travel = c->pseudo_travel;
 	for (size_t i = begin; i < end; ++i) {
 		const float q[3] = { ps->x[i], ps->y[i], ps->z[i] };
-		const f4 qx = f4_set1(q[0]), qy = f4_set1(q[1]), qz = f4_set1(q[2]);
-		int k[3] = { coarse_coord(c, q, 0), coarse_coord(c, q, 1), coarse_coord(c, q, 2) };
-		size_t n = pb->count;
-		const size_t first = n;
-		for (int z = k[2] > 2 ? k[2] - 2 : 0; z <= k[2] + 2 && z < dims[2]; ++z) {
-			float dz = coarse_slab_distance(c, 2, z, q[2]);
-			for (int y = k[1] > 2 ? k[1] - 2 : 0; y <= k[1] + 2 && y < dims[1]; ++y) {
-				float dy = coarse_slab_distance(c, 1, y, q[1]);
-				float rest = h2 - dy * dy - dz * dz;
-				if (!(rest > 0.0f))
-					continue; // no cell of this row comes within h
-				// The cells of a row are contiguous in cell_items; only those that the sphere of
-				// radius h reaches in this row are read.
-				float rx = sqrtf(rest);
-				const float lo[3] = { q[0] - rx, 0.0f, 0.0f }, hi[3] = { q[0] + rx, 0.0f, 0.0f };
-				int x0 = coarse_coord(c, lo, 0), x1 = coarse_coord(c, hi, 0);
-				size_t row = ((size_t)z * (size_t)dims[1] + (size_t)y) * (size_t)dims[0];
-				uint32_t e0 = c->cell_start[row + (size_t)x0], e1 = c->cell_start[row + (size_t)x1 + 1];
-				if (e1 == e0)
-					continue;
-				if (!pair_reserve(pb, n + (e1 - e0))) {
-					pb->failed = 1;
-					return;
-				}
-				uint32_t *restrict out_b = pb->b;
-				uint32_t e = e0;
-				// Four candidates at a time (simd.h), the same test as the scalar tail.
-				for (; e + SIMD_LANES <= e1; e += SIMD_LANES) {
-					f4 ex = f4_sub(qx, f4_load(cx + e)), ey = f4_sub(qy, f4_load(cy + e));
-					f4 ez = f4_sub(qz, f4_load(cz + e));
-					f4 r2 = f4_add(f4_add(f4_mul(ex, ex), f4_mul(ey, ey)), f4_mul(ez, ez));
-					unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2));
-					for (uint32_t l = 0; l < SIMD_LANES; ++l) {
-						out_b[n] = e + l; // the cell slot for now: the pseudo-particle's index below
-						n += (in_reach >> l) & 1u;
-					}
-				}
-				for (; e < e1; ++e) {
-					float ex = q[0] - cx[e], ey = q[1] - cy[e], ez = q[2] - cz[e];
-					out_b[n] = e;
-					n += (size_t)(ex * ex + ey * ey + ez * ez < h2);
-				}
+		const size_t first = out->count;
+		size_t m = first;
+		uint32_t j = c->cache_valid ? ps->origin[i] : UINT32_MAX;
+		int keep = j < c->cache_count && old->id[j] == ps->id[i];
+		if (keep) {
+			const float *r = old->ref + 3 * (size_t)j;
+			float dx = q[0] - r[0], dy = q[1] - r[1], dz = q[2] - r[2];
+			keep = (double)sqrtf(dx * dx + dy * dy + dz * dz) + (travel - old->travel[j]) < (double)skin;
+		}
+		if (keep) {
+			uint32_t count = old->count[j];
+			if (!reserve_u32(&out->b, &out->capacity, m + count)) {
+				pb->failed = 1;
+				return;
 			}
+			memcpy(out->b + m, old->lists[old->chunk[j]].b + old->first[j], count * sizeof *out->b);
+			m += count;
+			memcpy(next->ref + 3 * i, old->ref + 3 * (size_t)j, 3 * sizeof *next->ref);
+			next->travel[i] = old->travel[j];
+		} else {
+			m = search_cells(c, out, m, q, reach);
+			pb->searched++;
+			if (m == SIZE_MAX) {
+				pb->failed = 1;
+				return;
+			}
+			for (size_t e = first; e < m; ++e)
+				out->b[e] = c->cell_items[out->b[e]];
+			memcpy(next->ref + 3 * i, q, 3 * sizeof *next->ref);
+			next->travel[i] = travel;
 		}
-		// The pairs of i, in the same order as before: the pseudo-particles' indices, the particle,
-		// and the wall's share of its density.
+		out->count = m;
+		next->id[i] = ps->id[i];
+		next->chunk[i] = (uint32_t)chunk;
+		next->first[i] = (uint32_t)first;
+		next->count[i] = (uint32_t)(m - first);
+		ps->origin[i] = (uint32_t)i;
+		// The pairs within h, and the density share.
+		size_t n = pb->count;
+		if (!pair_reserve(pb, n + (m - first))) {
+			pb->failed = 1;
+			return;
+		}
+		// Branch-free (about half the skin list is within h): every entry is written and only those
+		// within h are kept, and every entry adds to the share, those beyond h exactly 0.
 		float delta = 0.0f;
-		for (size_t p = first; p < n; ++p) {
-			uint32_t e = pb->b[p], b = c->cell_items[e];
-			pb->b[p] = b;
-			pb->i[p] = (uint32_t)i;
-			if (!c->refs[c->mesh[b]].cfg->def.wall_density)
-				continue;
-			float dx = q[0] - cx[e], dy = q[1] - cy[e], dz = q[2] - cz[e];
-			delta += c->share[b] * density_kernel_w(&w->sph.kern, poly6, sqrtf(dx * dx + dy * dy + dz * dz));
-			pb->density = 1;
+		unsigned density = 0;
+		uint32_t *restrict out_b = pb->b, *restrict out_i = pb->i;
+		const float *restrict dshare = c->density_share;
+		for (size_t e = first; e < m; ++e) {
+			uint32_t b = out->b[e];
+			const float *pos = c->pos + 3 * (size_t)b;
+			float dx = q[0] - pos[0], dy = q[1] - pos[1], dz = q[2] - pos[2];
+			float r2 = dx * dx + dy * dy + dz * dz;
+			unsigned within = r2 < h2;
+			out_b[n] = b;
+			out_i[n] = (uint32_t)i;
+			n += within;
+			float share = dshare[b];
+			delta += share * density_kernel_w(&w->sph.kern, poly6, sqrtf(r2));
+			density |= within & (share > 0.0f);
 		}
+		pb->density |= (int)density;
 		ps->wall_delta[i] = delta;
 		pb->count = n;
 	}
@@ -1263,10 +1458,12 @@ static int pair_push(pair_buffer *pb, uint32_t b, uint32_t i)
 }
 
 // Place the pseudo-particles of [begin, end) on their meshes and collect their fluid neighbours.
+// The chunk also records the largest displacement^2 of its pseudo-particles since their last
+// placement (for the pair cache), unless that placement was a build's (c->positions_valid == 0).
 static void place_range(void *context, size_t begin, size_t end, int chunk)
 {
-	(void)chunk;
 	coupling_state *c = context;
+	float moved2 = 0.0f;
 	for (size_t b = begin; b < end; ++b) {
 		const surface_ref *m = &c->refs[c->mesh[b]];
 		double x[3] = { 0, 0, 0 }, v[3] = { 0, 0, 0 };
@@ -1278,11 +1475,22 @@ static void place_range(void *context, size_t begin, size_t end, int chunk)
 				v[a] += wk * m->v[3 * node + (size_t)a];
 			}
 		}
+		float d2 = 0.0f;
+		for (int a = 0; a < 3; ++a) {
+			float d = (float)x[a] - c->pos[3 * b + (size_t)a];
+			d2 += d * d;
+		}
+		moved2 = c->positions_valid && d2 > moved2 ? d2 : moved2;
 		for (int a = 0; a < 3; ++a) {
 			c->pos[3 * b + (size_t)a] = (float)x[a];
 			c->vel[3 * b + (size_t)a] = (float)v[a];
+			c->rec_pos[4 * b + (size_t)a] = (float)x[a];
+			c->rec_vel[4 * b + (size_t)a] = (float)v[a];
 		}
+		c->rec_pos[4 * b + 3] = c->share[b];
+		c->rec_vel[4 * b + 3] = 0.0f;
 	}
+	c->place_max[(size_t)chunk * PLACE_STRIDE] = moved2;
 }
 
 // The fallback pair search: the fluid neighbours of pseudo-particles [begin, end) through the grid.
@@ -1336,7 +1544,23 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 	find_context fc = { w, c, w->sph.h + w->max_displacement };
 	uint64_t version = placement_version(w, c);
 	if (!c->placed || version != c->placed_version) {
+		int place_chunks = hsph_parallel_chunk_count(c->count, w->workers);
+		if (place_chunks > c->place_chunks) {
+			float *pm = hsph_mem_realloc(c->place_max, (size_t)place_chunks * PLACE_STRIDE * sizeof *pm);
+			if (pm == NULL)
+				return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
+			c->place_max = pm;
+			c->place_chunks = place_chunks;
+		}
 		hsph_parallel_for(&w->exec, c->count, place_range, c);
+		float moved2 = 0.0f;
+		for (int k = 0; k < place_chunks; ++k)
+			moved2 = c->place_max[(size_t)k * PLACE_STRIDE] > moved2 ? c->place_max[(size_t)k * PLACE_STRIDE] : moved2;
+		if (!isfinite(moved2))
+			c->cache_valid = 0; // (the recovery deals with a mesh gone bad)
+		else
+			c->pseudo_travel += sqrt((double)moved2);
+		c->positions_valid = 1;
 		c->use_cells = sort_pseudo(w, c);
 		c->placed = 1;
 		c->placed_version = version;
@@ -1351,11 +1575,14 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 		c->chunks = chunks;
 	}
 	if (c->use_cells) {
+		if (!reserve_cache(&c->caches[1 - c->cache_from], w->particles.count, chunks))
+			return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling's pair cache");
 		void *ctx[2] = { w, c };
 		hsph_parallel_for(&w->exec, w->particles.count, fluid_find_range, ctx);
 	} else {
 		// The grid was sorted at the last list build; particles have moved up to max_displacement since.
 		hsph_parallel_for(&w->exec, c->count, find_range, &fc);
+		c->cache_valid = 0;
 	}
 	size_t total = 0;
 	for (int k = 0; k < chunks; ++k) {
@@ -1382,9 +1609,11 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 	}
 	// Chunk order = fluid (or pseudo-particle) order: the same list for any thread count.
 	c->pair_count = 0;
+	c->searched = 0;
 	int any = 0;
 	for (int k = 0; k < chunks; ++k) {
 		pair_buffer *pb = &c->chunk_pairs[k];
+		c->searched += c->use_cells ? pb->searched : 0;
 		pb->offset = c->pair_count;
 		any |= c->use_cells && pb->density;
 		if (pb->count == 0)
@@ -1394,6 +1623,10 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 		c->pair_count += pb->count;
 	}
 	if (c->use_cells) { // fluid_find_range has summed the density share
+		// This step's skin lists become the cache.
+		c->cache_from = 1 - c->cache_from;
+		c->cache_count = w->particles.count;
+		c->cache_valid = 1;
 		w->coupling_density = any;
 		return HSPH_OK;
 	}
@@ -1467,8 +1700,10 @@ static void force_range(void *context, size_t begin, size_t end, int chunk)
 // The pairs of fluid chunk `chunk` (pairs in fluid order, chunk_pairs[chunk] of them from its
 // offset): each particle's pairs are consecutive, so the chunk adds f / m_i to its own particles in
 // pair order (the sums of the serial scatter, bit for bit) and takes their largest acceleration once
-// the last pair of each is in. On scenes/vessel_flow.ini a fluid particle has ~60 pairs: the serial
-// scatter and the per-pair maximum were a tenth of the step.
+// the last pair of each is in. On scenes/vessel_flow.ini a fluid particle has ~20 pairs: the serial
+// scatter and the per-pair maximum were a tenth of the step. The forces of a particle's pairs are
+// computed four at a time from the pseudo-particles' records (simd.h), with the operations of
+// pair_force in its order, so each pair's force has pair_force's bits; masks stand for its branches.
 static void fluid_force_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)begin;
@@ -1477,26 +1712,71 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 	const hsph_world *w = fc->w;
 	coupling_state *c = fc->c;
 	particle_store *ps = (particle_store *)&w->particles;
+	const sph_settings *s = &w->sph;
 	pair_buffer *pb = &c->chunk_pairs[chunk];
 	const size_t p0 = pb->offset, p1 = pb->offset + pb->count;
+	const f4 zero = f4_zero(), one = f4_set1(1.0f), two = f4_set1(2.0f);
+	const f4 r0 = f4_set1(c->r0), ra = f4_set1(c->r_adhesion), min_r = f4_set1(1e-3f * c->r0);
+	const f4 inv_width = f4_set1(c->inv_adhesion_width), stiffness = f4_set1(s->stiffness);
+	const f4 h = f4_set1(s->kern.h), spiky_grad = f4_set1(s->kern.spiky_grad), visc_lap_c = f4_set1(s->kern.visc_lap);
 	float a2 = 0.0f;
 	pb->bad_pair = SIZE_MAX;
-	size_t run = p0; // first pair of the current particle
-	for (size_t p = p0; p < p1; ++p) {
-		uint32_t b = c->pair_b[p], i = c->pair_i[p];
-		float *f = c->pair_force + 3 * p;
-		pair_force(w, c, b, i, f);
-		float inv_m = w->sph.phase_inv_mass[ps->phase[i]];
-		ps->ax[i] += f[0] * inv_m;
-		ps->ay[i] += f[1] * inv_m;
-		ps->az[i] += f[2] * inv_m;
-		if (p + 1 < p1 && c->pair_i[p + 1] == i)
-			continue;
-		float q = ps->ax[i] * ps->ax[i] + ps->ay[i] * ps->ay[i] + ps->az[i] * ps->az[i];
-		if (!isfinite(q) && pb->bad_pair == SIZE_MAX)
+	for (size_t run = p0; run < p1;) {
+		const uint32_t i = c->pair_i[run];
+		size_t stop = run + 1;
+		while (stop < p1 && c->pair_i[stop] == i)
+			++stop;
+		const f4 xi = f4_set1(ps->x[i]), yi = f4_set1(ps->y[i]), zi = f4_set1(ps->z[i]);
+		const f4 vxi = f4_set1(ps->vx[i]), vyi = f4_set1(ps->vy[i]), vzi = f4_set1(ps->vz[i]);
+		const f4 m_i = f4_set1(s->phase_mass[ps->phase[i]]), p_i = f4_set1(ps->p[i]);
+		const f4 vol_i = f4_set1(ps->vol[i]), mu_i = f4_set1(ps->mu[i]);
+		const float inv_m = s->phase_inv_mass[ps->phase[i]];
+		for (size_t g = run; g < stop; g += SIMD_LANES) {
+			uint32_t bj[SIMD_LANES];
+			for (size_t l = 0; l < SIMD_LANES; ++l)
+				bj[l] = c->pair_b[g + l < stop ? g + l : stop - 1]; // missing lanes repeat the last pair
+			f4 px, py, pz, share, vx, vy, vz, unused, repulsion, adhesion, friction, wall_density;
+			f4_gather4(c->rec_pos, bj, &px, &py, &pz, &share);
+			f4_gather4(c->rec_vel, bj, &vx, &vy, &vz, &unused);
+			f4_gather4(c->rec_par, bj, &repulsion, &adhesion, &friction, &wall_density);
+			f4 dx = f4_sub(xi, px), dy = f4_sub(yi, py), dz = f4_sub(zi, pz);
+			f4 r = f4_sqrt(f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz)));
+			f4 inv_r = f4_div(one, f4_select(f4_less(min_r, r), r, min_r));
+			// Lennard-Jones-like repulsion, times the adhesion factor beyond r0, within r_a.
+			f4 q = f4_mul(r0, inv_r), q2 = f4_mul(q, q);
+			f4 phi = f4_sub(f4_mul(q2, q2), q2);
+			f4 phi_adhesion = f4_mul(phi, f4_mul(f4_mul(adhesion, f4_sub(ra, r)), inv_width));
+			phi = f4_select(f4_less(r, r0), phi, phi_adhesion);
+			f4 lj = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(m_i, share), repulsion), stiffness), phi), inv_r);
+			f4 radial = f4_add(zero, f4_and(lj, f4_less(r, ra)));
+			// Mirrored pressure and friction (spiky dW/dr and the viscosity Laplacian, 0 beyond h).
+			f4 d = f4_sub(h, r), inside = f4_less(zero, d);
+			f4 dwdr = f4_and(f4_mul(f4_mul(spiky_grad, d), d), inside);
+			f4 pressure = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(two, share), p_i), vol_i), vol_i), dwdr);
+			radial = f4_select(f4_less(zero, wall_density), f4_sub(radial, pressure), radial);
+			f4 lap = f4_and(f4_mul(visc_lap_c, d), inside);
+			f4 visc = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(friction, share), mu_i), vol_i), vol_i), lap);
+			f4 along = f4_mul(radial, inv_r);
+			float fx[SIMD_LANES], fy[SIMD_LANES], fz[SIMD_LANES];
+			f4_store(fx, f4_add(f4_mul(along, dx), f4_mul(visc, f4_sub(vx, vxi))));
+			f4_store(fy, f4_add(f4_mul(along, dy), f4_mul(visc, f4_sub(vy, vyi))));
+			f4_store(fz, f4_add(f4_mul(along, dz), f4_mul(visc, f4_sub(vz, vzi))));
+			const size_t lanes = stop - g < SIMD_LANES ? stop - g : SIMD_LANES;
+			for (size_t l = 0; l < lanes; ++l) {
+				float *f = c->pair_force + 3 * (g + l);
+				f[0] = fx[l];
+				f[1] = fy[l];
+				f[2] = fz[l];
+				ps->ax[i] += f[0] * inv_m;
+				ps->ay[i] += f[1] * inv_m;
+				ps->az[i] += f[2] * inv_m;
+			}
+		}
+		float a = ps->ax[i] * ps->ax[i] + ps->ay[i] * ps->ay[i] + ps->az[i] * ps->az[i];
+		if (!isfinite(a) && pb->bad_pair == SIZE_MAX)
 			pb->bad_pair = run;
-		a2 = q > a2 ? q : a2;
-		run = p + 1;
+		a2 = a > a2 ? a : a2;
+		run = stop;
 	}
 	pb->a_max2 = a2;
 }
@@ -1586,6 +1866,27 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 			hs->force_out[q] = (float)hs->force[q];
 	}
 	return HSPH_OK;
+}
+
+size_t hsph_coupling_count_pairs_brute(const hsph_world *w, size_t *listed, size_t *searched)
+{
+	const coupling_state *c = w->coupling;
+	*listed = c ? c->pair_count : 0;
+	*searched = c ? c->searched : 0;
+	if (c == NULL)
+		return 0;
+	const particle_store *ps = &w->particles;
+	size_t pairs = 0;
+	for (size_t b = 0; b < c->count; ++b) {
+		if (!c->active[b])
+			continue;
+		const float *pos = c->pos + 3 * b;
+		for (size_t i = 0; i < ps->count; ++i) {
+			float dx = ps->x[i] - pos[0], dy = ps->y[i] - pos[1], dz = ps->z[i] - pos[2];
+			pairs += dx * dx + dy * dy + dz * dz < w->sph.h2;
+		}
+	}
+	return pairs;
 }
 
 // ---------------------------------------------------------------------------------------------------

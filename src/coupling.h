@@ -22,6 +22,12 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max);
 
 void hsph_coupling_destroy(hsph_world *w);
 
+// For the tests of the pair cache: the fluid-pseudo pairs within h, counted by brute force over every
+// active pseudo-particle and fluid particle at their current positions; *listed gets the pairs of the
+// last hsph_coupling_prepare() and *searched how many fluid particles it searched again (the others
+// kept their skin lists).
+size_t hsph_coupling_count_pairs_brute(const hsph_world *w, size_t *listed, size_t *searched);
+
 // Wall density per unit pseudo-particle area, 1/m^2: a pseudo-particle of area A stands for A g fluid
 // particles. Calibrated so that the first layer of a lattice half a spacing from a flat wall of
 // pseudo-particles at spacing `pseudo_spacing` has exactly the rest density.

@@ -18,6 +18,7 @@ static const particle_field particle_fields[] = {
 	FIELD(vx, float, 1), FIELD(vy, float, 1), FIELD(vz, float, 1),
 	FIELD(vhx, float, 1), FIELD(vhy, float, 1), FIELD(vhz, float, 1),
 	FIELD(id, uint32_t, 1), FIELD(flags, uint8_t, 1), FIELD(phase, uint8_t, 1), FIELD(mu, float, 1),
+	FIELD(origin, uint32_t, 1),
 	FIELD(ax, float, 0), FIELD(ay, float, 0), FIELD(az, float, 0),
 	FIELD(rho, float, 0), FIELD(p, float, 0), FIELD(inv_rho, float, 0), FIELD(vol, float, 0),
 	FIELD(p_term, float, 0), FIELD(wall_delta, float, 0),

@@ -25,6 +25,8 @@ typedef struct particle_store {
 	uint8_t *flags;
 	uint8_t *phase;         // liquid (sph_settings.phase_*), 0 = the world's fluid
 	float *mu;              // dynamic viscosity, Pa s: the phase's, unless a plugin changes it
+	uint32_t *origin;       // index at the coupling's last pair search (coupling.c), carried through
+	                        // every permutation since; UINT32_MAX for a particle added since
 
 	// Recomputed every step after the sort: not permuted.
 	float *ax, *ay, *az;    // acceleration, m/s^2

@@ -344,6 +344,7 @@ static void append_particle(hsph_world *w, float x, float y, float z, float vx, 
 	ps->vy[i] = ps->vhy[i] = vy;
 	ps->vz[i] = ps->vhz[i] = vz;
 	ps->id[i] = w->next_id++;
+	ps->origin[i] = UINT32_MAX;
 	ps->flags[i] = PARTICLE_FRESH;
 	ps->phase[i] = (uint8_t)phase;
 	for (uint32_t a = 0; a < ps->attribute_count; ++a)

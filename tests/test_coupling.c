@@ -452,6 +452,43 @@ START_TEST(test_wound_during_run)
 }
 END_TEST
 
+// The pair cache of the coupling (coupling.c, fluid_find_range): a fluid particle keeps its skin list
+// of pseudo-particles for as long as nothing it has not seen can have come within h, through the list
+// rebuilds (sorts), the outlet's removals and the inlet's additions of scenes/vessel_flow.ini. Every
+// 10 steps the pairs of a fresh prepare are counted against a brute-force count over all fluid and
+// pseudo-particles: they must be the same (a list holds each pseudo-particle once, and only those
+// within h become pairs), and most particles must have kept their lists.
+START_TEST(test_pair_cache_misses_no_pair)
+{
+	hsph_scene *scene = NULL;
+	hsph_world *w = test_world_from_scene("vessel_flow.ini", &scene);
+	hsph_scene_destroy(scene);
+	const int steps = (int)test_run_time(300.0, 60.0);
+	size_t checks = 0, searched_sum = 0, fluid_sum = 0, pairs_sum = 0;
+	for (int s = 1; s <= steps; ++s) {
+		test_step_ok(w, HSPH_DT_AUTO);
+		if (s % 10 != 0)
+			continue;
+		if (hsph_neighbours_stale(w))
+			ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+		ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
+		size_t listed, searched, brute = hsph_coupling_count_pairs_brute(w, &listed, &searched);
+		ck_assert_msg(listed == brute, "step %d: %zu pairs listed, %zu within h by brute force", s, listed, brute);
+		ck_assert_uint_gt(brute, 0);
+		++checks;
+		searched_sum += searched;
+		fluid_sum += w->particles.count;
+		pairs_sum += brute;
+	}
+	printf("coupling: pair cache on vessel_flow.ini, %zu checks over %d steps: pairs as by brute force (%.0f per "
+	       "check); %.1f %% of the fluid particles searched again per prepare\n",
+	       checks, steps, (double)pairs_sum / (double)checks, 100.0 * (double)searched_sum / (double)fluid_sum);
+	ck_assert_msg(searched_sum * 2 < fluid_sum, "%zu of %zu particles searched again: the cache is not used",
+	              searched_sum, fluid_sum);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 // scenes/vessel_flow.ini as it ships (pulsatile inlet, outlet, 576-tet vessel): checked every 5
 // steps, no particle is inside the tissue and none outside the lumen, and every particle that left the
 // world left through the outlet (the volume bookkeeping adds up exactly with outlet removals only).
@@ -657,6 +694,7 @@ Suite *coupling_suite(void)
 	tcase_add_test(tc, test_wound);
 	tcase_add_test(tc, test_wound_during_run);
 	tcase_add_test(tc, test_vessel_flow_scene);
+	tcase_add_test(tc, test_pair_cache_misses_no_pair);
 	tcase_add_test(tc, test_lame_cylinder);
 	tcase_add_test(tc, test_coupling_errors);
 	suite_add_tcase(s, tc);
