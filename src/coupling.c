@@ -1366,6 +1366,8 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 	pb->searched = 0;
 	const float h = w->sph.h, h2 = w->sph.h2, reach = h * (1.0f + COUPLING_SKIN), skin = COUPLING_SKIN * h;
 	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
+	const f4 h4 = f4_set1(h), h2_4 = f4_set1(h2), zero4 = f4_zero();
+	const f4 poly6_c = f4_set1(w->sph.kern.poly6), spiky_c = f4_set1(w->sph.kern.spiky);
 	const pair_cache *old = &c->caches[c->cache_from];
 	pair_cache *next = &c->caches[1 - c->cache_from];
 	skin_list *out = &next->lists[chunk];
@@ -1373,6 +1375,7 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 	const double travel = c->pseudo_travel;
 	for (size_t i = begin; i < end; ++i) {
 		const float q[3] = { ps->x[i], ps->y[i], ps->z[i] };
+		const f4 qx4 = f4_set1(q[0]), qy4 = f4_set1(q[1]), qz4 = f4_set1(q[2]);
 		const size_t first = out->count;
 		size_t m = first;
 		uint32_t j = c->cache_valid ? ps->origin[i] : UINT32_MAX;
@@ -1416,26 +1419,43 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 			pb->failed = 1;
 			return;
 		}
-		// Branch-free (about half the skin list is within h): every entry is written and only those
-		// within h are kept, and every entry adds to the share, those beyond h exactly 0.
+		// Four entries at a time (simd.h), branch-free (about half the skin list is within h): every
+		// entry is written and only those within h are kept, and every entry's share of the density
+		// is computed, 0 beyond h and on surfaces without wall_density, and added in list order.
 		float delta = 0.0f;
 		unsigned density = 0;
 		uint32_t *restrict out_b = pb->b, *restrict out_i = pb->i;
-		const float *restrict dshare = c->density_share;
-		for (size_t e = first; e < m; ++e) {
-			uint32_t b = out->b[e];
-			const float *pos = c->pos + 3 * (size_t)b;
-			float dx = q[0] - pos[0], dy = q[1] - pos[1], dz = q[2] - pos[2];
-			float r2 = dx * dx + dy * dy + dz * dz;
-			unsigned within = r2 < h2;
-			out_b[n] = b;
-			out_i[n] = (uint32_t)i;
-			n += within;
-			float share = dshare[b];
-			delta += share * density_kernel_w(&w->sph.kern, poly6, sqrtf(r2));
-			density |= within & (share > 0.0f);
+		const uint32_t *list = out->b + first;
+		const uint32_t entries = (uint32_t)(m - first);
+		for (uint32_t k = 0; k < entries; k += SIMD_LANES) {
+			uint32_t bj[SIMD_LANES];
+			f4 exists = simd_entries(list, k, entries, list[0], bj);
+			f4 px, py, pz, unused, dshare = f4_gather(c->density_share, bj);
+			f4_gather4(c->rec_pos, bj, &px, &py, &pz, &unused);
+			f4 dx = f4_sub(qx4, px), dy = f4_sub(qy4, py), dz = f4_sub(qz4, pz);
+			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
+			f4 within = f4_and(f4_less(r2, h2_4), exists);
+			f4 r = f4_sqrt(r2), w_r;
+			if (poly6) { // poly6_w(r r)
+				f4 d = f4_sub(h2_4, f4_mul(r, r));
+				w_r = f4_and(f4_mul(f4_mul(f4_mul(poly6_c, d), d), d), f4_less(zero4, d));
+			} else { // spiky_w(r)
+				f4 d = f4_sub(h4, r);
+				w_r = f4_and(f4_mul(f4_mul(f4_mul(spiky_c, d), d), d), f4_less(zero4, d));
+			}
+			float part[SIMD_LANES];
+			f4_store(part, f4_and(f4_mul(dshare, w_r), exists));
+			unsigned in = (unsigned)f4_movemask(within);
+			density |= (unsigned)f4_movemask(f4_and(within, f4_less(zero4, dshare)));
+			const uint32_t lanes = entries - k < SIMD_LANES ? entries - k : SIMD_LANES;
+			for (uint32_t l = 0; l < lanes; ++l) {
+				out_b[n] = bj[l];
+				out_i[n] = (uint32_t)i;
+				n += (in >> l) & 1u;
+				delta += part[l];
+			}
 		}
-		pb->density |= (int)density;
+		pb->density |= density != 0;
 		ps->wall_delta[i] = delta;
 		pb->count = n;
 	}
@@ -1832,27 +1852,37 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 		                       w->time, ps->id[i], c->refs[c->mesh[c->pair_b[bad]]].name, ps->x[i], ps->y[i], ps->z[i]);
 	}
 	*a_max = sqrtf(a2);
-	// The reaction on the pseudo-particles, -f, and the statistics, summed in pair order (deterministic).
+	// The reaction on the pseudo-particles, -f, summed in pair order (deterministic). This loop is
+	// serial: nothing but the sums in it (the statistics follow from them below).
 	if (c->count > 0)
 		memset(c->force, 0, 3 * c->count * sizeof *c->force);
+	double *restrict force = c->force;
+	const uint32_t *restrict pair_b = c->pair_b;
+	const float *restrict pair_force = c->pair_force;
 	for (size_t p = 0; p < c->pair_count; ++p) {
-		uint32_t b = c->pair_b[p];
-		const float *f = c->pair_force + 3 * p;
-		for (int a = 0; a < 3; ++a)
-			c->force[3 * b + (size_t)a] -= f[a];
-		mesh_coupling *mc = c->refs[c->mesh[b]].cfg;
-		mc->stats.pairs++;
-		for (int a = 0; a < 3; ++a)
-			mc->stats.fluid_force[a] += f[a];
+		double *fb = force + 3 * (size_t)pair_b[p];
+		const float *f = pair_force + 3 * p;
+		fb[0] -= f[0];
+		fb[1] -= f[1];
+		fb[2] -= f[2];
 	}
-	// The reaction on the nodes, with the barycentric weights, in pseudo-particle order.
+	if (c->ref_count == 1) {
+		c->refs[0].cfg->stats.pairs = (uint32_t)c->pair_count;
+	} else {
+		for (size_t p = 0; p < c->pair_count; ++p)
+			c->refs[c->mesh[pair_b[p]]].cfg->stats.pairs++;
+	}
+	// The reaction on the nodes, with the barycentric weights, in pseudo-particle order; the fluid
+	// force of the statistics is its negative.
 	for (size_t b = 0; b < c->count; ++b) {
 		const double *f = c->force + 3 * b;
 		if (f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0)
 			continue;
 		const surface_ref *m = &c->refs[c->mesh[b]];
-		for (int a = 0; a < 3; ++a)
+		for (int a = 0; a < 3; ++a) {
 			m->cfg->stats.force[a] += f[a];
+			m->cfg->stats.fluid_force[a] -= f[a];
+		}
 		for (int k = 0; k < 3; ++k) {
 			size_t node = c->nodes[3 * b + (size_t)k];
 			double wk = c->bary[3 * b + (size_t)k];

@@ -34,7 +34,7 @@ typedef struct hsph_coupling_stats {
 	uint32_t active;             ///< of those, not switched off by a wound
 	uint32_t pairs;              ///< fluid–pseudo pairs within reach
 	double force[3];             ///< N; total force of the fluid on the mesh
-	double fluid_force[3];       ///< N; total force of the mesh on the fluid (= -force to round-off)
+	double fluid_force[3];       ///< N; total force of the mesh on the fluid (= -force)
 } hsph_coupling_stats;
 
 HSPH_API void hsph_coupling_def_init(hsph_coupling_def *def, size_t struct_size);
