@@ -1391,7 +1391,8 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 				pb->failed = 1;
 				return;
 			}
-			memcpy(out->b + m, old->lists[old->chunk[j]].b + old->first[j], count * sizeof *out->b);
+			if (count > 0) // (an empty list may have no buffer at all)
+				memcpy(out->b + m, old->lists[old->chunk[j]].b + old->first[j], count * sizeof *out->b);
 			m += count;
 			memcpy(next->ref + 3 * i, old->ref + 3 * (size_t)j, 3 * sizeof *next->ref);
 			next->travel[i] = old->travel[j];
