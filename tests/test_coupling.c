@@ -33,8 +33,8 @@ static hsph_world *make_world(float spacing, float gravity_y, const float lo[3],
 	return w;
 }
 
-static hsph_mesh_id add_mesh_damped(hsph_world *w, const hsph_mesh_data *md, float young, const char *name,
-                                    float damping_mass, float cg_tolerance)
+static hsph_mesh_id add_mesh_stepped(hsph_world *w, const hsph_mesh_data *md, float young, const char *name,
+                                     float damping_mass, float cg_tolerance, float step_interval)
 {
 	hsph_mesh_def m;
 	hsph_mesh_def_init(&m, sizeof m);
@@ -46,9 +46,16 @@ static hsph_mesh_id add_mesh_damped(hsph_world *w, const hsph_mesh_data *md, flo
 	m.young = young;
 	m.damping_mass = damping_mass;
 	m.cg_tolerance = cg_tolerance;
+	m.step_interval = step_interval;
 	hsph_mesh_id id;
 	ck_assert_msg(hsph_world_add_mesh(w, &m, &id) == HSPH_OK, "%s", hsph_world_last_error(w));
 	return id;
+}
+
+static hsph_mesh_id add_mesh_damped(hsph_world *w, const hsph_mesh_data *md, float young, const char *name,
+                                    float damping_mass, float cg_tolerance)
+{
+	return add_mesh_stepped(w, md, young, name, damping_mass, cg_tolerance, 0.0f);
 }
 
 static hsph_mesh_id add_mesh(hsph_world *w, const hsph_mesh_data *md, float young, const char *name)
@@ -197,7 +204,8 @@ START_TEST(test_wall_density)
 }
 END_TEST
 
-// Total momentum of the fluid (half-step velocities: the leap-frog state) and of the mesh nodes.
+// Total momentum of the fluid (half-step velocities: the leap-frog state) and of the mesh nodes, with
+// the impulses a mesh with a step interval has received since its last step and not yet applied.
 static void momentum(const hsph_world *w, double p[3])
 {
 	const particle_store *ps = &w->particles;
@@ -212,14 +220,16 @@ static void momentum(const hsph_world *w, double p[3])
 		const fem_mesh *m = w->meshes[k];
 		for (uint32_t n = 0; n < m->node_count; ++n)
 			for (int a = 0; a < 3; ++a)
-				p[a] += m->mass[n] * m->v[3 * (size_t)n + (size_t)a];
+				p[a] += m->mass[n] * m->v[3 * (size_t)n + (size_t)a] + m->impulse[3 * (size_t)n + (size_t)a];
 	}
 }
 
 // A blob of fluid thrown at a free-floating block, no gravity, far from the domain walls: the momentum
 // of fluid plus tissue stays what it was (the pair forces are applied equal and opposite, the mesh's
-// elastic forces sum to zero with element rotations), while a large part of it changes hands.
-START_TEST(test_momentum_exchange)
+// elastic forces sum to zero with element rotations), while a large part of it changes hands. Run
+// twice: the block stepping with every fluid step, and every 10 fluid steps (step_interval), where
+// the impulses it has not applied yet are counted with it.
+static void momentum_exchange(float step_interval)
 {
 	const float dx = 0.001f, lo[3] = { 0, 0, 0 }, hi[3] = { 0.04f, 0.03f, 0.03f };
 	hsph_world *w = make_world(dx, 0.0f, lo, hi, 0.01f);
@@ -235,7 +245,7 @@ START_TEST(test_momentum_exchange)
 	// No mass-proportional damping: it is a drag against the world frame and would take momentum out.
 	// A tight CG tolerance: the implicit solve conserves momentum only to its residual (measured: the
 	// default 1e-4 lets the total drift by ~1 % of the block's momentum over this run).
-	add_mesh_damped(w, &md, 5e4f, "block", 0.0f, 1e-10f);
+	add_mesh_stepped(w, &md, 5e4f, "block", 0.0f, 1e-10f, step_interval);
 	hsph_block_def b;
 	hsph_block_def_init(&b, sizeof b);
 	b.min[0] = 0.012f, b.max[0] = 0.019f;
@@ -265,13 +275,19 @@ START_TEST(test_momentum_exchange)
 		fluid += w->sph.mass * w->particles.vhx[i];
 	hsph_coupling_stats cs;
 	ck_assert_int_eq(hsph_mesh_get_coupling_stats(w, hsph_world_mesh_at(w, 0), &cs, sizeof cs), HSPH_OK);
-	printf("coupling: blob hits a free block: fluid x-momentum %.3e -> %.3e kg m/s; total drifted at most %.2e kg m/s "
-	       "(%.1e of the start)\n",
-	       fluid0, fluid, worst, worst / fabs(p0[0]));
+	printf("coupling: blob hits a free block (mesh step interval %g s): fluid x-momentum %.3e -> %.3e kg m/s; total "
+	       "drifted at most %.2e kg m/s (%.1e of the start)\n",
+	       step_interval, fluid0, fluid, worst, worst / fabs(p0[0]));
 	ck_assert_msg(fluid < 0.8 * fluid0, "the block should have taken momentum (%g of %g)", fluid, fluid0);
 	ck_assert_msg(worst < 1e-4 * fabs(p0[0]), "momentum drift %g kg m/s of %g", worst, p0[0]);
 	hsph_mesh_data_free(&md);
 	hsph_world_destroy(w);
+}
+
+START_TEST(test_momentum_exchange)
+{
+	momentum_exchange(0.0f);
+	momentum_exchange(2e-4f); // the block steps every 10 fluid steps of 20 us
 }
 END_TEST
 
