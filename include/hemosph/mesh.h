@@ -63,6 +63,10 @@ typedef struct hsph_mesh_def {
 	float plastic_yield;      ///< strain norm above which the element flows plastically; 0 = elastic (default)
 	float plastic_creep;      ///< 1/s; rate at which elastic strain above the yield becomes plastic
 	float plastic_max;        ///< largest plastic strain norm (plasticity is on when all three are > 0)
+	/// Ignored. It fills what was the struct's tail padding (96 bytes up to version 0.1), so that the
+	/// fields after it lie beyond an older host's struct_size and take their defaults for that host,
+	/// whatever its padding bytes held.
+	uint32_t reserved_padding;
 	/// s; 0 (default): the mesh takes a step with every world step. > 0: it steps once this much
 	/// time has passed since its last step (at the first world step that reaches it), under the
 	/// forces of the world steps in between averaged by their durations (the coupling's impulses

@@ -120,6 +120,8 @@ int main(void)
 	FIELD(hsph_mesh_def, plastic_yield);
 	FIELD(hsph_mesh_def, plastic_creep);
 	FIELD(hsph_mesh_def, plastic_max);
+	FIELD(hsph_mesh_def, reserved_padding);
+	FIELD(hsph_mesh_def, step_interval);
 	STRUCT(hsph_mesh_view, GROW);
 	FIELD(hsph_mesh_view, node_count);
 	FIELD(hsph_mesh_view, positions);
