@@ -185,9 +185,9 @@ static int mesh_alloc(fem_mesh *m)
 	m->xf = hsph_mem_alloc(3 * n * sizeof *m->xf);
 	m->vf = hsph_mem_calloc(3 * n, sizeof *m->vf);
 	m->x0f = hsph_mem_alloc(3 * n * sizeof *m->x0f);
-	failed |= !m->x0 || !m->grad || !m->vol0 || !m->mass || !m->vertex_sinv || !m->x || !m->v || !m->f_ext || !m->impulse ||
-	          !m->target || !m->fixed || !m->eps_pl || !m->eps_new || !m->rot || !m->force || !m->xf || !m->vf ||
-	          !m->x0f;
+	failed |= !m->x0 || !m->grad || !m->vol0 || !m->mass || !m->vertex_sinv || !m->x || !m->v || !m->f_ext ||
+	          !m->impulse || !m->target || !m->fixed || !m->eps_pl || !m->eps_new || !m->rot || !m->force ||
+	          !m->xf || !m->vf || !m->x0f;
 	return failed ? -1 : 0;
 }
 
@@ -761,21 +761,19 @@ hsph_result hsph_fem_step(hsph_world *w, double dt)
 {
 	if (!(dt > 0.0))
 		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "FEM step of %g s: dt must be positive", dt);
-	// All meshes are solved before any is committed, so a failure leaves every mesh as it was.
-	uint8_t due_small[64], *due = w->mesh_count <= sizeof due_small ? due_small : hsph_mem_alloc(w->mesh_count);
-	if (due == NULL)
-		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %u mesh flags", w->mesh_count);
-	hsph_result r = HSPH_OK;
-	for (uint32_t i = 0; i < w->mesh_count && r == HSPH_OK; ++i) {
+	// All meshes are solved before any is committed, so a failure leaves every mesh where it was.
+	for (uint32_t i = 0; i < w->mesh_count; ++i) {
+		fem_mesh *m = w->meshes[i];
 		double mesh_dt;
-		due[i] = (uint8_t)mesh_step_due(w->meshes[i], dt, &mesh_dt);
-		if (due[i])
-			r = solve_mesh(w, w->meshes[i], (int)i, mesh_dt);
+		m->step_due = mesh_step_due(m, dt, &mesh_dt);
+		if (!m->step_due)
+			continue;
+		hsph_result r = solve_mesh(w, m, (int)i, mesh_dt);
+		if (r != HSPH_OK)
+			return r;
 	}
-	for (uint32_t i = 0; i < w->mesh_count && r == HSPH_OK; ++i)
-		if (due[i])
+	for (uint32_t i = 0; i < w->mesh_count; ++i)
+		if (w->meshes[i]->step_due)
 			commit_mesh(w->meshes[i]);
-	if (due != due_small)
-		hsph_mem_free(due);
-	return r;
+	return HSPH_OK;
 }

@@ -67,6 +67,7 @@ typedef struct fem_mesh {
 	                      // mesh step (step_interval > 0 only)
 	double pending_dt;    // s: world time since the last mesh step that impulse covers
 	uint64_t step_count;  // mesh steps taken (the coupling re-places its pseudo-particles after each)
+	int step_due;         // hsph_fem_step: this world step ends with a step of the mesh
 	double *target;       // 3 per node, m: where each fixed node is to be at the end of the next step
 	uint8_t *fixed;       // per node
 	double *eps_pl;       // 6 per tet (xx yy zz xy yz zx): plastic strain, 1

@@ -31,7 +31,7 @@ static int buffer_reserve(neighbour_buffer *nb, size_t needed)
 // few particles each), which is why this is not left to the compiler's vectoriser: a tile of
 // distances stored and read back cost ~4 ns per candidate.
 static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigned code, size_t self, float reach,
-                  uint32_t *count)
+                  uint32_t *count_io)
 {
 	const particle_store *ps = &w->particles;
 	index_range ranges[GRID_MAX_RANGES];
@@ -39,7 +39,7 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 	size_t upper = 0;
 	for (int r = 0; r < nranges; ++r)
 		upper += ranges[r].end - ranges[r].begin;
-	if (buffer_reserve(nb, nb->size + *count + upper + SIMD_LANES) != 0)
+	if (buffer_reserve(nb, nb->size + *count_io + upper + SIMD_LANES) != 0)
 		return -1;
 	uint32_t *list = nb->data + nb->size;
 	const uint32_t tag = (uint32_t)code << WALL_IMAGE_SHIFT;
@@ -48,7 +48,8 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 	const float qx = q[0], qy = q[1], qz = q[2], reach2 = reach * reach;
 	const f4 qx4 = f4_set1(qx), qy4 = f4_set1(qy), qz4 = f4_set1(qz), reach2_4 = f4_set1(reach2);
 	const float *px = ps->x, *py = ps->y, *pz = ps->z;
-	uint32_t n = *count;
+	const size_t total = ps->count;
+	uint32_t n = *count_io;
 	for (int r = 0; r < nranges; ++r) {
 		const uint32_t e = ranges[r].end;
 		uint32_t k = ranges[r].begin;
@@ -61,6 +62,19 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 				n += ((in_reach >> l) & 1u) & (uint32_t)(k + l != skip);
 			}
 		}
+		if (k < e && k + SIMD_LANES <= total) {
+			// The row's last 1-3 candidates as four lanes, those past the row masked off: rows are
+			// ~5-7 long, so a scalar tail took half of them. The lanes read the particles after the
+			// row, which exist.
+			f4 dx = f4_sub(qx4, f4_load(px + k)), dy = f4_sub(qy4, f4_load(py + k)), dz = f4_sub(qz4, f4_load(pz + k));
+			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
+			unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4)) & ((1u << (e - k)) - 1u);
+			for (uint32_t l = 0; l < SIMD_LANES; ++l) {
+				list[n] = (k + l) | tag;
+				n += ((in_reach >> l) & 1u) & (uint32_t)(k + l != skip);
+			}
+			k = e;
+		}
 		for (; k < e; ++k) {
 			float dx = qx - px[k], dy = qy - py[k], dz = qz - pz[k];
 			float r2 = dx * dx + dy * dy + dz * dz;
@@ -68,7 +82,7 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 			n += (uint32_t)(r2 < reach2) & (uint32_t)(k != skip);
 		}
 	}
-	*count = n;
+	*count_io = n;
 	return 0;
 }
 
