@@ -103,9 +103,9 @@ typedef struct coupling_state {
 	float *share;             // fluid particles the pseudo-particle stands for (A_b g, coupling.h)
 	float *density_share;     // share where the surface adds to the fluid's density (wall_density), else 0
 	uint8_t *active;          // 0 inside a wound or on a mesh whose coupling is off
-	float *pos, *vel;         // 3 per: current position (m) and velocity (m/s)
-	// The same in records of 4 for the force loop (simd.h): x y z share, vx vy vz 0 (placement),
-	// and the surface's repulsion, adhesion, friction and wall_density (1 or 0; at the build).
+	// Records of 4 floats (simd.h reads them four pseudo-particles at a time): x y z (m) and share,
+	// vx vy vz (m/s) and 0, both from the placement; the surface's repulsion, adhesion, friction and
+	// wall_density (1 or 0), from the build.
 	float *rec_pos, *rec_vel, *rec_par;
 	// pos, vel and the coarse cells below hold the placement of the surfaces at `placed_version`
 	// (placement_version): between two mesh steps (hsph_mesh_def.step_interval) nothing moves them.
@@ -144,6 +144,7 @@ typedef struct coupling_state {
 	int coarse_dims[3];
 	float coarse_origin[3], coarse_inv, coarse_side;
 	int use_cells;
+	int force_fallback;       // tests: the fallback search even where the cells would do
 
 	float r0, r_adhesion;     // m: repulsion range and adhesion cut-off
 	float inv_adhesion_width; // 1 / (r_adhesion - r0), 1/m
@@ -273,8 +274,6 @@ void hsph_coupling_destroy(hsph_world *w)
 	hsph_mem_free(c->share);
 	hsph_mem_free(c->density_share);
 	hsph_mem_free(c->active);
-	hsph_mem_free(c->pos);
-	hsph_mem_free(c->vel);
 	hsph_mem_free(c->rec_pos);
 	hsph_mem_free(c->rec_vel);
 	hsph_mem_free(c->rec_par);
@@ -446,13 +445,21 @@ hsph_result hsph_mesh_get_coupling_stats(const hsph_world *w, hsph_mesh_id id, h
 // ---------------------------------------------------------------------------------------------------
 // Pseudo-particles
 
+// The capacity an array of `capacity` grows to for `needed` elements: doubled from 1024 or from what
+// it was, so that growing element by element costs amortised O(1).
+static size_t grown_capacity(size_t capacity, size_t needed)
+{
+	size_t cap = capacity ? capacity : 1024;
+	while (cap < needed)
+		cap *= 2;
+	return cap;
+}
+
 static int reserve_pseudo(coupling_state *c, size_t n)
 {
 	if (n <= c->capacity)
 		return 1;
-	size_t cap = c->capacity ? c->capacity : 1024;
-	while (cap < n)
-		cap *= 2;
+	size_t cap = grown_capacity(c->capacity, n);
 	if (cap > SIZE_MAX / (9 * sizeof(double)))
 		return 0;
 #define GROW(p, per)                                                  \
@@ -468,8 +475,6 @@ static int reserve_pseudo(coupling_state *c, size_t n)
 	GROW(c->share, 1);
 	GROW(c->density_share, 1);
 	GROW(c->active, 1);
-	GROW(c->pos, 3);
-	GROW(c->vel, 3);
 	GROW(c->rec_pos, 4);
 	GROW(c->rec_vel, 4);
 	GROW(c->rec_par, 4);
@@ -840,9 +845,7 @@ static int reserve_area(coupling_state *c, surface_build *sb)
 	size_t n = c->count - sb->first;
 	if (n <= sb->area_capacity)
 		return 1;
-	size_t cap = sb->area_capacity ? sb->area_capacity : 1024;
-	while (cap < n)
-		cap *= 2;
+	size_t cap = grown_capacity(sb->area_capacity, n);
 	double *grown = hsph_mem_realloc(sb->area, cap * sizeof *grown);
 	if (grown == NULL)
 		return 0;
@@ -1191,7 +1194,7 @@ static int sort_pseudo(hsph_world *w, coupling_state *c)
 			c->pseudo_cell[b] = UINT32_MAX;
 			continue;
 		}
-		const float *p = c->pos + 3 * b;
+		const float *p = c->rec_pos + 4 * b;
 		int k[3] = { coarse_coord(c, p, 0), coarse_coord(c, p, 1), coarse_coord(c, p, 2) };
 		uint32_t cell = (uint32_t)(((size_t)k[2] * (size_t)c->coarse_dims[1] + (size_t)k[1]) * (size_t)c->coarse_dims[0] +
 		                           (size_t)k[0]);
@@ -1206,9 +1209,9 @@ static int sort_pseudo(hsph_world *w, coupling_state *c)
 		if (c->pseudo_cell[b] != UINT32_MAX) {
 			uint32_t e = c->cell_start[c->pseudo_cell[b]]++;
 			c->cell_items[e] = (uint32_t)b;
-			c->cell_x[e] = c->pos[3 * b];
-			c->cell_y[e] = c->pos[3 * b + 1];
-			c->cell_z[e] = c->pos[3 * b + 2];
+			c->cell_x[e] = c->rec_pos[4 * b];
+			c->cell_y[e] = c->rec_pos[4 * b + 1];
+			c->cell_z[e] = c->rec_pos[4 * b + 2];
 		}
 	for (size_t k = cells; k > 0; --k)
 		c->cell_start[k] = c->cell_start[k - 1];
@@ -1220,9 +1223,7 @@ static int pair_reserve(pair_buffer *pb, size_t needed)
 {
 	if (needed <= pb->capacity)
 		return 1;
-	size_t cap = pb->capacity ? 2 * pb->capacity : 1024;
-	while (cap < needed)
-		cap *= 2;
+	size_t cap = grown_capacity(pb->capacity, needed);
 	uint32_t *nb = hsph_mem_realloc(pb->b, cap * sizeof *nb);
 	if (nb == NULL)
 		return 0;
@@ -1248,9 +1249,7 @@ static int reserve_cache(pair_cache *pc, size_t n, int chunks)
 	}
 	if (n <= pc->capacity)
 		return 1;
-	size_t cap = pc->capacity ? 2 * pc->capacity : 1024;
-	while (cap < n)
-		cap *= 2;
+	size_t cap = grown_capacity(pc->capacity, n);
 	uint32_t **u[4] = { &pc->id, &pc->first, &pc->count, &pc->chunk };
 	for (int k = 0; k < 4; ++k) {
 		uint32_t *grown = hsph_mem_realloc(*u[k], cap * sizeof *grown);
@@ -1274,9 +1273,7 @@ static int reserve_u32(uint32_t **data, size_t *capacity, size_t needed)
 {
 	if (needed <= *capacity)
 		return 1;
-	size_t cap = *capacity ? 2 * *capacity : 1024;
-	while (cap < needed)
-		cap *= 2;
+	size_t cap = grown_capacity(*capacity, needed);
 	uint32_t *grown = hsph_mem_realloc(*data, cap * sizeof *grown);
 	if (grown == NULL)
 		return 0;
@@ -1351,8 +1348,8 @@ static size_t search_cells(const coupling_state *c, skin_list *out, size_t n, co
 // x_search| + its own displacement < h (1 + skin) of the particle, so it is in the list. The
 // particle is found again through ps->origin, its index at the last step carried through every sort
 // and compaction since, and its id must match (a particle added since has none). Near a no-slip
-// wall the fluid is slow: on scenes/vessel_flow.ini 97 % of the particles keep their lists in a
-// step, and the search had been a third of the step. Only the pairs within h go on to the forces.
+// wall the fluid is slow: on scenes/vessel_flow.ini 98.6 % of the particles keep their lists in
+// a step, and the search had been a third of the step. Only the pairs within h go on to the forces.
 static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 {
 	void **ctx = context;
@@ -1366,8 +1363,7 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 	pb->searched = 0;
 	const float h = w->sph.h, h2 = w->sph.h2, reach = h * (1.0f + COUPLING_SKIN), skin = COUPLING_SKIN * h;
 	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
-	const f4 h4 = f4_set1(h), h2_4 = f4_set1(h2), zero4 = f4_zero();
-	const f4 poly6_c = f4_set1(w->sph.kern.poly6), spiky_c = f4_set1(w->sph.kern.spiky);
+	const f4 h2_4 = f4_set1(h2), zero4 = f4_zero();
 	const pair_cache *old = &c->caches[c->cache_from];
 	pair_cache *next = &c->caches[1 - c->cache_from];
 	skin_list *out = &next->lists[chunk];
@@ -1436,14 +1432,7 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 			f4 dx = f4_sub(qx4, px), dy = f4_sub(qy4, py), dz = f4_sub(qz4, pz);
 			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
 			f4 within = f4_and(f4_less(r2, h2_4), exists);
-			f4 r = f4_sqrt(r2), w_r;
-			if (poly6) { // poly6_w(r r)
-				f4 d = f4_sub(h2_4, f4_mul(r, r));
-				w_r = f4_and(f4_mul(f4_mul(f4_mul(poly6_c, d), d), d), f4_less(zero4, d));
-			} else { // spiky_w(r)
-				f4 d = f4_sub(h4, r);
-				w_r = f4_and(f4_mul(f4_mul(f4_mul(spiky_c, d), d), d), f4_less(zero4, d));
-			}
+			f4 w_r = density_kernel_w4(&w->sph.kern, poly6, r2, f4_sqrt(r2));
 			float part[SIMD_LANES];
 			f4_store(part, f4_and(f4_mul(dshare, w_r), exists));
 			unsigned in = (unsigned)f4_movemask(within);
@@ -1498,13 +1487,11 @@ static void place_range(void *context, size_t begin, size_t end, int chunk)
 		}
 		float d2 = 0.0f;
 		for (int a = 0; a < 3; ++a) {
-			float d = (float)x[a] - c->pos[3 * b + (size_t)a];
+			float d = (float)x[a] - c->rec_pos[4 * b + (size_t)a];
 			d2 += d * d;
 		}
 		moved2 = c->positions_valid && d2 > moved2 ? d2 : moved2;
 		for (int a = 0; a < 3; ++a) {
-			c->pos[3 * b + (size_t)a] = (float)x[a];
-			c->vel[3 * b + (size_t)a] = (float)v[a];
 			c->rec_pos[4 * b + (size_t)a] = (float)x[a];
 			c->rec_vel[4 * b + (size_t)a] = (float)v[a];
 		}
@@ -1528,7 +1515,7 @@ static void find_range(void *context, size_t begin, size_t end, int chunk)
 	for (size_t b = begin; b < end; ++b) {
 		if (!c->active[b] || ps->count == 0)
 			continue;
-		const float q[3] = { c->pos[3 * b], c->pos[3 * b + 1], c->pos[3 * b + 2] };
+		const float q[3] = { c->rec_pos[4 * b], c->rec_pos[4 * b + 1], c->rec_pos[4 * b + 2] };
 		index_range ranges[GRID_MAX_RANGES];
 		int nr = hsph_grid_ranges(&w->grid, q, fc->reach, ranges);
 		for (int r = 0; r < nr; ++r) {
@@ -1582,7 +1569,7 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 		else
 			c->pseudo_travel += sqrt((double)moved2);
 		c->positions_valid = 1;
-		c->use_cells = sort_pseudo(w, c);
+		c->use_cells = !c->force_fallback && sort_pseudo(w, c);
 		c->placed = 1;
 		c->placed_version = version;
 	}
@@ -1612,9 +1599,7 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 		total += c->chunk_pairs[k].count;
 	}
 	if (total > c->pair_capacity) {
-		size_t cap = c->pair_capacity ? c->pair_capacity : 1024;
-		while (cap < total)
-			cap *= 2;
+		size_t cap = grown_capacity(c->pair_capacity, total);
 		uint32_t *pb = hsph_mem_realloc(c->pair_b, cap * sizeof *pb);
 		if (pb)
 			c->pair_b = pb;
@@ -1660,7 +1645,8 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 		uint32_t b = c->pair_b[p], i = c->pair_i[p];
 		if (!c->refs[c->mesh[b]].cfg->def.wall_density)
 			continue;
-		float dx = ps->x[i] - c->pos[3 * b], dy = ps->y[i] - c->pos[3 * b + 1], dz = ps->z[i] - c->pos[3 * b + 2];
+		const float *pos = c->rec_pos + 4 * (size_t)b;
+		float dx = ps->x[i] - pos[0], dy = ps->y[i] - pos[1], dz = ps->z[i] - pos[2];
 		ps->wall_delta[i] += c->share[b] * density_kernel_w(&w->sph.kern, poly6, sqrtf(dx * dx + dy * dy + dz * dz));
 		any = 1;
 	}
@@ -1673,58 +1659,94 @@ typedef struct force_context {
 	coupling_state *c;
 } force_context;
 
-// Force of pseudo-particle b on fluid particle i (N), for each pair of [begin, end):
+// Force of pseudo-particle b on fluid particle i (N):
 //   repulsion/adhesion  m_i A D phi(r) / r n,  phi = (r0/r)^4 - (r0/r)^2  (Lennard-Jones-like, r < r0),
 //                       times adhesion (r_a - r)/(r_a - r0) for r0 <= r < r_a (phi < 0 there: attraction),
 //   mirrored pressure   -2 A p_i V_i^2 grad W_spiky(r)          (the pair force of eq. 8's symmetric form
 //                                                                with p_b = p_i, V_b = V_i),
 //   friction            f A mu_i V_i^2 (v_b - v_i) lap W_visc(r) (eq. 10 with the wall's velocity),
 // with A the share of the pseudo-particle (fluid particles it stands for) and n = (x_i - x_b) / r.
-static inline void pair_force(const hsph_world *w, const coupling_state *c, uint32_t b, uint32_t i, float f[3])
+//
+// Four pairs at a time (simd.h): the fluid particles' fields in lanes (one particle broadcast, or four
+// gathered), the pseudo-particles' from their packed records; masks stand for the formula's branches.
+typedef struct fluid_lanes {
+	f4 x, y, z, vx, vy, vz;
+	f4 mass, p, vol, mu;
+} fluid_lanes;
+
+static inline void pair_forces4(const coupling_state *c, const sph_settings *s, const fluid_lanes *fl,
+                                const uint32_t bj[SIMD_LANES], float fx[SIMD_LANES], float fy[SIMD_LANES],
+                                float fz[SIMD_LANES])
 {
-	const particle_store *ps = &w->particles;
-	const sph_settings *s = &w->sph;
-	const float r0 = c->r0, ra = c->r_adhesion, min_r = 1e-3f * r0;
-	const hsph_coupling_def *d = &c->refs[c->mesh[b]].cfg->def;
-	float dx = ps->x[i] - c->pos[3 * b], dy = ps->y[i] - c->pos[3 * b + 1], dz = ps->z[i] - c->pos[3 * b + 2];
-	float r = sqrtf(dx * dx + dy * dy + dz * dz);
-	float rr = r > min_r ? r : min_r;
+	const f4 zero = f4_zero(), one = f4_set1(1.0f), two = f4_set1(2.0f);
+	const f4 r0 = f4_set1(c->r0), ra = f4_set1(c->r_adhesion), min_r = f4_set1(1e-3f * c->r0);
+	const f4 h = f4_set1(s->kern.h);
+	f4 px, py, pz, share, vx, vy, vz, unused, repulsion, adhesion, friction, wall_density;
+	f4_gather4(c->rec_pos, bj, &px, &py, &pz, &share);
+	f4_gather4(c->rec_vel, bj, &vx, &vy, &vz, &unused);
+	f4_gather4(c->rec_par, bj, &repulsion, &adhesion, &friction, &wall_density);
+	f4 dx = f4_sub(fl->x, px), dy = f4_sub(fl->y, py), dz = f4_sub(fl->z, pz);
+	f4 r = f4_sqrt(f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz)));
 	// One division per pair: the five of the formulas as written were a third of the pair's cost.
-	float inv_r = 1.0f / rr;
-	float share = c->share[b];
-	float m_i = s->phase_mass[ps->phase[i]];
-	float radial = 0.0f; // force along n, N
-	if (r < ra) {
-		float q = r0 * inv_r, q2 = q * q;
-		float phi = q2 * q2 - q2;
-		if (r >= r0)
-			phi *= d->adhesion * (ra - r) * c->inv_adhesion_width;
-		radial += m_i * share * d->repulsion * s->stiffness * phi * inv_r;
-	}
-	if (d->wall_density)
-		radial -= 2.0f * share * ps->p[i] * ps->vol[i] * ps->vol[i] * spiky_dwdr(&s->kern, r);
-	float visc = d->friction * share * ps->mu[i] * ps->vol[i] * ps->vol[i] * visc_lap(&s->kern, r);
-	float along = radial * inv_r; // radial n = radial (x_i - x_b) / r
-	f[0] = along * dx + visc * (c->vel[3 * b] - ps->vx[i]);
-	f[1] = along * dy + visc * (c->vel[3 * b + 1] - ps->vy[i]);
-	f[2] = along * dz + visc * (c->vel[3 * b + 2] - ps->vz[i]);
+	f4 inv_r = f4_div(one, f4_select(f4_less(min_r, r), r, min_r));
+	// Lennard-Jones-like repulsion, times the adhesion factor beyond r0, within r_a.
+	f4 q = f4_mul(r0, inv_r), q2 = f4_mul(q, q);
+	f4 phi = f4_sub(f4_mul(q2, q2), q2);
+	f4 phi_adhesion = f4_mul(phi, f4_mul(f4_mul(adhesion, f4_sub(ra, r)), f4_set1(c->inv_adhesion_width)));
+	phi = f4_select(f4_less(r, r0), phi, phi_adhesion);
+	f4 lj = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(fl->mass, share), repulsion), f4_set1(s->stiffness)), phi), inv_r);
+	f4 radial = f4_add(zero, f4_and(lj, f4_less(r, ra)));
+	// Mirrored pressure and friction (spiky dW/dr and the viscosity Laplacian, 0 beyond h).
+	f4 d = f4_sub(h, r), inside = f4_less(zero, d);
+	f4 dwdr = f4_and(f4_mul(f4_mul(f4_set1(s->kern.spiky_grad), d), d), inside);
+	f4 pressure = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(two, share), fl->p), fl->vol), fl->vol), dwdr);
+	radial = f4_select(f4_less(zero, wall_density), f4_sub(radial, pressure), radial);
+	f4 lap = f4_and(f4_mul(f4_set1(s->kern.visc_lap), d), inside);
+	f4 visc = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(friction, share), fl->mu), fl->vol), fl->vol), lap);
+	f4 along = f4_mul(radial, inv_r); // radial n = radial (x_i - x_b) / r
+	f4_store(fx, f4_add(f4_mul(along, dx), f4_mul(visc, f4_sub(vx, fl->vx))));
+	f4_store(fy, f4_add(f4_mul(along, dy), f4_mul(visc, f4_sub(vy, fl->vy))));
+	f4_store(fz, f4_add(f4_mul(along, dz), f4_mul(visc, f4_sub(vz, fl->vz))));
 }
 
+// The fallback's pairs [begin, end) (in pseudo-particle order, any fluid particle in any lane): their
+// forces into pair_force, scattered to the fluid afterwards.
 static void force_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)chunk;
 	force_context *fc = context;
-	for (size_t p = begin; p < end; ++p)
-		pair_force(fc->w, fc->c, fc->c->pair_b[p], fc->c->pair_i[p], fc->c->pair_force + 3 * p);
+	const coupling_state *c = fc->c;
+	const particle_store *ps = &fc->w->particles;
+	const sph_settings *s = &fc->w->sph;
+	for (size_t g = begin; g < end; g += SIMD_LANES) {
+		uint32_t bj[SIMD_LANES], ij[SIMD_LANES];
+		float mass[SIMD_LANES];
+		for (size_t l = 0; l < SIMD_LANES; ++l) {
+			size_t p = g + l < end ? g + l : end - 1; // missing lanes repeat the last pair
+			bj[l] = c->pair_b[p];
+			ij[l] = c->pair_i[p];
+			mass[l] = s->phase_mass[ps->phase[ij[l]]];
+		}
+		const fluid_lanes fl = { f4_gather(ps->x, ij), f4_gather(ps->y, ij), f4_gather(ps->z, ij),
+			                     f4_gather(ps->vx, ij), f4_gather(ps->vy, ij), f4_gather(ps->vz, ij),
+			                     f4_load(mass), f4_gather(ps->p, ij), f4_gather(ps->vol, ij),
+			                     f4_gather(ps->mu, ij) };
+		float fx[SIMD_LANES], fy[SIMD_LANES], fz[SIMD_LANES];
+		pair_forces4(c, s, &fl, bj, fx, fy, fz);
+		for (size_t l = 0; l < SIMD_LANES && g + l < end; ++l) {
+			float *f = c->pair_force + 3 * (g + l);
+			f[0] = fx[l];
+			f[1] = fy[l];
+			f[2] = fz[l];
+		}
+	}
 }
 
 // The pairs of fluid chunk `chunk` (pairs in fluid order, chunk_pairs[chunk] of them from its
 // offset): each particle's pairs are consecutive, so the chunk adds f / m_i to its own particles in
 // pair order (the sums of the serial scatter, bit for bit) and takes their largest acceleration once
 // the last pair of each is in. On scenes/vessel_flow.ini a fluid particle has ~20 pairs: the serial
-// scatter and the per-pair maximum were a tenth of the step. The forces of a particle's pairs are
-// computed four at a time from the pseudo-particles' records (simd.h), with the operations of
-// pair_force in its order, so each pair's force has pair_force's bits; masks stand for its branches.
+// scatter and the per-pair maximum were a tenth of the step.
 static void fluid_force_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)begin;
@@ -1736,10 +1758,6 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 	const sph_settings *s = &w->sph;
 	pair_buffer *pb = &c->chunk_pairs[chunk];
 	const size_t p0 = pb->offset, p1 = pb->offset + pb->count;
-	const f4 zero = f4_zero(), one = f4_set1(1.0f), two = f4_set1(2.0f);
-	const f4 r0 = f4_set1(c->r0), ra = f4_set1(c->r_adhesion), min_r = f4_set1(1e-3f * c->r0);
-	const f4 inv_width = f4_set1(c->inv_adhesion_width), stiffness = f4_set1(s->stiffness);
-	const f4 h = f4_set1(s->kern.h), spiky_grad = f4_set1(s->kern.spiky_grad), visc_lap_c = f4_set1(s->kern.visc_lap);
 	float a2 = 0.0f;
 	pb->bad_pair = SIZE_MAX;
 	for (size_t run = p0; run < p1;) {
@@ -1747,41 +1765,17 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 		size_t stop = run + 1;
 		while (stop < p1 && c->pair_i[stop] == i)
 			++stop;
-		const f4 xi = f4_set1(ps->x[i]), yi = f4_set1(ps->y[i]), zi = f4_set1(ps->z[i]);
-		const f4 vxi = f4_set1(ps->vx[i]), vyi = f4_set1(ps->vy[i]), vzi = f4_set1(ps->vz[i]);
-		const f4 m_i = f4_set1(s->phase_mass[ps->phase[i]]), p_i = f4_set1(ps->p[i]);
-		const f4 vol_i = f4_set1(ps->vol[i]), mu_i = f4_set1(ps->mu[i]);
+		const fluid_lanes fl = { f4_set1(ps->x[i]), f4_set1(ps->y[i]), f4_set1(ps->z[i]),
+			                     f4_set1(ps->vx[i]), f4_set1(ps->vy[i]), f4_set1(ps->vz[i]),
+			                     f4_set1(s->phase_mass[ps->phase[i]]), f4_set1(ps->p[i]), f4_set1(ps->vol[i]),
+			                     f4_set1(ps->mu[i]) };
 		const float inv_m = s->phase_inv_mass[ps->phase[i]];
 		for (size_t g = run; g < stop; g += SIMD_LANES) {
 			uint32_t bj[SIMD_LANES];
 			for (size_t l = 0; l < SIMD_LANES; ++l)
 				bj[l] = c->pair_b[g + l < stop ? g + l : stop - 1]; // missing lanes repeat the last pair
-			f4 px, py, pz, share, vx, vy, vz, unused, repulsion, adhesion, friction, wall_density;
-			f4_gather4(c->rec_pos, bj, &px, &py, &pz, &share);
-			f4_gather4(c->rec_vel, bj, &vx, &vy, &vz, &unused);
-			f4_gather4(c->rec_par, bj, &repulsion, &adhesion, &friction, &wall_density);
-			f4 dx = f4_sub(xi, px), dy = f4_sub(yi, py), dz = f4_sub(zi, pz);
-			f4 r = f4_sqrt(f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz)));
-			f4 inv_r = f4_div(one, f4_select(f4_less(min_r, r), r, min_r));
-			// Lennard-Jones-like repulsion, times the adhesion factor beyond r0, within r_a.
-			f4 q = f4_mul(r0, inv_r), q2 = f4_mul(q, q);
-			f4 phi = f4_sub(f4_mul(q2, q2), q2);
-			f4 phi_adhesion = f4_mul(phi, f4_mul(f4_mul(adhesion, f4_sub(ra, r)), inv_width));
-			phi = f4_select(f4_less(r, r0), phi, phi_adhesion);
-			f4 lj = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(m_i, share), repulsion), stiffness), phi), inv_r);
-			f4 radial = f4_add(zero, f4_and(lj, f4_less(r, ra)));
-			// Mirrored pressure and friction (spiky dW/dr and the viscosity Laplacian, 0 beyond h).
-			f4 d = f4_sub(h, r), inside = f4_less(zero, d);
-			f4 dwdr = f4_and(f4_mul(f4_mul(spiky_grad, d), d), inside);
-			f4 pressure = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(two, share), p_i), vol_i), vol_i), dwdr);
-			radial = f4_select(f4_less(zero, wall_density), f4_sub(radial, pressure), radial);
-			f4 lap = f4_and(f4_mul(visc_lap_c, d), inside);
-			f4 visc = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(friction, share), mu_i), vol_i), vol_i), lap);
-			f4 along = f4_mul(radial, inv_r);
 			float fx[SIMD_LANES], fy[SIMD_LANES], fz[SIMD_LANES];
-			f4_store(fx, f4_add(f4_mul(along, dx), f4_mul(visc, f4_sub(vx, vxi))));
-			f4_store(fy, f4_add(f4_mul(along, dy), f4_mul(visc, f4_sub(vy, vyi))));
-			f4_store(fz, f4_add(f4_mul(along, dz), f4_mul(visc, f4_sub(vz, vzi))));
+			pair_forces4(c, s, &fl, bj, fx, fy, fz);
 			const size_t lanes = stop - g < SIMD_LANES ? stop - g : SIMD_LANES;
 			for (size_t l = 0; l < lanes; ++l) {
 				float *f = c->pair_force + 3 * (g + l);
@@ -1911,13 +1905,23 @@ size_t hsph_coupling_count_pairs_brute(const hsph_world *w, size_t *listed, size
 	for (size_t b = 0; b < c->count; ++b) {
 		if (!c->active[b])
 			continue;
-		const float *pos = c->pos + 3 * b;
+		const float *pos = c->rec_pos + 4 * b;
 		for (size_t i = 0; i < ps->count; ++i) {
 			float dx = ps->x[i] - pos[0], dy = ps->y[i] - pos[1], dz = ps->z[i] - pos[2];
 			pairs += dx * dx + dy * dy + dz * dz < w->sph.h2;
 		}
 	}
 	return pairs;
+}
+
+void hsph_coupling_force_fallback(hsph_world *w, int on)
+{
+	coupling_state *c = state_of(w);
+	if (c == NULL)
+		return;
+	c->force_fallback = on;
+	c->placed = 0; // sort (or not) again at the next prepare
+	c->cache_valid = 0;
 }
 
 // ---------------------------------------------------------------------------------------------------

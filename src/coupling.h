@@ -28,6 +28,10 @@ void hsph_coupling_destroy(hsph_world *w);
 // kept their skin lists).
 size_t hsph_coupling_count_pairs_brute(const hsph_world *w, size_t *listed, size_t *searched);
 
+// For the tests of the fallback: with `on`, the pairs are found from each pseudo-particle through the
+// fluid's grid, as when the domain is too large for the coupling's cell table.
+void hsph_coupling_force_fallback(hsph_world *w, int on);
+
 // Wall density per unit pseudo-particle area, 1/m^2: a pseudo-particle of area A stands for A g fluid
 // particles. Calibrated so that the first layer of a lattice half a spacing from a flat wall of
 // pseudo-particles at spacing `pseudo_spacing` has exactly the rest density.

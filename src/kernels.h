@@ -5,6 +5,8 @@
 
 #include <math.h>
 
+#include "simd.h"
+
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
@@ -84,6 +86,16 @@ static inline float visc_w(const kernel_coeffs *k, float r)
 static inline float density_kernel_w(const kernel_coeffs *k, int poly6, float r)
 {
 	return poly6 ? poly6_w(k, r * r) : spiky_w(k, r);
+}
+
+// density_kernel_w of four pairs (simd.h) at squared distances r2 and distances r = sqrt(r2); 0
+// beyond h, and for a NaN distance.
+static inline f4 density_kernel_w4(const kernel_coeffs *k, int poly6, f4 r2, f4 r)
+{
+	const f4 zero = f4_zero();
+	f4 base = poly6 ? f4_max(f4_sub(f4_set1(k->h2), r2), zero) : f4_max(f4_sub(f4_set1(k->h), r), zero);
+	f4 w = f4_mul(f4_set1(poly6 ? k->poly6 : k->spiky), base);
+	return f4_mul(f4_mul(w, base), base);
 }
 
 // Laplacian of the viscosity kernel (eq. 16): positive everywhere inside the support.

@@ -53,27 +53,18 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 	for (int r = 0; r < nranges; ++r) {
 		const uint32_t e = ranges[r].end;
 		uint32_t k = ranges[r].begin;
-		for (; k + SIMD_LANES <= e; k += SIMD_LANES) {
+		// Four at a time; the row's last 1-3 candidates too, as lanes masked off past the row (rows
+		// are ~5-7 long, so a scalar tail took half of them), wherever four particles follow: the
+		// lanes past the row read particles that exist.
+		for (; k < e && k + SIMD_LANES <= total; k += SIMD_LANES) {
 			f4 dx = f4_sub(qx4, f4_load(px + k)), dy = f4_sub(qy4, f4_load(py + k)), dz = f4_sub(qz4, f4_load(pz + k));
 			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
-			unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4));
+			unsigned in_row = e - k >= SIMD_LANES ? 0xfu : (1u << (e - k)) - 1u;
+			unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4)) & in_row;
 			for (uint32_t l = 0; l < SIMD_LANES; ++l) {
 				list[n] = (k + l) | tag;
 				n += ((in_reach >> l) & 1u) & (uint32_t)(k + l != skip);
 			}
-		}
-		if (k < e && k + SIMD_LANES <= total) {
-			// The row's last 1-3 candidates as four lanes, those past the row masked off: rows are
-			// ~5-7 long, so a scalar tail took half of them. The lanes read the particles after the
-			// row, which exist.
-			f4 dx = f4_sub(qx4, f4_load(px + k)), dy = f4_sub(qy4, f4_load(py + k)), dz = f4_sub(qz4, f4_load(pz + k));
-			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
-			unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4)) & ((1u << (e - k)) - 1u);
-			for (uint32_t l = 0; l < SIMD_LANES; ++l) {
-				list[n] = (k + l) | tag;
-				n += ((in_reach >> l) & 1u) & (uint32_t)(k + l != skip);
-			}
-			k = e;
 		}
 		for (; k < e; ++k) {
 			float dx = qx - px[k], dy = qy - py[k], dz = qz - pz[k];

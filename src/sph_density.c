@@ -41,7 +41,7 @@ static inline void fluid_terms(const particle_store *ps, const kernel_coeffs *k,
 {
 	const f4 xi = f4_set1(ps->x[i]), yi = f4_set1(ps->y[i]), zi = f4_set1(ps->z[i]);
 	const f4 h = f4_set1(k->h), h2 = f4_set1(k->h2), zero = f4_zero(), one = f4_set1(1.0f);
-	const f4 kernel = f4_set1(poly6 ? k->poly6 : k->spiky), grad = f4_set1(k->spiky_grad);
+	const f4 grad = f4_set1(k->spiky_grad);
 	f4 acc_w = zero, acc_moment = zero, acc_within = zero;
 	for (uint32_t e = 0; e < count; e += SIMD_LANES) {
 		uint32_t j[SIMD_LANES];
@@ -51,8 +51,7 @@ static inline void fluid_terms(const particle_store *ps, const kernel_coeffs *k,
 		f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
 		f4 r = f4_sqrt(r2);
 		f4 hr = f4_max(f4_sub(h, r), zero);
-		f4 base = poly6 ? f4_max(f4_sub(h2, r2), zero) : hr;
-		f4 w = f4_mul(f4_mul(f4_mul(kernel, base), base), base);
+		f4 w = density_kernel_w4(k, poly6, r2, r);
 		f4 m = f4_mul(f4_mul(f4_mul(grad, hr), hr), r);
 		acc_w = f4_add(acc_w, f4_and(w, mask));
 		acc_moment = f4_add(acc_moment, f4_and(m, mask));

@@ -505,6 +505,76 @@ START_TEST(test_pair_cache_misses_no_pair)
 }
 END_TEST
 
+// The passes of one step's forces on the world as it is (nothing moves): lists, coupling pairs,
+// density, forces, coupling forces. The fluid accelerations go to `a` (3 per particle), the
+// coupling's force on the mesh to `mesh_force` (3 doubles).
+static void coupled_forces(hsph_world *w, float *a, double mesh_force[3])
+{
+	fem_mesh *m = w->meshes[0];
+	memset(m->f_ext, 0, 3 * (size_t)m->node_count * sizeof *m->f_ext);
+	if (hsph_neighbours_stale(w))
+		ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
+	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	float a_max = 0.0f, v_max = 0.0f;
+	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph_coupling_forces(w, &a_max), HSPH_OK);
+	const particle_store *ps = &w->particles;
+	for (size_t i = 0; i < ps->count; ++i) {
+		a[3 * i] = ps->ax[i];
+		a[3 * i + 1] = ps->ay[i];
+		a[3 * i + 2] = ps->az[i];
+	}
+	mesh_force[0] = mesh_force[1] = mesh_force[2] = 0.0;
+	for (uint32_t n = 0; n < m->node_count; ++n)
+		for (int k = 0; k < 3; ++k)
+			mesh_force[k] += m->f_ext[3 * (size_t)n + (size_t)k];
+}
+
+// The fallback pair search (from each pseudo-particle through the fluid grid, for domains too large
+// for the coupling's cell table) against the cell search, on the same state of scenes/vessel_flow.ini
+// after 100 steps: the same pairs in another order, so the accelerations agree to float round-off
+// (a pair missing or a force formula of its own would be off by percent) and the mesh feels the same
+// force.
+START_TEST(test_fallback_search_gives_the_same_forces)
+{
+	hsph_scene *scene = NULL;
+	hsph_world *w = test_world_from_scene("vessel_flow.ini", &scene);
+	hsph_scene_destroy(scene);
+	for (int s = 0; s < 100; ++s)
+		test_step_ok(w, HSPH_DT_AUTO);
+	const size_t n = w->particles.count;
+	float *a_cells = malloc(3 * n * sizeof *a_cells), *a_fallback = malloc(3 * n * sizeof *a_fallback);
+	ck_assert_ptr_nonnull(a_cells);
+	ck_assert_ptr_nonnull(a_fallback);
+	double f_cells[3], f_fallback[3];
+	coupled_forces(w, a_cells, f_cells);
+	size_t pairs_cells, pairs_fallback, searched;
+	hsph_coupling_count_pairs_brute(w, &pairs_cells, &searched);
+	hsph_coupling_force_fallback(w, 1);
+	coupled_forces(w, a_fallback, f_fallback);
+	hsph_coupling_count_pairs_brute(w, &pairs_fallback, &searched);
+	double a_scale = 0.0, a_diff = 0.0;
+	for (size_t k = 0; k < 3 * n; ++k) {
+		a_scale = fmax(a_scale, fabs(a_cells[k]));
+		a_diff = fmax(a_diff, fabs((double)a_cells[k] - a_fallback[k]));
+	}
+	double f_scale = sqrt(f_cells[0] * f_cells[0] + f_cells[1] * f_cells[1] + f_cells[2] * f_cells[2]);
+	double f_diff = sqrt((f_cells[0] - f_fallback[0]) * (f_cells[0] - f_fallback[0]) +
+	                     (f_cells[1] - f_fallback[1]) * (f_cells[1] - f_fallback[1]) +
+	                     (f_cells[2] - f_fallback[2]) * (f_cells[2] - f_fallback[2]));
+	printf("coupling: fallback search vs cells on vessel_flow.ini: %zu vs %zu pairs; accelerations differ by at most "
+	       "%.3g m/s^2 (largest %.3g m/s^2); force on the vessel %.6g vs %.6g N in x, difference %.3g N\n",
+	       pairs_fallback, pairs_cells, a_diff, a_scale, f_cells[0], f_fallback[0], f_diff);
+	ck_assert_uint_eq(pairs_fallback, pairs_cells);
+	ck_assert_msg(a_diff < 1e-4 * a_scale, "accelerations differ by %g m/s^2 (largest %g)", a_diff, a_scale);
+	ck_assert_msg(f_diff < 1e-4 * f_scale, "force on the vessel differs by %g N of %g N", f_diff, f_scale);
+	free(a_cells);
+	free(a_fallback);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 // scenes/vessel_flow.ini as it ships (pulsatile inlet, outlet, 576-tet vessel): checked every 5
 // steps, no particle is inside the tissue and none outside the lumen, and every particle that left the
 // world left through the outlet (the volume bookkeeping adds up exactly with outlet removals only).
@@ -711,6 +781,7 @@ Suite *coupling_suite(void)
 	tcase_add_test(tc, test_wound_during_run);
 	tcase_add_test(tc, test_vessel_flow_scene);
 	tcase_add_test(tc, test_pair_cache_misses_no_pair);
+	tcase_add_test(tc, test_fallback_search_gives_the_same_forces);
 	tcase_add_test(tc, test_lame_cylinder);
 	tcase_add_test(tc, test_coupling_errors);
 	suite_add_tcase(s, tc);
