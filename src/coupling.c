@@ -1323,11 +1323,7 @@ static size_t search_cells(const coupling_state *c, skin_list *out, size_t n, co
 				f4 ex = f4_sub(qx, f4_load(cx + e)), ey = f4_sub(qy, f4_load(cy + e));
 				f4 ez = f4_sub(qz, f4_load(cz + e));
 				f4 r2 = f4_add(f4_add(f4_mul(ex, ex), f4_mul(ey, ey)), f4_mul(ez, ez));
-				unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4));
-				for (uint32_t l = 0; l < SIMD_LANES; ++l) {
-					out_b[n] = e + l;
-					n += (in_reach >> l) & 1u;
-				}
+				n = simd_append_run(out_b, n, e, (unsigned)f4_movemask(f4_less(r2, reach2_4)));
 			}
 			for (; e < e1; ++e) {
 				float ex = q[0] - cx[e], ey = q[1] - cy[e], ez = q[2] - cz[e];
@@ -1412,14 +1408,15 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 		ps->origin[i] = (uint32_t)i;
 		// The pairs within h, and the density share.
 		size_t n = pb->count;
-		if (!pair_reserve(pb, n + (m - first))) {
+		if (!pair_reserve(pb, n + (m - first) + SIMD_LANES)) {
 			pb->failed = 1;
 			return;
 		}
-		// Four entries at a time (simd.h), branch-free (about half the skin list is within h): every
-		// entry is written and only those within h are kept, and every entry's share of the density
-		// is computed, 0 beyond h and on surfaces without wall_density, and added in list order.
-		float delta = 0.0f;
+		// Four entries at a time (simd.h), branch-free (about half the skin list is within h): those
+		// within h are appended (simd_append_kept), and every entry's share of the density is
+		// computed, 0 beyond h and on surfaces without wall_density, and summed in lanes as the
+		// fluid's density pass sums its list.
+		f4 delta = zero4;
 		unsigned density = 0;
 		uint32_t *restrict out_b = pb->b, *restrict out_i = pb->i;
 		const uint32_t *list = out->b + first;
@@ -1433,20 +1430,14 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
 			f4 within = f4_and(f4_less(r2, h2_4), exists);
 			f4 w_r = density_kernel_w4(&w->sph.kern, poly6, r2, f4_sqrt(r2));
-			float part[SIMD_LANES];
-			f4_store(part, f4_and(f4_mul(dshare, w_r), exists));
-			unsigned in = (unsigned)f4_movemask(within);
+			delta = f4_add(delta, f4_and(f4_mul(dshare, w_r), exists));
 			density |= (unsigned)f4_movemask(f4_and(within, f4_less(zero4, dshare)));
-			const uint32_t lanes = entries - k < SIMD_LANES ? entries - k : SIMD_LANES;
-			for (uint32_t l = 0; l < lanes; ++l) {
-				out_b[n] = bj[l];
-				out_i[n] = (uint32_t)i;
-				n += (in >> l) & 1u;
-				delta += part[l];
-			}
+			for (uint32_t l = 0; l < SIMD_LANES; ++l)
+				out_i[n + l] = (uint32_t)i;
+			n = simd_append_kept(out_b, n, bj, (unsigned)f4_movemask(within));
 		}
 		pb->density |= density != 0;
-		ps->wall_delta[i] = delta;
+		ps->wall_delta[i] = f4_sum(delta);
 		pb->count = n;
 	}
 }
@@ -1770,10 +1761,10 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 			                     f4_set1(s->phase_mass[ps->phase[i]]), f4_set1(ps->p[i]), f4_set1(ps->vol[i]),
 			                     f4_set1(ps->mu[i]) };
 		const float inv_m = s->phase_inv_mass[ps->phase[i]];
+		f4 sum_x = f4_zero(), sum_y = f4_zero(), sum_z = f4_zero();
 		for (size_t g = run; g < stop; g += SIMD_LANES) {
 			uint32_t bj[SIMD_LANES];
-			for (size_t l = 0; l < SIMD_LANES; ++l)
-				bj[l] = c->pair_b[g + l < stop ? g + l : stop - 1]; // missing lanes repeat the last pair
+			const f4 exists = simd_entries(c->pair_b + run, (uint32_t)(g - run), (uint32_t)(stop - run), c->pair_b[stop - 1], bj);
 			float fx[SIMD_LANES], fy[SIMD_LANES], fz[SIMD_LANES];
 			pair_forces4(c, s, &fl, bj, fx, fy, fz);
 			const size_t lanes = stop - g < SIMD_LANES ? stop - g : SIMD_LANES;
@@ -1782,11 +1773,15 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 				f[0] = fx[l];
 				f[1] = fy[l];
 				f[2] = fz[l];
-				ps->ax[i] += f[0] * inv_m;
-				ps->ay[i] += f[1] * inv_m;
-				ps->az[i] += f[2] * inv_m;
 			}
+			// The particle's own sums in lanes (simd.h), as the fluid's force pass sums its list.
+			sum_x = f4_add(sum_x, f4_and(f4_load(fx), exists));
+			sum_y = f4_add(sum_y, f4_and(f4_load(fy), exists));
+			sum_z = f4_add(sum_z, f4_and(f4_load(fz), exists));
 		}
+		ps->ax[i] += f4_sum(sum_x) * inv_m;
+		ps->ay[i] += f4_sum(sum_y) * inv_m;
+		ps->az[i] += f4_sum(sum_z) * inv_m;
 		float a = ps->ax[i] * ps->ax[i] + ps->ay[i] * ps->ay[i] + ps->az[i] * ps->az[i];
 		if (!isfinite(a) && pb->bad_pair == SIZE_MAX)
 			pb->bad_pair = run;

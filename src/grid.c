@@ -109,21 +109,29 @@ int hsph_grid_ranges(const cell_grid *g, const float q[3], float reach, index_ra
 	axis_span(g, 1, q[1], reach, &y0, &y1);
 	axis_span(g, 2, q[2], reach, &z0, &z1);
 	const float reach2 = reach * reach;
+	// The squared slab distances of the rows' y cells, once per call rather than once per row: with
+	// the row lookups this function had been a third of a list build (~100 ns per particle).
+	float dy2[GRID_MAX_SPAN];
+	if (y1 - y0 >= GRID_MAX_SPAN)
+		y1 = y0 + GRID_MAX_SPAN - 1; // (a reach of at most 2 cells spans 5)
+	for (int y = y0; y <= y1; ++y) {
+		float dy = slab_distance(g, 1, y, q[1]);
+		dy2[y - y0] = dy * dy;
+	}
+	const size_t stride_y = (size_t)g->dims[0], stride_z = stride_y * (size_t)g->dims[1];
+	const uint32_t *start = g->cell_start;
 	int count = 0;
 	for (int z = z0; z <= z1; ++z) {
 		float dz = slab_distance(g, 2, z, q[2]);
-		for (int y = y0; y <= y1; ++y) {
-			float dy = slab_distance(g, 1, y, q[1]);
-			if (dy * dy + dz * dz >= reach2 || count == GRID_MAX_RANGES)
+		const float rest = reach2 - dz * dz;
+		const uint32_t *row = start + (size_t)z * stride_z + (size_t)y0 * stride_y;
+		for (int y = y0; y <= y1; ++y, row += stride_y) {
+			if (dy2[y - y0] >= rest || count == GRID_MAX_RANGES)
 				continue; // no cell of this row comes within reach
-			int lo[3] = { x0, y, z }, hi[3] = { x1, y, z };
-			uint32_t b = g->cell_start[linear_cell(g, lo)];
-			uint32_t e = g->cell_start[linear_cell(g, hi) + 1];
-			if (e > b) {
-				out[count].begin = b;
-				out[count].end = e;
-				++count;
-			}
+			uint32_t b = row[x0], e = row[x1 + 1];
+			out[count].begin = b;
+			out[count].end = e;
+			count += e > b;
 		}
 	}
 	return count;

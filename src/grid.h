@@ -25,6 +25,8 @@ typedef struct cell_grid {
 
 // Most rows hsph_grid_ranges returns: a reach of 2 cells spans at most 5 cells per axis.
 #define GRID_MAX_RANGES 25
+// Cells along one axis that a reach of at most 2 cells can span (5), with room.
+#define GRID_MAX_SPAN 8
 
 // A contiguous index range of particles (a row of cells).
 typedef struct index_range {

@@ -4,6 +4,7 @@
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "parallel.h"
 #include "simd.h"
@@ -26,8 +27,8 @@ static int buffer_reserve(neighbour_buffer *nb, size_t needed)
 // Append the particles within `reach` of the point q (the particle itself for code 0, else its
 // reflection across the faces in `code`) to the list, images tagged with their code.
 // The candidates of a row of cells are contiguous: their squared distances four at a time (simd.h),
-// then a branch-free append that writes every candidate and advances only for those in reach --
-// about 5 in 6 candidates are rejected, so a branch would mispredict often. The rows are short (a
+// then a branch-free append of those in reach (simd_append_run) -- about 5 in 6 candidates are
+// rejected, so a branch would mispredict often. The rows are short (a
 // few particles each), which is why this is not left to the compiler's vectoriser: a tile of
 // distances stored and read back cost ~4 ns per candidate.
 static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigned code, size_t self, float reach,
@@ -60,11 +61,10 @@ static int gather(hsph_world *w, neighbour_buffer *nb, const float q[3], unsigne
 			f4 dx = f4_sub(qx4, f4_load(px + k)), dy = f4_sub(qy4, f4_load(py + k)), dz = f4_sub(qz4, f4_load(pz + k));
 			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
 			unsigned in_row = e - k >= SIMD_LANES ? 0xfu : (1u << (e - k)) - 1u;
-			unsigned in_reach = (unsigned)f4_movemask(f4_less(r2, reach2_4)) & in_row;
-			for (uint32_t l = 0; l < SIMD_LANES; ++l) {
-				list[n] = (k + l) | tag;
-				n += ((in_reach >> l) & 1u) & (uint32_t)(k + l != skip);
-			}
+			unsigned not_self = skip - k < SIMD_LANES ? ~(1u << (skip - k)) : ~0u;
+			unsigned keep = (unsigned)f4_movemask(f4_less(r2, reach2_4)) & in_row & not_self;
+			// (k + l) | tag = (k | tag) + l: indices stay below the tag's bits.
+			n = (uint32_t)simd_append_run(list, n, k | tag, keep);
 		}
 		for (; k < e; ++k) {
 			float dx = qx - px[k], dy = qy - py[k], dz = qz - pz[k];
@@ -205,6 +205,106 @@ hsph_result hsph_neighbours_build(hsph_world *w)
 	w->max_displacement = 0.0f;
 	w->list_builds++;
 	return HSPH_OK;
+}
+
+// Renumber the lists of [begin, end) in place after a compaction: entry j becomes kept_before[j],
+// the entries of removed particles are dropped (branch-free: written, and passed over). The order is
+// kept, so each list stays ascending in its fluid part and its images stay in their order.
+static void renumber_range(void *context, size_t begin, size_t end, int chunk)
+{
+	void **ctx = context;
+	hsph_world *w = ctx[0];
+	const uint8_t *remove = ctx[1];
+	particle_store *ps = &w->particles;
+	const uint32_t *kept_before = w->kept_before;
+	for (size_t i = begin; i < end; ++i) {
+		const uint32_t fluid = ps->nbr_count[i], total = fluid + ps->nbr_images[i];
+		if (total == 0)
+			continue; // (an empty chunk may have no buffer at all)
+		uint32_t *list = w->nbr_buffers[chunk].data + ps->nbr_offset[i];
+		uint32_t n = 0, e = 0;
+		for (; e < fluid; ++e) {
+			const uint32_t j = list[e];
+			list[n] = kept_before[j];
+			n += (uint32_t)!remove[j];
+		}
+		const uint32_t kept_fluid = n;
+		for (; e < total; ++e) {
+			const uint32_t entry = list[e], j = entry & WALL_INDEX_MASK;
+			list[n] = kept_before[j] | (entry & ~WALL_INDEX_MASK);
+			n += (uint32_t)!remove[j];
+		}
+		ps->nbr_count[i] = kept_fluid;
+		ps->nbr_images[i] = n - kept_fluid;
+	}
+}
+
+// A particle's list must lie in the buffer of the chunk that runs it (the passes read
+// nbr_buffers[chunk]); the compaction moves indices down, so the first particles of a chunk can
+// belong to the one before it now. Their lists are copied to the end of that chunk's buffer.
+static int move_lists_across_chunks(hsph_world *w, size_t old_count, int chunks)
+{
+	particle_store *ps = &w->particles;
+	int from = 0;
+	size_t from_begin, from_end;
+	hsph_parallel_chunk_bounds(old_count, chunks, from, &from_begin, &from_end);
+	for (int k = 0; k < chunks; ++k) {
+		size_t begin, end;
+		hsph_parallel_chunk_bounds(ps->count, chunks, k, &begin, &end);
+		neighbour_buffer *to = &w->nbr_buffers[k];
+		for (size_t i = begin; i < end; ++i) {
+			const size_t old = ps->order[i]; // (hsph_particles_compact: the old index of new i)
+			while (old >= from_end && from + 1 < chunks)
+				hsph_parallel_chunk_bounds(old_count, chunks, ++from, &from_begin, &from_end);
+			if (from == k)
+				continue;
+			const uint32_t entries = ps->nbr_count[i] + ps->nbr_images[i];
+			if (buffer_reserve(to, to->size + entries) != 0)
+				return -1;
+			if (entries > 0)
+				memcpy(to->data + to->size, w->nbr_buffers[from].data + ps->nbr_offset[i], entries * sizeof *to->data);
+			ps->nbr_offset[i] = (uint32_t)to->size;
+			to->size += entries;
+		}
+	}
+	return 0;
+}
+
+void hsph_neighbours_compact(hsph_world *w, const uint8_t *remove)
+{
+	particle_store *ps = &w->particles;
+	const size_t old_count = ps->count;
+	const int chunks = w->nbr_chunks;
+	int keep = w->lists_valid && old_count < WALL_INDEX_MASK;
+	if (keep && w->kept_before_capacity < old_count + 1) {
+		uint32_t *grown = hsph_mem_realloc(w->kept_before, (old_count + 1) * sizeof *grown);
+		if (grown != NULL) {
+			w->kept_before = grown;
+			w->kept_before_capacity = old_count + 1;
+		}
+		keep = grown != NULL;
+	}
+	if (keep) {
+		uint32_t kept = 0;
+		for (size_t o = 0; o < old_count; ++o) {
+			w->kept_before[o] = kept;
+			kept += (uint32_t)!remove[o];
+		}
+		w->kept_before[old_count] = kept;
+	}
+	hsph_particles_compact(ps, remove, keep);
+	w->lists_valid = 0;
+	if (!keep || hsph_parallel_chunk_count(ps->count, w->workers) != chunks)
+		return; // the next step builds them again
+	// The grid: the cells keep their order and each keeps the survivors of its range.
+	for (size_t c = 0; c <= w->grid.cell_count; ++c)
+		w->grid.cell_start[c] = w->kept_before[w->grid.cell_start[c]];
+	if (move_lists_across_chunks(w, old_count, chunks) != 0)
+		return;
+	void *ctx[2] = { w, (void *)remove };
+	hsph_parallel_for(&w->exec, ps->count, renumber_range, ctx);
+	w->lists_valid = 1;
+	w->list_compactions++;
 }
 
 int hsph_neighbours_stale(const hsph_world *w)

@@ -20,6 +20,13 @@
 // Sort the particles by cell and rebuild every list. HSPH_OK or HSPH_ERROR_OUT_OF_MEMORY.
 hsph_result hsph_neighbours_build(hsph_world *w);
 
+// Remove the particles flagged in `remove` (hsph_particles_compact) and keep the lists and the grid
+// valid through it: each entry is renumbered to its particle's new index and those of removed
+// particles are dropped, so the lists stay what they were (a superset of the pairs within h until
+// the displacement rule says otherwise) without a build. Where that cannot be done (no valid
+// lists, the chunk count changes, memory) the lists are only marked stale, as any removal did before.
+void hsph_neighbours_compact(hsph_world *w, const uint8_t *remove);
+
 // Whether the lists must be rebuilt before the next step (particles moved, added, removed...).
 int hsph_neighbours_stale(const hsph_world *w);
 

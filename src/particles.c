@@ -4,8 +4,13 @@
 #include <stdlib.h>
 #include <string.h>
 
-// One row per array: where the pointer lives in the store, the element size, and whether the sort
-// carries it. Adding a per-particle array is one line here.
+// Which permutations carry an array: none (scratch, or rebuilt after every sort), every one (the
+// particle's state), or only a compaction that keeps the neighbour lists (the lists' own per-particle
+// fields: a sort rebuilds them, so it need not move them).
+enum { CARRY_NEVER, CARRY_ALWAYS, CARRY_WITH_LISTS };
+
+// One row per array: where the pointer lives in the store, the element size, and which permutations
+// carry it. Adding a per-particle array is one line here.
 typedef struct particle_field {
 	size_t offset;
 	size_t elem_size;
@@ -25,9 +30,9 @@ static const particle_field particle_fields[] = {
 	FIELD(normal_x, float, 0), FIELD(normal_y, float, 0), FIELD(normal_z, float, 0),
 	FIELD(normal_len, float, 0), FIELD(color_lap, float, 0), FIELD(curvature, float, 0),
 	FIELD(pos_vol, float[4], 0), FIELD(vel_pterm, float[4], 0),
-	FIELD(nbr_offset, uint32_t, 0), FIELD(nbr_count, uint32_t, 0), FIELD(nbr_images, uint32_t, 0),
+	FIELD(nbr_offset, uint32_t, 2), FIELD(nbr_count, uint32_t, 2), FIELD(nbr_images, uint32_t, 2),
 	FIELD(cell, uint32_t, 0), FIELD(order, uint32_t, 0),
-	FIELD(x_ref, float, 0), FIELD(y_ref, float, 0), FIELD(z_ref, float, 0), FIELD(wall_sides, uint8_t, 0),
+	FIELD(x_ref, float, 2), FIELD(y_ref, float, 2), FIELD(z_ref, float, 2), FIELD(wall_sides, uint8_t, 2),
 	{ offsetof(particle_store, scratch), 4, 0 },
 };
 #undef FIELD
@@ -91,13 +96,13 @@ int hsph_particles_reserve(particle_store *ps, size_t capacity)
 	return 0;
 }
 
-void hsph_particles_permute(particle_store *ps)
+static void permute_fields(particle_store *ps, int with_lists)
 {
 	const uint32_t *order = ps->order;
 	size_t n = ps->count;
 	for (size_t f = 0; f < FIELD_COUNT; ++f) {
 		const particle_field *pf = &particle_fields[f];
-		if (!pf->carried)
+		if (pf->carried == CARRY_NEVER || (pf->carried == CARRY_WITH_LISTS && !with_lists))
 			continue;
 		void **p = field_ptr(ps, pf);
 		if (pf->elem_size == 4) {
@@ -126,14 +131,19 @@ void hsph_particles_permute(particle_store *ps)
 	}
 }
 
-size_t hsph_particles_compact(particle_store *ps, const uint8_t *remove)
+void hsph_particles_permute(particle_store *ps)
+{
+	permute_fields(ps, 0);
+}
+
+size_t hsph_particles_compact(particle_store *ps, const uint8_t *remove, int keep_lists)
 {
 	size_t kept = 0;
 	for (size_t i = 0; i < ps->count; ++i)
 		if (!remove[i])
 			ps->order[kept++] = (uint32_t)i;
 	ps->count = kept;
-	hsph_particles_permute(ps);
+	permute_fields(ps, keep_lists);
 	return kept;
 }
 

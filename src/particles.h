@@ -72,10 +72,13 @@ size_t hsph_particles_bytes_per_particle(const particle_store *ps);
 // out of memory.
 int hsph_particles_add_attribute(particle_store *ps, float initial);
 
-// Apply ps->order (new index -> old index) to every carried array.
+// Apply ps->order (new index -> old index) to every array of the particles' state (the grid sort:
+// the neighbour lists' fields are rebuilt after it).
 void hsph_particles_permute(particle_store *ps);
 
-// Remove the particles whose `remove[i]` is nonzero, keeping the order of the others.
-size_t hsph_particles_compact(particle_store *ps, const uint8_t *remove);
+// Remove the particles whose `remove[i]` is nonzero, keeping the order of the others; ps->order is
+// left holding the old index of each new one. keep_lists: carry the neighbour lists' per-particle
+// fields too (hsph_neighbours_compact).
+size_t hsph_particles_compact(particle_store *ps, const uint8_t *remove, int keep_lists);
 
 #endif

@@ -132,7 +132,7 @@ hsph_result hsph_recover_particles(hsph_world *w, hsph_result result, int attemp
 		                       w->time, cause);
 	}
 	if (removed > 0) {
-		hsph_particles_compact(ps, remove);
+		hsph_particles_compact(ps, remove, 0);
 		w->lists_valid = 0;
 	}
 	hsph_mem_free(remove);

@@ -160,4 +160,42 @@ static inline f4 simd_entries(const uint32_t *list, uint32_t k, uint32_t count, 
 #endif
 }
 
+// Branch-free compaction of a four-lane test: the lanes set in `keep` (bits 0-3), in ascending
+// order, go to out[n], out[n + 1], ...; all four slots out[n, n + 4) are written (those past the kept
+// ones are scratch the next append overwrites, so out needs 3 slots of slack), and the new count is
+// returned. One table lookup per four entries replaces an append per lane, whose chain through n
+// (store, add, next store) had bounded the list builds and pair filters at ~1.5 cycles per entry.
+static inline const uint8_t *simd_kept_lanes(unsigned keep)
+{
+	static const uint8_t lanes[16][5] = { // the kept lanes, then how many
+		{ 0, 0, 0, 0, 0 }, { 0, 0, 0, 0, 1 }, { 1, 0, 0, 0, 1 }, { 0, 1, 0, 0, 2 },
+		{ 2, 0, 0, 0, 1 }, { 0, 2, 0, 0, 2 }, { 1, 2, 0, 0, 2 }, { 0, 1, 2, 0, 3 },
+		{ 3, 0, 0, 0, 1 }, { 0, 3, 0, 0, 2 }, { 1, 3, 0, 0, 2 }, { 0, 1, 3, 0, 3 },
+		{ 2, 3, 0, 0, 2 }, { 0, 2, 3, 0, 3 }, { 1, 2, 3, 0, 3 }, { 0, 1, 2, 3, 4 },
+	};
+	return lanes[keep & 0xfu];
+}
+
+// Appends values[l] for the lanes l kept.
+static inline size_t simd_append_kept(uint32_t *out, size_t n, const uint32_t values[4], unsigned keep)
+{
+	const uint8_t *lane = simd_kept_lanes(keep);
+	out[n] = values[lane[0]];
+	out[n + 1] = values[lane[1]];
+	out[n + 2] = values[lane[2]];
+	out[n + 3] = values[lane[3]];
+	return n + lane[4];
+}
+
+// Appends first + l for the lanes l kept (four consecutive candidates).
+static inline size_t simd_append_run(uint32_t *out, size_t n, uint32_t first, unsigned keep)
+{
+	const uint8_t *lane = simd_kept_lanes(keep);
+	out[n] = first + lane[0];
+	out[n + 1] = first + lane[1];
+	out[n + 2] = first + lane[2];
+	out[n + 3] = first + lane[3];
+	return n + lane[4];
+}
+
 #endif

@@ -17,6 +17,7 @@
 #include "alloc.h"
 #include "params.h"
 #include "sources.h"
+#include "neighbours.h"
 
 #define NAME_SIZE 64
 // No emitted particle comes closer than this to another (in spacings): far enough that the pair's
@@ -814,10 +815,8 @@ hsph_result hsph_sources_step(hsph_world *w, double dt)
 		size_t removed = 0;
 		for (size_t i = 0; i < ps->count; ++i)
 			removed += set->remove[i];
-		if (removed > 0) {
-			hsph_particles_compact(ps, set->remove);
-			w->lists_valid = 0;
-		}
+		if (removed > 0)
+			hsph_neighbours_compact(w, set->remove);
 	}
 	for (uint32_t k = 0; k < set->emitter_count; ++k)
 		emitter_step(w, set, &set->emitters[k], t0, dt);

@@ -224,6 +224,7 @@ void hsph_world_destroy(hsph_world *w)
 	for (int c = 0; c < w->nbr_buffer_count; ++c)
 		hsph_mem_free(w->nbr_buffers[c].data);
 	hsph_mem_free(w->nbr_buffers);
+	hsph_mem_free(w->kept_before);
 	hsph_mem_free(w->chunk_results);
 	hsph_mem_free(w->blocks);
 	w->magic = WORLD_DEAD_MAGIC;
@@ -532,8 +533,7 @@ hsph_result hsph_world_remove_particles(hsph_world *w, size_t count, const uint3
 	if (r == HSPH_OK) {
 		for (size_t i = 0; i < ps->count; ++i)
 			w->ledger[ps->phase[i]].host_removed += remove[i];
-		hsph_particles_compact(ps, remove);
-		w->lists_valid = 0;
+		hsph_neighbours_compact(w, remove);
 	}
 	hsph_mem_free(sorted);
 	hsph_mem_free(remove);

@@ -110,6 +110,9 @@ struct hsph_world {
 	int lists_inside_walls;        // the build found every particle in the walls' box (neighbours.c)
 	float max_displacement;        // m; largest particle displacement since the last build
 	uint64_t list_builds;          // how many times the lists were rebuilt
+	uint64_t list_compactions;     // how many removals the lists were kept through (neighbours.c)
+	uint32_t *kept_before;         // scratch of hsph_neighbours_compact: kept particles below an old index
+	size_t kept_before_capacity;
 	chunk_result *chunk_results;
 	block_stats *blocks;
 	size_t block_capacity;

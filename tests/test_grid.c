@@ -101,12 +101,10 @@ END_TEST
 
 // The neighbour lists (fluid part, and wall images) for several thread counts against brute force:
 // exactly the particles and images within the list reach h (1 + skin) at the build.
-static void check_lists(int threads)
+static void check_world_lists(hsph_world *w, int threads)
 {
 	const float h = 0.01f, reach = h * (1.0f + NEIGHBOUR_SKIN);
-	hsph_world *w = random_world(4000, h, threads, 777);
 	particle_store *ps = &w->particles;
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
 	int chunks = w->nbr_chunks;
 	ck_assert_int_eq(chunks, hsph_parallel_chunk_count(ps->count, threads));
 	for (int c = 0; c < chunks; ++c) {
@@ -144,9 +142,17 @@ static void check_lists(int threads)
 				ck_assert(j < ps->count && j != i);
 				float dx = p[0] - ps->x[j], dy = p[1] - ps->y[j], dz = p[2] - ps->z[j];
 				ck_assert(dx * dx + dy * dy + dz * dz < reach * reach);
+				ck_assert(k == 0 || list[k - 1] < j); // ascending
 			}
 		}
 	}
+}
+
+static void check_lists(int threads)
+{
+	hsph_world *w = random_world(4000, 0.01f, threads, 777);
+	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	check_world_lists(w, threads);
 	hsph_world_destroy(w);
 }
 
@@ -154,6 +160,51 @@ START_TEST(test_neighbour_lists_match_brute_force)
 {
 	check_lists(1);
 	check_lists(3);
+}
+END_TEST
+
+// Removing particles keeps the lists (hsph_neighbours_compact): with nothing moved they must be
+// exactly the lists of a new build -- every pair within reach, nothing else, in ascending order --
+// and the grid's cells must hold the survivors. The removals are every 7th particle and a run at
+// the front, so that the chunk boundaries move (3 threads: lists change buffers) and the block count
+// drops.
+static void check_compaction(int threads)
+{
+	const float h = 0.01f;
+	hsph_world *w = random_world(4000, h, threads, 4711);
+	particle_store *ps = &w->particles;
+	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	uint8_t *remove = calloc(ps->count, 1);
+	size_t removed = 0;
+	for (size_t i = 0; i < ps->count; ++i) {
+		remove[i] = (uint8_t)(i % 7 == 3 || (i >= 200 && i < 900));
+		removed += remove[i];
+	}
+	const size_t before = ps->count;
+	uint64_t builds = w->list_builds;
+	hsph_neighbours_compact(w, remove);
+	free(remove);
+	ck_assert_uint_eq(ps->count, before - removed);
+	ck_assert_msg(w->lists_valid, "the lists were not kept");
+	ck_assert_uint_eq(w->list_builds, builds);
+	check_world_lists(w, threads);
+	// The grid: every particle lies in its cell's range, and the ranges still find every neighbour.
+	for (size_t c = 0; c < w->grid.cell_count; ++c)
+		for (uint32_t i = w->grid.cell_start[c]; i < w->grid.cell_start[c + 1]; ++i) {
+			int cc[3];
+			hsph_grid_cell_coords(&w->grid, ps->x[i], ps->y[i], ps->z[i], cc);
+			ck_assert_uint_eq(((size_t)cc[2] * (size_t)w->grid.dims[1] + (size_t)cc[1]) * (size_t)w->grid.dims[0] +
+			                      (size_t)cc[0],
+			                  c);
+		}
+	ck_assert_uint_eq(w->grid.cell_start[w->grid.cell_count], ps->count);
+	hsph_world_destroy(w);
+}
+
+START_TEST(test_lists_kept_through_removal)
+{
+	check_compaction(1);
+	check_compaction(3);
 }
 END_TEST
 
@@ -237,6 +288,7 @@ Suite *grid_suite(void)
 	tcase_set_timeout(tc, 120);
 	tcase_add_test(tc, test_ranges_match_brute_force);
 	tcase_add_test(tc, test_neighbour_lists_match_brute_force);
+	tcase_add_test(tc, test_lists_kept_through_removal);
 	tcase_add_test(tc, test_ranges_for_points_outside);
 	tcase_add_test(tc, test_sort_keeps_identity);
 	tcase_add_test(tc, test_empty_and_far_outside);
