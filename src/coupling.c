@@ -57,6 +57,7 @@ typedef struct pair_buffer {
 	float a_max2;             // force pass: largest |a|^2 of the chunk's coupled particles
 	size_t searched;          // fluid particles whose skin list was searched again (pair cache)
 	size_t bad_pair;          // force pass: first pair of a particle with a non-finite a, or SIZE_MAX
+	size_t force_begin, force_end; // force pass: the merged pairs this chunk computes (pair_split)
 	char pad[PARALLEL_CACHE_LINE]; // a chunk's count changes per particle (parallel.h)
 } pair_buffer;
 
@@ -104,8 +105,8 @@ typedef struct coupling_state {
 	float *density_share;     // share where the surface adds to the fluid's density (wall_density), else 0
 	uint8_t *active;          // 0 inside a wound or on a mesh whose coupling is off
 	// Records of 4 floats (simd.h reads them four pseudo-particles at a time): x y z (m) and share,
-	// vx vy vz (m/s) and 0, both from the placement; the surface's repulsion, adhesion, friction and
-	// wall_density (1 or 0), from the build.
+	// vx vy vz (m/s) and 0, both from the placement; share x repulsion, adhesion, share x friction
+	// and 2 share where the surface has wall_density (else 0), from the build (pair_forces4).
 	float *rec_pos, *rec_vel, *rec_par;
 	// pos, vel and the coarse cells below hold the placement of the surfaces at `placed_version`
 	// (placement_version): between two mesh steps (hsph_mesh_def.step_interval) nothing moves them.
@@ -123,7 +124,13 @@ typedef struct coupling_state {
 	int cache_from, cache_valid;
 	size_t cache_count;
 	size_t searched;          // fluid particles searched again in the last prepare
-	double *force;            // 3 per: force of the fluid on it this step, N
+	// The reaction of the fluid on each, N, 3 per, summed in two halves of the fluid: force gets the
+	// pairs of fluid particles below the half's boundary, force_upper the rest, each in pair order,
+	// and the step adds the two. Two halves whatever the thread count (the same sums for any), so
+	// that two threads can sum them while they compute the pair forces; with more threads a serial
+	// loop after them does it. Both are zero between steps (reaction_clean: since their last growth).
+	double *force, *force_upper;
+	int reaction_clean;
 
 	// Pairs of the step, in pseudo-particle order
 	pair_buffer *chunk_pairs;
@@ -278,6 +285,7 @@ void hsph_coupling_destroy(hsph_world *w)
 	hsph_mem_free(c->rec_vel);
 	hsph_mem_free(c->rec_par);
 	hsph_mem_free(c->force);
+	hsph_mem_free(c->force_upper);
 	free_pairs(c);
 	hsph_mem_free(c->pair_b);
 	hsph_mem_free(c->pair_i);
@@ -479,6 +487,8 @@ static int reserve_pseudo(coupling_state *c, size_t n)
 	GROW(c->rec_vel, 4);
 	GROW(c->rec_par, 4);
 	GROW(c->force, 3);
+	GROW(c->force_upper, 3);
+	c->reaction_clean = 0;
 #undef GROW
 	c->capacity = cap;
 	return 1;
@@ -1094,11 +1104,11 @@ static hsph_result rebuild(hsph_world *w, coupling_state *c)
 	for (size_t b = 0; b < c->count; ++b) {
 		const hsph_coupling_def *d = &c->refs[c->mesh[b]].cfg->def;
 		c->density_share[b] = d->wall_density ? c->share[b] : 0.0f;
-		float *par = c->rec_par + 4 * b;
-		par[0] = d->repulsion;
+		float *par = c->rec_par + 4 * b; // (pair_forces4)
+		par[0] = c->share[b] * d->repulsion;
 		par[1] = d->adhesion;
-		par[2] = d->friction;
-		par[3] = d->wall_density ? 1.0f : 0.0f;
+		par[2] = c->share[b] * d->friction;
+		par[3] = d->wall_density ? 2.0f * c->share[b] : 0.0f;
 	}
 	c->dirty = 0;
 	c->placed = 0;
@@ -1521,6 +1531,20 @@ static void find_range(void *context, size_t begin, size_t end, int chunk)
 	}
 }
 
+// Each chunk copies its pairs to their place in the merged list (in parallel: serial, the copy had
+// been 2-3 % of a 2-thread vessel_flow step).
+static void merge_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)begin;
+	(void)end;
+	coupling_state *c = context;
+	const pair_buffer *pb = &c->chunk_pairs[chunk];
+	if (pb->count == 0)
+		return; // its arrays may not exist yet (memcpy must not see NULL)
+	memcpy(c->pair_b + pb->offset, pb->b, pb->count * sizeof *pb->b);
+	memcpy(c->pair_i + pb->offset, pb->i, pb->count * sizeof *pb->i);
+}
+
 hsph_result hsph_coupling_prepare(hsph_world *w)
 {
 	w->coupling_density = 0;
@@ -1613,12 +1637,9 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 		c->searched += c->use_cells ? pb->searched : 0;
 		pb->offset = c->pair_count;
 		any |= c->use_cells && pb->density;
-		if (pb->count == 0)
-			continue; // its arrays may not exist yet (memcpy must not see NULL)
-		memcpy(c->pair_b + c->pair_count, pb->b, pb->count * sizeof *pb->b);
-		memcpy(c->pair_i + c->pair_count, pb->i, pb->count * sizeof *pb->i);
 		c->pair_count += pb->count;
 	}
+	hsph_parallel_for(&w->exec, loop_count, merge_range, c);
 	if (c->use_cells) { // fluid_find_range has summed the density share
 		// This step's skin lists become the cache.
 		c->cache_from = 1 - c->cache_from;
@@ -1648,7 +1669,22 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 typedef struct force_context {
 	hsph_world *w;
 	coupling_state *c;
+	size_t upper;         // first pair of the reaction's upper half (pair_split(c, 2, 1))
+	int inline_reaction;  // fluid_force_range sums the reaction (one chunk per half at most)
 } force_context;
+
+// Where part k of `parts` of the merged pairs (in fluid order) begins: at the first particle's run
+// that starts at or after k / parts of the pairs. The force pass splits its work there rather than
+// by fluid particles: a chunk near a wall has far more pairs than one in the middle of the lumen,
+// and the thread with fewer waited for the other (perf: 8 % of a 2-thread vessel_flow step). Each
+// particle's pairs stay in one part, so its sums are the same however the pairs are split.
+static size_t pair_split(const coupling_state *c, int parts, int k)
+{
+	size_t p = c->pair_count * (size_t)k / (size_t)parts;
+	while (p > 0 && p < c->pair_count && c->pair_i[p] == c->pair_i[p - 1])
+		++p;
+	return p;
+}
 
 // Force of pseudo-particle b on fluid particle i (N):
 //   repulsion/adhesion  m_i A D phi(r) / r n,  phi = (r0/r)^4 - (r0/r)^2  (Lennard-Jones-like, r < r0),
@@ -1658,42 +1694,63 @@ typedef struct force_context {
 //   friction            f A mu_i V_i^2 (v_b - v_i) lap W_visc(r) (eq. 10 with the wall's velocity),
 // with A the share of the pseudo-particle (fluid particles it stands for) and n = (x_i - x_b) / r.
 //
-// Four pairs at a time (simd.h): the fluid particles' fields in lanes (one particle broadcast, or four
-// gathered), the pseudo-particles' from their packed records; masks stand for the formula's branches.
+// Four pairs at a time (simd.h): the fluid particles' factors in lanes (one particle broadcast, or
+// four gathered), the pseudo-particles' from their packed records (rec_par holds A repulsion,
+// adhesion, A friction and 2 A where the wall adds to the density, else 0); masks stand for the
+// formula's branches. Every factor that belongs to one side only is multiplied out once, per fluid
+// particle or per pseudo-particle at the build, and the constants are broadcast once per chunk.
 typedef struct fluid_lanes {
 	f4 x, y, z, vx, vy, vz;
-	f4 mass, p, vol, mu;
+	f4 lj;       // m_i k: with A repulsion, D m_i A (k the fluid's stiffness, m^2/s^2)
+	f4 pressure; // p_i V_i^2
+	f4 viscous;  // mu_i V_i^2
 } fluid_lanes;
 
-static inline void pair_forces4(const coupling_state *c, const sph_settings *s, const fluid_lanes *fl,
+typedef struct pair_constants {
+	f4 r0, r_adhesion, min_r, h, inv_adhesion_width, spiky_grad, visc_lap;
+} pair_constants;
+
+static pair_constants pair_constants_of(const coupling_state *c, const sph_settings *s)
+{
+	pair_constants k = { f4_set1(c->r0), f4_set1(c->r_adhesion), f4_set1(1e-3f * c->r0), f4_set1(s->kern.h),
+		                 f4_set1(c->inv_adhesion_width), f4_set1(s->kern.spiky_grad), f4_set1(s->kern.visc_lap) };
+	return k;
+}
+
+// The fluid factors of particle i.
+static void fluid_factors(const particle_store *ps, const sph_settings *s, size_t i, float out[3])
+{
+	const float vol = ps->vol[i];
+	out[0] = s->phase_mass[ps->phase[i]] * s->stiffness;
+	out[1] = ps->p[i] * vol * vol;
+	out[2] = ps->mu[i] * vol * vol;
+}
+
+static inline void pair_forces4(const coupling_state *c, const pair_constants *k, const fluid_lanes *fl,
                                 const uint32_t bj[SIMD_LANES], float fx[SIMD_LANES], float fy[SIMD_LANES],
                                 float fz[SIMD_LANES])
 {
-	const f4 zero = f4_zero(), one = f4_set1(1.0f), two = f4_set1(2.0f);
-	const f4 r0 = f4_set1(c->r0), ra = f4_set1(c->r_adhesion), min_r = f4_set1(1e-3f * c->r0);
-	const f4 h = f4_set1(s->kern.h);
-	f4 px, py, pz, share, vx, vy, vz, unused, repulsion, adhesion, friction, wall_density;
-	f4_gather4(c->rec_pos, bj, &px, &py, &pz, &share);
+	const f4 zero = f4_zero(), one = f4_set1(1.0f);
+	f4 px, py, pz, vx, vy, vz, unused, lj_b, adhesion, friction, pressure_b;
+	f4_gather4(c->rec_pos, bj, &px, &py, &pz, &unused);
 	f4_gather4(c->rec_vel, bj, &vx, &vy, &vz, &unused);
-	f4_gather4(c->rec_par, bj, &repulsion, &adhesion, &friction, &wall_density);
+	f4_gather4(c->rec_par, bj, &lj_b, &adhesion, &friction, &pressure_b);
 	f4 dx = f4_sub(fl->x, px), dy = f4_sub(fl->y, py), dz = f4_sub(fl->z, pz);
 	f4 r = f4_sqrt(f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz)));
 	// One division per pair: the five of the formulas as written were a third of the pair's cost.
-	f4 inv_r = f4_div(one, f4_select(f4_less(min_r, r), r, min_r));
+	f4 inv_r = f4_div(one, f4_select(f4_less(k->min_r, r), r, k->min_r));
 	// Lennard-Jones-like repulsion, times the adhesion factor beyond r0, within r_a.
-	f4 q = f4_mul(r0, inv_r), q2 = f4_mul(q, q);
+	f4 q = f4_mul(k->r0, inv_r), q2 = f4_mul(q, q);
 	f4 phi = f4_sub(f4_mul(q2, q2), q2);
-	f4 phi_adhesion = f4_mul(phi, f4_mul(f4_mul(adhesion, f4_sub(ra, r)), f4_set1(c->inv_adhesion_width)));
-	phi = f4_select(f4_less(r, r0), phi, phi_adhesion);
-	f4 lj = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(fl->mass, share), repulsion), f4_set1(s->stiffness)), phi), inv_r);
-	f4 radial = f4_add(zero, f4_and(lj, f4_less(r, ra)));
+	f4 phi_adhesion = f4_mul(f4_mul(phi, adhesion), f4_mul(f4_sub(k->r_adhesion, r), k->inv_adhesion_width));
+	phi = f4_select(f4_less(r, k->r0), phi, phi_adhesion);
+	f4 radial = f4_and(f4_mul(f4_mul(f4_mul(fl->lj, lj_b), phi), inv_r), f4_less(r, k->r_adhesion));
 	// Mirrored pressure and friction (spiky dW/dr and the viscosity Laplacian, 0 beyond h).
-	f4 d = f4_sub(h, r), inside = f4_less(zero, d);
-	f4 dwdr = f4_and(f4_mul(f4_mul(f4_set1(s->kern.spiky_grad), d), d), inside);
-	f4 pressure = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(two, share), fl->p), fl->vol), fl->vol), dwdr);
-	radial = f4_select(f4_less(zero, wall_density), f4_sub(radial, pressure), radial);
-	f4 lap = f4_and(f4_mul(f4_set1(s->kern.visc_lap), d), inside);
-	f4 visc = f4_mul(f4_mul(f4_mul(f4_mul(f4_mul(friction, share), fl->mu), fl->vol), fl->vol), lap);
+	f4 d = f4_sub(k->h, r), inside = f4_less(zero, d);
+	f4 dwdr = f4_and(f4_mul(f4_mul(k->spiky_grad, d), d), inside);
+	radial = f4_sub(radial, f4_mul(f4_mul(pressure_b, fl->pressure), dwdr));
+	f4 lap = f4_and(f4_mul(k->visc_lap, d), inside);
+	f4 visc = f4_mul(f4_mul(friction, fl->viscous), lap);
 	f4 along = f4_mul(radial, inv_r); // radial n = radial (x_i - x_b) / r
 	f4_store(fx, f4_add(f4_mul(along, dx), f4_mul(visc, f4_sub(vx, fl->vx))));
 	f4_store(fy, f4_add(f4_mul(along, dy), f4_mul(visc, f4_sub(vy, fl->vy))));
@@ -1709,21 +1766,24 @@ static void force_range(void *context, size_t begin, size_t end, int chunk)
 	const coupling_state *c = fc->c;
 	const particle_store *ps = &fc->w->particles;
 	const sph_settings *s = &fc->w->sph;
+	const pair_constants k = pair_constants_of(c, s);
 	for (size_t g = begin; g < end; g += SIMD_LANES) {
 		uint32_t bj[SIMD_LANES], ij[SIMD_LANES];
-		float mass[SIMD_LANES];
+		float factor[3][SIMD_LANES];
 		for (size_t l = 0; l < SIMD_LANES; ++l) {
 			size_t p = g + l < end ? g + l : end - 1; // missing lanes repeat the last pair
 			bj[l] = c->pair_b[p];
 			ij[l] = c->pair_i[p];
-			mass[l] = s->phase_mass[ps->phase[ij[l]]];
+			float f[3];
+			fluid_factors(ps, s, ij[l], f);
+			for (int a = 0; a < 3; ++a)
+				factor[a][l] = f[a];
 		}
-		const fluid_lanes fl = { f4_gather(ps->x, ij), f4_gather(ps->y, ij), f4_gather(ps->z, ij),
+		const fluid_lanes fl = { f4_gather(ps->x, ij),  f4_gather(ps->y, ij),  f4_gather(ps->z, ij),
 			                     f4_gather(ps->vx, ij), f4_gather(ps->vy, ij), f4_gather(ps->vz, ij),
-			                     f4_load(mass), f4_gather(ps->p, ij), f4_gather(ps->vol, ij),
-			                     f4_gather(ps->mu, ij) };
+			                     f4_load(factor[0]),    f4_load(factor[1]),    f4_load(factor[2]) };
 		float fx[SIMD_LANES], fy[SIMD_LANES], fz[SIMD_LANES];
-		pair_forces4(c, s, &fl, bj, fx, fy, fz);
+		pair_forces4(c, &k, &fl, bj, fx, fy, fz);
 		for (size_t l = 0; l < SIMD_LANES && g + l < end; ++l) {
 			float *f = c->pair_force + 3 * (g + l);
 			f[0] = fx[l];
@@ -1748,7 +1808,8 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 	particle_store *ps = (particle_store *)&w->particles;
 	const sph_settings *s = &w->sph;
 	pair_buffer *pb = &c->chunk_pairs[chunk];
-	const size_t p0 = pb->offset, p1 = pb->offset + pb->count;
+	const pair_constants k = pair_constants_of(c, s);
+	const size_t p0 = pb->force_begin, p1 = pb->force_end;
 	float a2 = 0.0f;
 	pb->bad_pair = SIZE_MAX;
 	for (size_t run = p0; run < p1;) {
@@ -1756,23 +1817,34 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 		size_t stop = run + 1;
 		while (stop < p1 && c->pair_i[stop] == i)
 			++stop;
-		const fluid_lanes fl = { f4_set1(ps->x[i]), f4_set1(ps->y[i]), f4_set1(ps->z[i]),
+		float factor[3];
+		fluid_factors(ps, s, i, factor);
+		const fluid_lanes fl = { f4_set1(ps->x[i]),  f4_set1(ps->y[i]),  f4_set1(ps->z[i]),
 			                     f4_set1(ps->vx[i]), f4_set1(ps->vy[i]), f4_set1(ps->vz[i]),
-			                     f4_set1(s->phase_mass[ps->phase[i]]), f4_set1(ps->p[i]), f4_set1(ps->vol[i]),
-			                     f4_set1(ps->mu[i]) };
+			                     f4_set1(factor[0]), f4_set1(factor[1]), f4_set1(factor[2]) };
 		const float inv_m = s->phase_inv_mass[ps->phase[i]];
+		double *restrict reaction = run < fc->upper ? c->force : c->force_upper;
 		f4 sum_x = f4_zero(), sum_y = f4_zero(), sum_z = f4_zero();
 		for (size_t g = run; g < stop; g += SIMD_LANES) {
 			uint32_t bj[SIMD_LANES];
 			const f4 exists = simd_entries(c->pair_b + run, (uint32_t)(g - run), (uint32_t)(stop - run), c->pair_b[stop - 1], bj);
 			float fx[SIMD_LANES], fy[SIMD_LANES], fz[SIMD_LANES];
-			pair_forces4(c, s, &fl, bj, fx, fy, fz);
+			pair_forces4(c, &k, &fl, bj, fx, fy, fz);
 			const size_t lanes = stop - g < SIMD_LANES ? stop - g : SIMD_LANES;
-			for (size_t l = 0; l < lanes; ++l) {
-				float *f = c->pair_force + 3 * (g + l);
-				f[0] = fx[l];
-				f[1] = fy[l];
-				f[2] = fz[l];
+			if (fc->inline_reaction) {
+				for (size_t l = 0; l < lanes; ++l) {
+					double *fb = reaction + 3 * (size_t)bj[l];
+					fb[0] -= fx[l];
+					fb[1] -= fy[l];
+					fb[2] -= fz[l];
+				}
+			} else {
+				for (size_t l = 0; l < lanes; ++l) {
+					float *f = c->pair_force + 3 * (g + l);
+					f[0] = fx[l];
+					f[1] = fy[l];
+					f[2] = fz[l];
+				}
 			}
 			// The particle's own sums in lanes (simd.h), as the fluid's force pass sums its list.
 			sum_x = f4_add(sum_x, f4_and(f4_load(fx), exists));
@@ -1803,14 +1875,24 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 		for (uint32_t b = mc->first; b < mc->first + mc->count; ++b)
 			mc->stats.active += c->active[b];
 	}
-	force_context fc = { w, c };
 	particle_store *ps = &w->particles;
-	// Pairs in fluid order (the usual case) are computed and added to the fluid per fluid chunk; the
-	// fallback's pairs (in pseudo-particle order) are computed in parallel and scattered here.
+	if (!c->reaction_clean && c->count > 0) {
+		memset(c->force, 0, 3 * c->count * sizeof *c->force);
+		memset(c->force_upper, 0, 3 * c->count * sizeof *c->force_upper);
+	}
+	c->reaction_clean = 0; // until the sums have been taken out again below
+	// Pairs in fluid order (the usual case) are computed and added to the fluid per part of the pairs
+	// (pair_split); the fallback's pairs (in pseudo-particle order) are computed in parallel and
+	// scattered here.
 	const int by_fluid = c->use_cells && hsph_parallel_chunk_count(ps->count, w->workers) == c->chunks;
+	force_context fc = { w, c, pair_split(c, 2, 1), by_fluid && c->chunks <= 2 };
 	float a2 = *a_max * *a_max;
 	size_t bad = SIZE_MAX;
 	if (by_fluid) {
+		for (int k = 0; k < c->chunks; ++k) {
+			c->chunk_pairs[k].force_begin = pair_split(c, c->chunks, k);
+			c->chunk_pairs[k].force_end = pair_split(c, c->chunks, k + 1);
+		}
 		hsph_parallel_for(&w->exec, ps->count, fluid_force_range, &fc);
 		for (int k = 0; k < c->chunks && bad == SIZE_MAX; ++k) {
 			bad = c->chunk_pairs[k].bad_pair;
@@ -1842,19 +1924,20 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 		                       w->time, ps->id[i], c->refs[c->mesh[c->pair_b[bad]]].name, ps->x[i], ps->y[i], ps->z[i]);
 	}
 	*a_max = sqrtf(a2);
-	// The reaction on the pseudo-particles, -f, summed in pair order (deterministic). This loop is
-	// serial: nothing but the sums in it (the statistics follow from them below).
-	if (c->count > 0)
-		memset(c->force, 0, 3 * c->count * sizeof *c->force);
-	double *restrict force = c->force;
+	// The reaction on the pseudo-particles, -f, summed in pair order within each half of the fluid
+	// (deterministic), here unless fluid_force_range has done it: more than two chunks, or the
+	// fallback's pairs (all into the lower half's sums: its pair order is the same for any chunking).
 	const uint32_t *restrict pair_b = c->pair_b;
-	const float *restrict pair_force = c->pair_force;
-	for (size_t p = 0; p < c->pair_count; ++p) {
-		double *fb = force + 3 * (size_t)pair_b[p];
-		const float *f = pair_force + 3 * p;
-		fb[0] -= f[0];
-		fb[1] -= f[1];
-		fb[2] -= f[2];
+	if (!fc.inline_reaction) {
+		const float *restrict pair_force = c->pair_force;
+		for (size_t p = 0; p < c->pair_count; ++p) {
+			const int upper = by_fluid && p >= fc.upper;
+			double *fb = (upper ? c->force_upper : c->force) + 3 * (size_t)pair_b[p];
+			const float *f = pair_force + 3 * p;
+			fb[0] -= f[0];
+			fb[1] -= f[1];
+			fb[2] -= f[2];
+		}
 	}
 	if (c->ref_count == 1) {
 		c->refs[0].cfg->stats.pairs = (uint32_t)c->pair_count;
@@ -1862,24 +1945,41 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 		for (size_t p = 0; p < c->pair_count; ++p)
 			c->refs[c->mesh[pair_b[p]]].cfg->stats.pairs++;
 	}
-	// The reaction on the nodes, with the barycentric weights, in pseudo-particle order; the fluid
-	// force of the statistics is its negative.
-	for (size_t b = 0; b < c->count; ++b) {
-		const double *f = c->force + 3 * b;
-		if (f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0)
-			continue;
-		const surface_ref *m = &c->refs[c->mesh[b]];
-		for (int a = 0; a < 3; ++a) {
-			m->cfg->stats.force[a] += f[a];
-			m->cfg->stats.fluid_force[a] -= f[a];
-		}
-		for (int k = 0; k < 3; ++k) {
-			size_t node = c->nodes[3 * b + (size_t)k];
-			double wk = c->bary[3 * b + (size_t)k];
+	// The reaction on the nodes, with the barycentric weights, surface by surface in pseudo-particle
+	// order; the fluid force of the statistics is its negative. The halves are emptied on the way.
+	for (uint32_t k = 0; k < c->ref_count; ++k) {
+		const surface_ref *m = &c->refs[k];
+		mesh_coupling *mc = m->cfg;
+		double *restrict node_force = m->force;
+		double *restrict lower = c->force, *restrict upper = c->force_upper;
+		const uint32_t *restrict nodes = c->nodes;
+		const float *restrict bary = c->bary;
+		double total[3] = { 0.0, 0.0, 0.0 };
+		for (size_t b = mc->first; b < (size_t)mc->first + mc->count; ++b) {
+			double *lo = lower + 3 * b, *up = upper + 3 * b;
+			// Most pseudo-particles (a vessel's outer wall) have no pair: read, not rewritten.
+			if (lo[0] == 0.0 && lo[1] == 0.0 && lo[2] == 0.0 && up[0] == 0.0 && up[1] == 0.0 && up[2] == 0.0)
+				continue;
+			const double f[3] = { lo[0] + up[0], lo[1] + up[1], lo[2] + up[2] };
+			lo[0] = lo[1] = lo[2] = up[0] = up[1] = up[2] = 0.0;
+			if (f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0)
+				continue;
 			for (int a = 0; a < 3; ++a)
-				m->force[3 * node + (size_t)a] += wk * f[a];
+				total[a] += f[a];
+			for (int q = 0; q < 3; ++q) {
+				double *nf = node_force + 3 * (size_t)nodes[3 * b + (size_t)q];
+				const double wq = bary[3 * b + (size_t)q];
+				nf[0] += wq * f[0];
+				nf[1] += wq * f[1];
+				nf[2] += wq * f[2];
+			}
+		}
+		for (int a = 0; a < 3; ++a) {
+			mc->stats.force[a] = total[a];
+			mc->stats.fluid_force[a] = -total[a];
 		}
 	}
+	c->reaction_clean = 1;
 	for (uint32_t k = 0; k < c->host_count; ++k) {
 		host_surface *hs = &c->hosts[k];
 		for (size_t q = 0; q < 3 * (size_t)hs->vertex_count; ++q)
