@@ -104,8 +104,8 @@ typedef struct coupling_state {
 	float *share;             // fluid particles the pseudo-particle stands for (A_b g, coupling.h)
 	float *density_share;     // share where the surface adds to the fluid's density (wall_density), else 0
 	uint8_t *active;          // 0 inside a wound or on a mesh whose coupling is off
-	// Records of 4 floats (simd.h reads them four pseudo-particles at a time): x y z (m) and share,
-	// vx vy vz (m/s) and 0, both from the placement; share x repulsion, adhesion, share x friction
+	// Records of 4 floats (simd.h reads them four pseudo-particles at a time): x y z (m) and
+	// density_share, vx vy vz (m/s) and 0, both from the placement; share x repulsion, adhesion, share x friction
 	// and 2 share where the surface has wall_density (else 0), from the build (pair_forces4).
 	float *rec_pos, *rec_vel, *rec_par;
 	// pos, vel and the coarse cells below hold the placement of the surfaces at `placed_version`
@@ -1434,8 +1434,8 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 		for (uint32_t k = 0; k < entries; k += SIMD_LANES) {
 			uint32_t bj[SIMD_LANES];
 			f4 exists = simd_entries(list, k, entries, list[0], bj);
-			f4 px, py, pz, unused, dshare = f4_gather(c->density_share, bj);
-			f4_gather4(c->rec_pos, bj, &px, &py, &pz, &unused);
+			f4 px, py, pz, dshare;
+			f4_gather4(c->rec_pos, bj, &px, &py, &pz, &dshare);
 			f4 dx = f4_sub(qx4, px), dy = f4_sub(qy4, py), dz = f4_sub(qz4, pz);
 			f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
 			f4 within = f4_and(f4_less(r2, h2_4), exists);
@@ -1496,7 +1496,7 @@ static void place_range(void *context, size_t begin, size_t end, int chunk)
 			c->rec_pos[4 * b + (size_t)a] = (float)x[a];
 			c->rec_vel[4 * b + (size_t)a] = (float)v[a];
 		}
-		c->rec_pos[4 * b + 3] = c->share[b];
+		c->rec_pos[4 * b + 3] = c->density_share[b];
 		c->rec_vel[4 * b + 3] = 0.0f;
 	}
 	c->place_max[(size_t)chunk * PLACE_STRIDE] = moved2;
