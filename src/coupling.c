@@ -128,8 +128,10 @@ typedef struct coupling_state {
 	// pairs of fluid particles below the half's boundary, force_upper the rest, each in pair order,
 	// and the step adds the two. Two halves whatever the thread count (the same sums for any), so
 	// that two threads can sum them while they compute the pair forces; with more threads a serial
-	// loop after them does it. Both are zero between steps (reaction_clean: since their last growth).
+	// loop after them does it. Both are zero between steps (reaction_clean: since their last growth),
+	// and so are the flags of which pseudo-particles each half has touched.
 	double *force, *force_upper;
+	uint8_t *touched, *touched_upper; // 1 where the half has added to it this step
 	int reaction_clean;
 
 	// Pairs of the step, in pseudo-particle order
@@ -286,6 +288,8 @@ void hsph_coupling_destroy(hsph_world *w)
 	hsph_mem_free(c->rec_par);
 	hsph_mem_free(c->force);
 	hsph_mem_free(c->force_upper);
+	hsph_mem_free(c->touched);
+	hsph_mem_free(c->touched_upper);
 	free_pairs(c);
 	hsph_mem_free(c->pair_b);
 	hsph_mem_free(c->pair_i);
@@ -488,6 +492,8 @@ static int reserve_pseudo(coupling_state *c, size_t n)
 	GROW(c->rec_par, 4);
 	GROW(c->force, 3);
 	GROW(c->force_upper, 3);
+	GROW(c->touched, 1);
+	GROW(c->touched_upper, 1);
 	c->reaction_clean = 0;
 #undef GROW
 	c->capacity = cap;
@@ -1824,6 +1830,7 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 			                     f4_set1(factor[0]), f4_set1(factor[1]), f4_set1(factor[2]) };
 		const float inv_m = s->phase_inv_mass[ps->phase[i]];
 		double *restrict reaction = run < fc->upper ? c->force : c->force_upper;
+		uint8_t *restrict touched = run < fc->upper ? c->touched : c->touched_upper;
 		f4 sum_x = f4_zero(), sum_y = f4_zero(), sum_z = f4_zero();
 		for (size_t g = run; g < stop; g += SIMD_LANES) {
 			uint32_t bj[SIMD_LANES];
@@ -1837,6 +1844,7 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 					fb[0] -= fx[l];
 					fb[1] -= fy[l];
 					fb[2] -= fz[l];
+					touched[bj[l]] = 1;
 				}
 			} else {
 				for (size_t l = 0; l < lanes; ++l) {
@@ -1879,6 +1887,8 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 	if (!c->reaction_clean && c->count > 0) {
 		memset(c->force, 0, 3 * c->count * sizeof *c->force);
 		memset(c->force_upper, 0, 3 * c->count * sizeof *c->force_upper);
+		memset(c->touched, 0, c->count);
+		memset(c->touched_upper, 0, c->count);
 	}
 	c->reaction_clean = 0; // until the sums have been taken out again below
 	// Pairs in fluid order (the usual case) are computed and added to the fluid per part of the pairs
@@ -1937,6 +1947,7 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 			fb[0] -= f[0];
 			fb[1] -= f[1];
 			fb[2] -= f[2];
+			(upper ? c->touched_upper : c->touched)[pair_b[p]] = 1;
 		}
 	}
 	if (c->ref_count == 1) {
@@ -1952,14 +1963,17 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 		mesh_coupling *mc = m->cfg;
 		double *restrict node_force = m->force;
 		double *restrict lower = c->force, *restrict upper = c->force_upper;
+		uint8_t *restrict touched = c->touched, *restrict touched_upper = c->touched_upper;
 		const uint32_t *restrict nodes = c->nodes;
 		const float *restrict bary = c->bary;
 		double total[3] = { 0.0, 0.0, 0.0 };
 		for (size_t b = mc->first; b < (size_t)mc->first + mc->count; ++b) {
-			double *lo = lower + 3 * b, *up = upper + 3 * b;
-			// Most pseudo-particles (a vessel's outer wall) have no pair: read, not rewritten.
-			if (lo[0] == 0.0 && lo[1] == 0.0 && lo[2] == 0.0 && up[0] == 0.0 && up[1] == 0.0 && up[2] == 0.0)
+			// Most pseudo-particles (a vessel's outer wall) have no pair: their flags are read, not their
+			// sums (reading the 48 bytes of every one had been a third of this function's cost).
+			if (!(touched[b] | touched_upper[b]))
 				continue;
+			touched[b] = touched_upper[b] = 0;
+			double *lo = lower + 3 * b, *up = upper + 3 * b;
 			const double f[3] = { lo[0] + up[0], lo[1] + up[1], lo[2] + up[2] };
 			lo[0] = lo[1] = lo[2] = up[0] = up[1] = up[2] = 0.0;
 			if (f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0)
