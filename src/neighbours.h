@@ -2,11 +2,12 @@
 //
 // The lists hold every particle (and wall image) within h (1 + NEIGHBOUR_SKIN) of a particle and stay
 // valid until some particle has moved NEIGHBOUR_SKIN h / 2 since the build: two particles then cannot
-// have come within h unseen. Between builds the particles are not re-sorted (indices must stay valid)
-// and the density and force passes read ~32-36 list entries per particle instead of scanning the ~216
-// candidates of 27 cells of size h. Entries outside h contribute exactly zero (the kernels are clamped at the
-// support), so the results do not depend on the skin beyond summation order, and the build schedule
-// depends only on the particle state: bitwise the same for any thread count.
+// have come within h unseen. Between builds the particles are not re-sorted (indices must stay
+// valid; a removal renumbers the lists, hsph_neighbours_compact, an addition marks them stale) and
+// the density and force passes read ~32-36 list entries per particle instead of scanning the ~216
+// candidates of 27 cells of size h. Entries outside h contribute exactly zero (the kernels are
+// clamped at the support), so the results do not depend on the skin beyond summation order, and the
+// build schedule depends only on the particle state: bitwise the same for any thread count.
 #ifndef HSPH_NEIGHBOURS_H
 #define HSPH_NEIGHBOURS_H
 
