@@ -177,7 +177,7 @@ static int ensure_chunks(hsph_world *w, int chunks)
 	if (nb == NULL)
 		return -1;
 	for (int c = w->nbr_buffer_count; c < chunks; ++c)
-		nb[c] = (neighbour_buffer){ NULL, 0, 0, 0 };
+		memset(&nb[c], 0, sizeof nb[c]);
 	w->nbr_buffers = nb;
 	chunk_result *cr = hsph_mem_realloc(w->chunk_results, (size_t)chunks * sizeof *cr);
 	if (cr == NULL)

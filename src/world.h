@@ -55,6 +55,9 @@ typedef struct neighbour_buffer {
 	size_t size;
 	size_t capacity;
 	int failed;             // an allocation failed during the build
+	// The build updates size per particle: without the padding two chunks' buffers shared a cache
+	// line, and a 100k build on 2 threads took 20.9 ms against 25.4 ms on one (parallel.h).
+	char pad[PARALLEL_CACHE_LINE];
 } neighbour_buffer;
 
 // Per-chunk results of the force pass (reduced in chunk order).
