@@ -2,10 +2,12 @@
 // brute-force neighbour set, at cell borders, domain edges, in empty and crowded cells.
 #include <check.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "suites.h"
+#include "hemosph/sources.h"
 #include "neighbours.h"
 #include "parallel.h"
 #include "walls.h"
@@ -208,6 +210,74 @@ START_TEST(test_lists_kept_through_removal)
 }
 END_TEST
 
+// The contract of the lists while particles move and an outlet removes some in most steps: whenever
+// hsph_neighbours_stale says they may be used, every pair within h at the current positions is in
+// them (brute force over all pairs). A dam break runs into an outlet over the far third of the
+// floor; 3 threads, so that removals move lists across chunks.
+START_TEST(test_lists_hold_every_pair_through_removals)
+{
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = 0.01f;
+	def.num_threads = 3;
+	def.surface_tension = 0.0f;
+	const float extent[3] = { 0.4f, 0.2f, 0.08f };
+	for (int a = 0; a < 3; ++a)
+		def.domain_max[a] = extent[a];
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	hsph_block_def block;
+	hsph_block_def_init(&block, sizeof block);
+	block.max[0] = 0.12f;
+	block.max[1] = 0.15f;
+	block.max[2] = 0.08f;
+	ck_assert_int_eq(hsph_world_add_block(w, &block, NULL), HSPH_OK);
+	hsph_outlet_def outlet;
+	hsph_outlet_def_init(&outlet, sizeof outlet);
+	outlet.min[0] = 0.14f;
+	outlet.max[0] = 0.4f;
+	outlet.max[1] = 0.2f;
+	outlet.max[2] = 0.08f;
+	ck_assert_int_eq(hsph_world_add_outlet(w, &outlet, NULL), HSPH_OK);
+	const particle_store *ps = &w->particles;
+	const float h2 = w->sph.h2;
+	uint8_t *listed = calloc(ps->count, 1);
+	int checked = 0, kept = 0;
+	for (int step = 0; step < 400 && ps->count > 0; ++step) {
+		uint64_t compactions = w->list_compactions;
+		ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+		if (w->list_compactions == compactions || hsph_neighbours_stale(w))
+			continue; // only the lists kept through this step's removal, and still in use
+		++kept;
+		for (int c = 0; c < w->nbr_chunks; ++c) {
+			size_t begin, end;
+			hsph_parallel_chunk_bounds(ps->count, w->nbr_chunks, c, &begin, &end);
+			for (size_t i = begin; i < end; ++i) {
+				const uint32_t *list = w->nbr_buffers[c].data + ps->nbr_offset[i];
+				for (uint32_t k = 0; k < ps->nbr_count[i]; ++k) {
+					ck_assert_uint_lt(list[k], ps->count);
+					listed[list[k]] = 1;
+				}
+				for (size_t j = 0; j < ps->count; ++j) {
+					float dx = ps->x[i] - ps->x[j], dy = ps->y[i] - ps->y[j], dz = ps->z[i] - ps->z[j];
+					if (j != i && dx * dx + dy * dy + dz * dz < h2) {
+						ck_assert_msg(listed[j], "step %d: particle %zu misses its neighbour %zu", step, i, j);
+						++checked;
+					}
+				}
+				for (uint32_t k = 0; k < ps->nbr_count[i]; ++k)
+					listed[list[k]] = 0;
+			}
+		}
+	}
+	printf("grid: %d steps used lists kept through a removal; %d pairs within h checked against them\n", kept, checked);
+	ck_assert_msg(kept >= 10, "only %d steps kept their lists through a removal", kept);
+	ck_assert_int_gt(checked, 0);
+	free(listed);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 START_TEST(test_ranges_for_points_outside)
 {
 	// Reflected query points lie outside the box, and a particle can be outside it for a step: the
@@ -289,6 +359,7 @@ Suite *grid_suite(void)
 	tcase_add_test(tc, test_ranges_match_brute_force);
 	tcase_add_test(tc, test_neighbour_lists_match_brute_force);
 	tcase_add_test(tc, test_lists_kept_through_removal);
+	tcase_add_test(tc, test_lists_hold_every_pair_through_removals);
 	tcase_add_test(tc, test_ranges_for_points_outside);
 	tcase_add_test(tc, test_sort_keeps_identity);
 	tcase_add_test(tc, test_empty_and_far_outside);
