@@ -34,6 +34,7 @@ typedef struct surface_ref {
 	uint32_t triangle_count;
 	const char *name;
 	mesh_coupling *cfg;
+	uint32_t node_count;      // vertices of the surface's owner (force has 3 per)
 } surface_ref;
 
 // A host-owned surface (hsph_world_add_host_surface).
@@ -133,6 +134,11 @@ typedef struct coupling_state {
 	double *force, *force_upper;
 	uint8_t *touched, *touched_upper; // 1 where the half has added to it this step
 	int reaction_clean;
+	// The reaction on the nodes, in two fixed parts of the pseudo-particles (reaction_to_nodes): per
+	// part 3 doubles per node of every surface (the surfaces one after the other) and then 3 per
+	// surface for its total; zero between steps.
+	double *part_sums;
+	size_t part_stride, part_capacity; // doubles per part, and allocated for both
 
 	// Pairs of the step, in pseudo-particle order
 	pair_buffer *chunk_pairs;
@@ -290,6 +296,7 @@ void hsph_coupling_destroy(hsph_world *w)
 	hsph_mem_free(c->force_upper);
 	hsph_mem_free(c->touched);
 	hsph_mem_free(c->touched_upper);
+	hsph_mem_free(c->part_sums);
 	free_pairs(c);
 	hsph_mem_free(c->pair_b);
 	hsph_mem_free(c->pair_i);
@@ -1077,12 +1084,14 @@ static int collect_surfaces(hsph_world *w, coupling_state *c)
 	c->ref_count = n;
 	for (uint32_t k = 0; k < c->mesh_count; ++k) {
 		fem_mesh *m = w->meshes[k];
-		surface_ref r = { m->x0, m->x, m->v, m->f_ext, m->triangles, m->triangle_count, m->name, &c->meshes[k] };
+		surface_ref r = { m->x0, m->x, m->v, m->f_ext, m->triangles, m->triangle_count, m->name, &c->meshes[k],
+			              (uint32_t)m->node_count };
 		refs[k] = r;
 	}
 	for (uint32_t k = 0; k < c->host_count; ++k) {
 		host_surface *hs = &c->hosts[k];
-		surface_ref r = { hs->x0, hs->x, hs->v, hs->force, hs->triangles, hs->triangle_count, hs->name, &hs->cfg };
+		surface_ref r = { hs->x0, hs->x, hs->v, hs->force, hs->triangles, hs->triangle_count, hs->name, &hs->cfg,
+			              hs->vertex_count };
 		refs[c->mesh_count + k] = r;
 	}
 	return 1;
@@ -1871,6 +1880,102 @@ static void fluid_force_range(void *context, size_t begin, size_t end, int chunk
 	pb->a_max2 = a2;
 }
 
+// Where surface k's node sums start in a part (its nodes, 3 doubles each, after those of the
+// surfaces before it; the totals of all surfaces follow the last one).
+static size_t part_node_offset(const coupling_state *c, uint32_t k)
+{
+	size_t offset = 0;
+	for (uint32_t q = 0; q < k; ++q)
+		offset += 3 * (size_t)c->refs[q].node_count;
+	return offset;
+}
+
+// Part `part` of the pseudo-particles (the halves [count part / 2, count (part + 1) / 2) of every
+// surface's range, two whatever the thread count): each one's reaction (its two sums added, and
+// both emptied) with the barycentric weights into the part's node sums, in pseudo-particle order.
+static void node_part_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)chunk;
+	coupling_state *c = context;
+	double *restrict lower = c->force, *restrict upper = c->force_upper;
+	uint8_t *restrict touched = c->touched, *restrict touched_upper = c->touched_upper;
+	const uint32_t *restrict nodes = c->nodes;
+	const float *restrict bary = c->bary;
+	const size_t nodes_total = part_node_offset(c, c->ref_count);
+	for (size_t part = begin / PARALLEL_BLOCK; part * PARALLEL_BLOCK < end; ++part) {
+		double *restrict sums = c->part_sums + part * c->part_stride;
+		size_t offset = 0;
+		for (uint32_t k = 0; k < c->ref_count; ++k) {
+			const mesh_coupling *mc = c->refs[k].cfg;
+			double *restrict node_sums = sums + offset, *restrict total = sums + nodes_total + 3 * (size_t)k;
+			offset += 3 * (size_t)c->refs[k].node_count;
+			const size_t b0 = mc->first + (size_t)mc->count * part / 2, b1 = mc->first + (size_t)mc->count * (part + 1) / 2;
+			for (size_t b = b0; b < b1; ++b) {
+				// Most pseudo-particles (a vessel's outer wall) have no pair: their flags are read, not
+				// their sums (reading the 48 bytes of every one had been a third of this loop's cost).
+				if (!(touched[b] | touched_upper[b]))
+					continue;
+				touched[b] = touched_upper[b] = 0;
+				double *lo = lower + 3 * b, *up = upper + 3 * b;
+				const double f[3] = { lo[0] + up[0], lo[1] + up[1], lo[2] + up[2] };
+				lo[0] = lo[1] = lo[2] = up[0] = up[1] = up[2] = 0.0;
+				if (f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0)
+					continue;
+				for (int a = 0; a < 3; ++a)
+					total[a] += f[a];
+				for (int q = 0; q < 3; ++q) {
+					double *nf = node_sums + 3 * (size_t)nodes[3 * b + (size_t)q];
+					const double wq = bary[3 * b + (size_t)q];
+					nf[0] += wq * f[0];
+					nf[1] += wq * f[1];
+					nf[2] += wq * f[2];
+				}
+			}
+		}
+	}
+}
+
+// The reaction on the nodes: the two parts in parallel (node_part_range), then, per surface, their
+// sums added to its nodes' external forces and its statistics (the fluid force is the negative of
+// the total), the parts emptied for the next step. On vessel_flow the serial loop this replaces had
+// been ~5 % of a 2-thread step.
+static hsph_result reaction_to_nodes(hsph_world *w, coupling_state *c)
+{
+	const size_t stride = part_node_offset(c, c->ref_count) + 3 * (size_t)c->ref_count;
+	if (stride != c->part_stride || c->part_sums == NULL) {
+		if (2 * stride > c->part_capacity) {
+			double *grown = hsph_mem_realloc(c->part_sums, 2 * stride * sizeof *grown);
+			if (grown == NULL)
+				return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling's reaction");
+			c->part_sums = grown;
+			c->part_capacity = 2 * stride;
+		}
+		c->part_stride = stride;
+		memset(c->part_sums, 0, 2 * stride * sizeof *c->part_sums);
+	}
+	hsph_parallel_for(&w->exec, 2 * PARALLEL_BLOCK, node_part_range, c);
+	double *first = c->part_sums, *second = c->part_sums + stride;
+	const size_t nodes_total = part_node_offset(c, c->ref_count);
+	size_t offset = 0;
+	for (uint32_t k = 0; k < c->ref_count; ++k) {
+		const surface_ref *m = &c->refs[k];
+		double *restrict node_force = m->force;
+		for (size_t q = 0; q < 3 * (size_t)m->node_count; ++q) {
+			node_force[q] += first[offset + q] + second[offset + q];
+			first[offset + q] = second[offset + q] = 0.0;
+		}
+		offset += 3 * (size_t)m->node_count;
+		double *t0 = first + nodes_total + 3 * (size_t)k, *t1 = second + nodes_total + 3 * (size_t)k;
+		for (int a = 0; a < 3; ++a) {
+			const double total = t0[a] + t1[a];
+			m->cfg->stats.force[a] = total;
+			m->cfg->stats.fluid_force[a] = -total;
+			t0[a] = t1[a] = 0.0;
+		}
+	}
+	return HSPH_OK;
+}
+
 hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 {
 	coupling_state *c = w->coupling;
@@ -1956,43 +2061,9 @@ hsph_result hsph_coupling_forces(hsph_world *w, float *a_max)
 		for (size_t p = 0; p < c->pair_count; ++p)
 			c->refs[c->mesh[pair_b[p]]].cfg->stats.pairs++;
 	}
-	// The reaction on the nodes, with the barycentric weights, surface by surface in pseudo-particle
-	// order; the fluid force of the statistics is its negative. The halves are emptied on the way.
-	for (uint32_t k = 0; k < c->ref_count; ++k) {
-		const surface_ref *m = &c->refs[k];
-		mesh_coupling *mc = m->cfg;
-		double *restrict node_force = m->force;
-		double *restrict lower = c->force, *restrict upper = c->force_upper;
-		uint8_t *restrict touched = c->touched, *restrict touched_upper = c->touched_upper;
-		const uint32_t *restrict nodes = c->nodes;
-		const float *restrict bary = c->bary;
-		double total[3] = { 0.0, 0.0, 0.0 };
-		for (size_t b = mc->first; b < (size_t)mc->first + mc->count; ++b) {
-			// Most pseudo-particles (a vessel's outer wall) have no pair: their flags are read, not their
-			// sums (reading the 48 bytes of every one had been a third of this function's cost).
-			if (!(touched[b] | touched_upper[b]))
-				continue;
-			touched[b] = touched_upper[b] = 0;
-			double *lo = lower + 3 * b, *up = upper + 3 * b;
-			const double f[3] = { lo[0] + up[0], lo[1] + up[1], lo[2] + up[2] };
-			lo[0] = lo[1] = lo[2] = up[0] = up[1] = up[2] = 0.0;
-			if (f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0)
-				continue;
-			for (int a = 0; a < 3; ++a)
-				total[a] += f[a];
-			for (int q = 0; q < 3; ++q) {
-				double *nf = node_force + 3 * (size_t)nodes[3 * b + (size_t)q];
-				const double wq = bary[3 * b + (size_t)q];
-				nf[0] += wq * f[0];
-				nf[1] += wq * f[1];
-				nf[2] += wq * f[2];
-			}
-		}
-		for (int a = 0; a < 3; ++a) {
-			mc->stats.force[a] = total[a];
-			mc->stats.fluid_force[a] = -total[a];
-		}
-	}
+	hsph_result r = reaction_to_nodes(w, c);
+	if (r != HSPH_OK)
+		return r;
 	c->reaction_clean = 1;
 	for (uint32_t k = 0; k < c->host_count; ++k) {
 		host_surface *hs = &c->hosts[k];

@@ -578,6 +578,9 @@ END_TEST
 // scenes/vessel_flow.ini as it ships (pulsatile inlet, outlet, 576-tet vessel): checked every 5
 // steps, no particle is inside the tissue and none outside the lumen, and every particle that left the
 // world left through the outlet (the volume bookkeeping adds up exactly with outlet removals only).
+// The lumen is the one the wall has now: the pulse widens it by micrometres, so a particle at the
+// wall may lie beyond the rest radius R; outside means beyond the largest radius an inner-wall node
+// has at that moment (the inner surface, a polygon through those nodes, lies within it).
 // The issue asks for 2 s; the suite runs to just past the first systolic peak (0.15 s; the peak inflow
 // is at 0.14 s), and
 // the longer run is in the issue note.
@@ -592,6 +595,7 @@ START_TEST(test_vessel_flow_scene)
 	const double R = 0.003, cy = 0.005, cz = 0.005;
 	const double end = test_run_time(0.15, 0.02);
 	size_t entered = 0, outside = 0, checks = 0;
+	double widest = R; // m: the largest inner-wall radius seen
 	uint64_t steps = 0;
 	double pairs = 0.0;
 	hsph_coupling_stats cs;
@@ -605,12 +609,21 @@ START_TEST(test_vessel_flow_scene)
 		hsph_particle_view pv;
 		hsph_mesh_get_view(w, id, &mv, sizeof mv);
 		hsph_world_get_particles(w, &pv, sizeof pv);
+		double lumen = R;
+		for (size_t k = 0; k < mv.node_count; ++k) {
+			const float *x0 = mv.rest_positions + 3 * k, *x = mv.positions + 3 * k;
+			double r0 = sqrt(((double)x0[1] - cy) * (x0[1] - cy) + ((double)x0[2] - cz) * (x0[2] - cz));
+			double r = sqrt(((double)x[1] - cy) * (x[1] - cy) + ((double)x[2] - cz) * (x[2] - cz));
+			if (fabs(r0 - R) < 1e-6 && r > lumen)
+				lumen = r;
+		}
+		widest = lumen > widest ? lumen : widest;
 		for (size_t i = 0; i < pv.count; ++i) {
 			float p[3] = { pv.x[i], pv.y[i], pv.z[i] };
 			double r = sqrt(((double)p[1] - cy) * (p[1] - cy) + ((double)p[2] - cz) * (p[2] - cz));
 			if (r > 0.85 * R && inside_tissue(&mv, p, 0.0))
 				++entered;
-			if (r > R)
+			if (r > lumen)
 				++outside;
 		}
 		++checks;
@@ -622,8 +635,9 @@ START_TEST(test_vessel_flow_scene)
 	       hsph_world_time(w), (unsigned long long)steps, checks, entered, outside,
 	       (unsigned long long)vs.initial_particles, (unsigned long long)vs.emitted_particles,
 	       (unsigned long long)vs.present_particles, (unsigned long long)vs.outlet_particles);
-	printf("coupling: vessel_flow.ini: %u pseudo-particles, %.0f fluid-pseudo pairs per step\n", cs.pseudo_particles,
-	       pairs / (double)steps);
+	printf("coupling: vessel_flow.ini: %u pseudo-particles, %.0f fluid-pseudo pairs per step; the inner wall widened "
+	       "by up to %.2f um\n",
+	       cs.pseudo_particles, pairs / (double)steps, (widest - R) * 1e6);
 	// The sampling of docs/coupling.md puts 12 864 on this tube (the n x n sub-triangles before it
 	// 36 480, ~3.4x the pairs): a guard against oversampling creeping back.
 	ck_assert_uint_lt(cs.pseudo_particles, 16000);
