@@ -1663,18 +1663,19 @@ hsph_result hsph_coupling_prepare(hsph_world *w)
 		w->coupling_density = any;
 		return HSPH_OK;
 	}
-	// The pseudo-particles' share of the fluid density (summed in pair order).
+	// The pseudo-particles' share of the fluid density (summed in pair order), from the density share
+	// of their records (0 on surfaces without wall_density), as fluid_find_range takes it.
 	particle_store *ps = &w->particles;
 	if (ps->count > 0)
 		memset(ps->wall_delta, 0, ps->count * sizeof *ps->wall_delta);
 	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
 	for (size_t p = 0; p < c->pair_count; ++p) {
 		uint32_t b = c->pair_b[p], i = c->pair_i[p];
-		if (!c->refs[c->mesh[b]].cfg->def.wall_density)
-			continue;
 		const float *pos = c->rec_pos + 4 * (size_t)b;
+		if (!(pos[3] > 0.0f))
+			continue;
 		float dx = ps->x[i] - pos[0], dy = ps->y[i] - pos[1], dz = ps->z[i] - pos[2];
-		ps->wall_delta[i] += c->share[b] * density_kernel_w(&w->sph.kern, poly6, sqrtf(dx * dx + dy * dy + dz * dz));
+		ps->wall_delta[i] += pos[3] * density_kernel_w(&w->sph.kern, poly6, sqrtf(dx * dx + dy * dy + dz * dz));
 		any = 1;
 	}
 	w->coupling_density = any;
