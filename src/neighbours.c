@@ -133,7 +133,7 @@ static void build_range(void *context, size_t begin, size_t end, int chunk)
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
 	neighbour_buffer *nb = &w->nbr_buffers[chunk];
-	const float reach = s->h * (1.0f + NEIGHBOUR_SKIN);
+	const float reach = s->h * (1.0f + w->skin);
 
 	nb->size = 0;
 	nb->failed = 0;
@@ -187,11 +187,31 @@ static int ensure_chunks(hsph_world *w, int chunks)
 	return 0;
 }
 
+// The skin of the next build (neighbours.h): from the largest displacement per step since the last
+// build, how many steps the small skin would last (2 d >= skin h rebuilds).
+static float choose_skin(const hsph_world *w)
+{
+	const float current = w->skin > 0.0f ? w->skin : NEIGHBOUR_SKIN_SMALL;
+	const uint64_t steps = w->step_count - w->build_step;
+	if (w->list_builds == 0 || steps == 0 || !(w->max_displacement > 0.0f))
+		return current;
+	const float per_step = w->max_displacement / (float)steps;
+	const float small_lasts = NEIGHBOUR_SKIN_SMALL * w->sph.h / (2.0f * per_step);
+	if (small_lasts < NEIGHBOUR_SKIN_LARGE_STEPS)
+		return NEIGHBOUR_SKIN_LARGE;
+	if (small_lasts > NEIGHBOUR_SKIN_BACK_STEPS)
+		return NEIGHBOUR_SKIN_SMALL;
+	return current;
+}
+
 hsph_result hsph_neighbours_build(hsph_world *w)
 {
 	particle_store *ps = &w->particles;
 	int chunks = hsph_parallel_chunk_count(ps->count, w->workers);
 	w->lists_valid = 0;
+	w->near_valid = 0;
+	w->skin = choose_skin(w);
+	w->near_lists = w->skin > NEIGHBOUR_SKIN_SMALL;
 	if (ensure_chunks(w, chunks) != 0)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %d neighbour buffers", chunks);
 	hsph_grid_sort(&w->grid, ps);
@@ -203,6 +223,7 @@ hsph_result hsph_neighbours_build(hsph_world *w)
 			return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory growing the neighbour lists");
 	w->lists_valid = 1;
 	w->max_displacement = 0.0f;
+	w->build_step = w->step_count;
 	w->list_builds++;
 	return HSPH_OK;
 }
@@ -275,6 +296,7 @@ void hsph_neighbours_compact(hsph_world *w, const uint8_t *remove)
 	particle_store *ps = &w->particles;
 	const size_t old_count = ps->count;
 	const int chunks = w->nbr_chunks;
+	w->near_valid = 0;
 	int keep = w->lists_valid && old_count < WALL_INDEX_MASK;
 	if (keep && w->kept_before_capacity < old_count + 1) {
 		uint32_t *grown = hsph_mem_realloc(w->kept_before, (old_count + 1) * sizeof *grown);
@@ -312,5 +334,5 @@ int hsph_neighbours_stale(const hsph_world *w)
 	if (!w->lists_valid || w->nbr_chunks != hsph_parallel_chunk_count(w->particles.count, w->workers))
 		return 1;
 	// Two particles approach by at most twice the largest displacement since the build.
-	return 2.0f * w->max_displacement >= NEIGHBOUR_SKIN * w->sph.h;
+	return 2.0f * w->max_displacement >= w->skin * w->sph.h;
 }

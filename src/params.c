@@ -161,7 +161,7 @@ hsph_result hsph_world_def_copy(const hsph_world_def *in, hsph_world_def *out, c
 		      check_range(HSPH_PARAM_DOMAIN, out->domain_max[a], error, size);
 	if (bad)
 		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (hsph_check_domain(out->domain_min, out->domain_max, out->support * (1.0f + NEIGHBOUR_SKIN), error, size) != 0)
+	if (hsph_check_domain(out->domain_min, out->domain_max, out->support * (1.0f + NEIGHBOUR_SKIN_MAX), error, size) != 0)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (out->density_kernel != HSPH_DENSITY_SPIKY && out->density_kernel != HSPH_DENSITY_POLY6) {
 		if (error && size)

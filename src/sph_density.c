@@ -4,6 +4,7 @@
 #include <stdint.h>
 #include <stdlib.h>
 
+#include "alloc.h"
 #include "neighbours.h"
 #include "parallel.h"
 #include "simd.h"
@@ -35,14 +36,19 @@ static inline void pair_terms(const kernel_coeffs *k, int poly6, float r2, float
 }
 
 // The fluid entries of particle i's list: the same terms as pair_terms, summed in lanes (simd.h).
-// `within` counts the entries inside h.
-static inline void fluid_terms(const particle_store *ps, const kernel_coeffs *k, int poly6, size_t i,
-                               const uint32_t *list, uint32_t count, float *sum_w, float *moment, float *within)
+// `within` counts the entries inside h. With `write_near` (a constant where it is inlined) the
+// entries that give the force pass and the curvature a term (r < h or r^2 < h^2: the kernels' own
+// tests) are appended to `near` in list order, branch-free (simd_append_kept, which may write up to
+// four slots past the count); returns how many.
+static inline uint32_t fluid_terms(const particle_store *ps, const kernel_coeffs *k, int poly6, size_t i,
+                                   const uint32_t *list, uint32_t count, float *sum_w, float *moment,
+                                   float *within, int write_near, uint32_t *near)
 {
 	const f4 xi = f4_set1(ps->x[i]), yi = f4_set1(ps->y[i]), zi = f4_set1(ps->z[i]);
 	const f4 h = f4_set1(k->h), h2 = f4_set1(k->h2), zero = f4_zero(), one = f4_set1(1.0f);
 	const f4 grad = f4_set1(k->spiky_grad);
 	f4 acc_w = zero, acc_moment = zero, acc_within = zero;
+	size_t kept = 0;
 	for (uint32_t e = 0; e < count; e += SIMD_LANES) {
 		uint32_t j[SIMD_LANES];
 		const f4 mask = simd_entries(list, e, count, (uint32_t)i, j);
@@ -53,13 +59,19 @@ static inline void fluid_terms(const particle_store *ps, const kernel_coeffs *k,
 		f4 hr = f4_max(f4_sub(h, r), zero);
 		f4 w = density_kernel_w4(k, poly6, r2, r);
 		f4 m = f4_mul(f4_mul(f4_mul(grad, hr), hr), r);
+		f4 inside = f4_less(r2, h2);
 		acc_w = f4_add(acc_w, f4_and(w, mask));
 		acc_moment = f4_add(acc_moment, f4_and(m, mask));
-		acc_within = f4_add(acc_within, f4_and(f4_and(f4_less(r2, h2), one), mask));
+		acc_within = f4_add(acc_within, f4_and(f4_and(inside, one), mask));
+		if (write_near) {
+			unsigned term = (unsigned)(f4_movemask(inside) | f4_movemask(f4_less(r, h)));
+			kept = simd_append_kept(near, kept, j, term & (unsigned)f4_movemask(mask));
+		}
 	}
 	*sum_w += f4_sum(acc_w);
 	*moment -= f4_sum(acc_moment);
 	*within = f4_sum(acc_within);
+	return (uint32_t)kept;
 }
 
 // The force pass's packed copy of particle i (particle_store.pos_vol, vel_pterm).
@@ -97,12 +109,17 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 		w->blocks[b].moment_count = 0;
 		w->blocks[b].neighbours = 0;
 	}
+	// With the large skin, this chunk's near lists, particle after particle (neighbours.h).
+	uint32_t *near = w->near_lists ? nb->near : NULL;
 	for (size_t i = begin; i < end; ++i) {
 		const float xi = ps->x[i], yi = ps->y[i], zi = ps->z[i];
 		const uint32_t *list = nb->data + ps->nbr_offset[i];
 		const uint32_t fluid = ps->nbr_count[i], images = ps->nbr_images[i];
 		float sum_w = s->w_self, moment = 0.0f, within = 0.0f;
-		fluid_terms(ps, k, poly6, i, list, fluid, &sum_w, &moment, &within);
+		const uint32_t near_fluid = near != NULL
+		                                ? fluid_terms(ps, k, poly6, i, list, fluid, &sum_w, &moment, &within, 1, near + 2)
+		                                : fluid_terms(ps, k, poly6, i, list, fluid, &sum_w, &moment, &within, 0, NULL);
+		uint32_t near_count = near_fluid;
 		if (images) {
 			float face[3];
 			wall_faces(&s->walls, ps->wall_sides[i], face);
@@ -113,8 +130,18 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 				float g[3];
 				wall_reflect(face, code, pj, g);
 				float dx = xi - g[0], dy = yi - g[1], dz = zi - g[2];
-				pair_terms(k, poly6, dx * dx + dy * dy + dz * dz, &sum_w, &moment);
+				float r2 = dx * dx + dy * dy + dz * dz;
+				pair_terms(k, poly6, r2, &sum_w, &moment);
+				if (near != NULL) {
+					near[2 + near_count] = list[e];
+					near_count += (uint32_t)(r2 < k->h2 || sqrtf(r2) < k->h);
+				}
 			}
+		}
+		if (near != NULL) {
+			near[0] = near_fluid;
+			near[1] = near_count - near_fluid;
+			near += 2 + near_count;
 		}
 		// Number-density form (Solenthaler & Pajarola 2008): rho_i = m_i sum_j W_ij, so that phases
 		// of different rest density side by side each rest at their own density (with one mass,
@@ -141,10 +168,40 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 	}
 }
 
+// Room for the near lists of every chunk: no more entries than its lists, two counts per particle,
+// and the four slots simd_append_kept may write past the last one.
+static int reserve_near(hsph_world *w)
+{
+	const size_t n = w->particles.count;
+	for (int c = 0; c < w->nbr_chunks; ++c) {
+		neighbour_buffer *nb = &w->nbr_buffers[c];
+		size_t begin, end;
+		hsph_parallel_chunk_bounds(n, w->nbr_chunks, c, &begin, &end);
+		size_t needed = nb->size + 2 * (end - begin) + SIMD_LANES;
+		if (needed <= nb->near_capacity)
+			continue;
+		size_t capacity = nb->near_capacity > 0 ? nb->near_capacity : 4096;
+		while (capacity < needed)
+			capacity *= 2;
+		uint32_t *grown = hsph_mem_realloc(nb->near, capacity * sizeof *grown);
+		if (grown == NULL)
+			return -1;
+		nb->near = grown;
+		nb->near_capacity = capacity;
+	}
+	return 0;
+}
+
 hsph_result hsph_density_pass(hsph_world *w)
 {
 	size_t n = w->particles.count;
+	w->near_valid = 0;
+	if (n > 0 && hsph_parallel_chunk_count(n, w->workers) != w->nbr_chunks)
+		return hsph_world_fail(w, HSPH_ERROR_STATE, "internal: density pass chunking differs from the list build");
+	if (w->near_lists && reserve_near(w) != 0)
+		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the near lists");
 	hsph_parallel_for(&w->exec, n, density_range, w);
+	w->near_valid = 1;
 
 	// Gradient correction: on the particle set as it is, the spiky gradient of a linear field comes
 	// out as tr(A) / 3 of the truth (0.956 on the initial lattice, ~0.76 once a column has settled),

@@ -13,6 +13,7 @@
 #include <math.h>
 #include <stdint.h>
 
+#include "neighbours.h"
 #include "parallel.h"
 #include "simd.h"
 #include "sph_tension.h"
@@ -138,7 +139,6 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 	hsph_world *w = context;
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
-	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
 	// The chunk's maxima are kept here and stored once at the end. Stored per particle into
 	// w->chunk_results, whose entries then shared a cache line, they made each of 2 threads ~1.5x
 	// slower per particle (the entries are padded now, parallel.h, but a local also stays in registers).
@@ -168,6 +168,7 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		bs->tension_measure = 0.0;
 		bs->tension_walls = 0;
 	}
+	neighbour_walk walk = neighbour_walk_of(w, chunk);
 	for (size_t i = begin; i < end; ++i) {
 		const float xi = ps->x[i], yi = ps->y[i], zi = ps->z[i];
 		const float vxi = ps->vx[i], vyi = ps->vy[i], vzi = ps->vz[i];
@@ -177,8 +178,8 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		const unsigned phase_i = ps->phase[i];
 		const float inv_m_i = s->phase_inv_mass[phase_i];
 		const float mu_i = ps->mu[i];
-		const uint32_t *list = nb->data + ps->nbr_offset[i];
-		const uint32_t count = ps->nbr_count[i];
+		uint32_t count, images;
+		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &count, &images);
 		// mu V_i / m_i lap W (eq. 10 / rho_i: V_i / m_i = 1 / rho_i); times V_j and (v_j - v_i) per pair.
 		const float visc_i = (mixed_viscosity ? 0.5f : mu) * vol_i * inv_m_i * s->kern.visc_lap;
 		// Symmetric pressure: -(alpha / m_i) (p_i V_i^2 + p_j V_j^2) grad W.
@@ -188,7 +189,7 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		float nx = 0.0f, ny = 0.0f, nz = 0.0f, lap = vol_i * lap_self;
 
 		// List entries in the skin beyond h (neighbours.h) get hr = 0 (and h^2 - r^2 clamped to 0),
-		// which zeroes every term.
+		// which zeroes every term; a near list has none of them.
 		if (!mixed_viscosity && symmetric) {
 			// The usual case (one viscosity, symmetric pressure): the pair terms in lanes (simd.h),
 			// specialised for the three surface-tension settings.
@@ -242,7 +243,6 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 			}
 		}
 
-		const uint32_t images = ps->nbr_images[i];
 		if (images) {
 			// Wall images (walls.h): j reflected across the faces near i, with j's density, the
 			// hydrostatic continuation of j's pressure and velocity -v_j (no-slip). The colour field
@@ -319,15 +319,17 @@ static void tension_range(void *context, size_t begin, size_t end, int chunk)
 	hsph_world *w = context;
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
-	const neighbour_buffer *nb = &w->nbr_buffers[chunk];
 	chunk_result local = w->chunk_results[chunk], *res = &local; // see forces_range
 	const float threshold = s->tension_threshold;
 	const step_limits limits = limits_of(w);
 
+	neighbour_walk walk = neighbour_walk_of(w, chunk);
 	for (size_t i = begin; i < end; ++i) {
+		uint32_t fluid, images;
+		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
 		if (!(ps->normal_len[i] > threshold))
 			continue; // finished by forces_range
-		float kappa = hsph_tension_curvature(w, nb, i);
+		float kappa = hsph_tension_curvature(w, list, fluid, images, i);
 		ps->curvature[i] = kappa;
 		float ax = ps->ax[i], ay = ps->ay[i], az = ps->az[i];
 		if (kappa != 0.0f) {
@@ -354,9 +356,12 @@ hsph_result hsph_force_pass(hsph_world *w, float *a_max, float *v_max)
 	particle_store *ps = &w->particles;
 	if (hsph_parallel_chunk_count(ps->count, w->workers) != w->nbr_chunks)
 		return hsph_world_fail(w, HSPH_ERROR_STATE, "internal: force pass chunking differs from the list build");
+	if (ps->count > 0 && w->near_lists && !w->near_valid)
+		return hsph_world_fail(w, HSPH_ERROR_STATE, "internal: force pass without a density pass on these lists");
 	hsph_parallel_for(&w->exec, ps->count, forces_range, w);
 	if (w->sph.surface_tension > 0.0f)
 		hsph_parallel_for(&w->exec, ps->count, tension_range, w);
+	w->near_valid = 0; // the step moves the particles next
 	float a2 = 0.0f, v2 = 0.0f;
 	for (int c = 0; c < w->nbr_chunks; ++c) {
 		const chunk_result *r = &w->chunk_results[c];

@@ -30,7 +30,7 @@ static void pair_at(const particle_store *ps, const float face[3], float xi, flo
 	out->dq = h2 - out->r2 > 0.0f ? h2 - out->r2 : 0.0f; // list entries in the skin give zero
 }
 
-float hsph_tension_curvature(const hsph_world *w, const neighbour_buffer *nb, size_t i)
+float hsph_tension_curvature(const hsph_world *w, const uint32_t *list, uint32_t fluid, uint32_t images, size_t i)
 {
 	const particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
@@ -42,15 +42,13 @@ float hsph_tension_curvature(const hsph_world *w, const neighbour_buffer *nb, si
 	// Morris 2000: kappa = -div(n / |n|) = -sum_j V_j (nhat_j - nhat_i) . grad W_ij over the
 	// neighbours whose normal is reliable too, divided by their Shepard sum (below 1 at the
 	// surface, where half the neighbourhood is missing).
-	const uint32_t *list = nb->data + ps->nbr_offset[i];
-	const uint32_t entries = ps->nbr_count[i] + ps->nbr_images[i];
+	const uint32_t entries = fluid + images;
 	const float ni[3] = { ps->normal_x[i], ps->normal_y[i], ps->normal_z[i] };
 	float face[3];
 	wall_faces(&s->walls, ps->wall_sides[i], face);
 	float divergence = 0.0f, shepard = ps->vol[i] * k->poly6 * h2 * h2 * h2;
 	// The fluid entries in lanes (simd.h), reading x y z V from the density pass's packed records;
 	// then the images in list order.
-	const uint32_t fluid = ps->nbr_count[i];
 	{
 		const f4 xi = f4_set1(ps->x[i]), yi = f4_set1(ps->y[i]), zi = f4_set1(ps->z[i]);
 		const f4 nix = f4_set1(ni[0]), niy = f4_set1(ni[1]), niz = f4_set1(ni[2]);

@@ -21,9 +21,10 @@
 #include "world.h"
 
 // Curvature kappa of a surface particle i (normal_len[i] above tension_threshold) from the normals and
-// colour Laplacians of this step; nb is the neighbour buffer of i's chunk. Reads the neighbours'
-// x y z V from the density pass's packed records (particle_store.pos_vol).
-float hsph_tension_curvature(const hsph_world *w, const neighbour_buffer *nb, size_t i);
+// colour Laplacians of this step, over i's near list (neighbours.h: `fluid` entries, then `images`
+// wall images). Reads the neighbours' x y z V from the density pass's packed records
+// (particle_store.pos_vol).
+float hsph_tension_curvature(const hsph_world *w, const uint32_t *list, uint32_t fluid, uint32_t images, size_t i);
 
 // Surface-tension acceleration f / rho of particle i from its normal and curvature (force pass).
 void hsph_tension_acceleration(const hsph_world *w, size_t i, float accel[3]);

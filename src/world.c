@@ -187,7 +187,7 @@ hsph_result hsph_world_create(const hsph_world_def *def, hsph_world **out_world,
 	derive_settings(w);
 	w->workers = d.num_threads > 0 ? d.num_threads : hsph_parallel_default_workers();
 	w->exec.workers = w->workers;
-	int g = hsph_grid_init(&w->grid, d.domain_min, d.domain_max, d.support * (1.0f + NEIGHBOUR_SKIN));
+	int g = hsph_grid_init(&w->grid, d.domain_min, d.domain_max, d.support * (1.0f + NEIGHBOUR_SKIN_MAX));
 	if (g != 0) {
 		snprintf(msg, sizeof msg, g == -2 ? "domain / support gives more than %u grid cells; enlarge the support or shrink the domain"
 		                                  : "out of memory allocating the grid (%u cells max)",
@@ -221,8 +221,10 @@ void hsph_world_destroy(hsph_world *w)
 	hsph_sources_destroy(w);
 	hsph_particles_free(&w->particles);
 	hsph_grid_free(&w->grid);
-	for (int c = 0; c < w->nbr_buffer_count; ++c)
+	for (int c = 0; c < w->nbr_buffer_count; ++c) {
 		hsph_mem_free(w->nbr_buffers[c].data);
+		hsph_mem_free(w->nbr_buffers[c].near);
+	}
 	hsph_mem_free(w->nbr_buffers);
 	hsph_mem_free(w->kept_before);
 	hsph_mem_free(w->chunk_results);
@@ -257,10 +259,10 @@ hsph_result hsph_world_set_domain(hsph_world *w, const float min[3], const float
 	CHECK_NOT_IN_STEP(w);
 	if (min == NULL || max == NULL)
 		return hsph_world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "hsph_world_set_domain: NULL corner");
-	if (hsph_check_domain(min, max, w->sph.h * (1.0f + NEIGHBOUR_SKIN), w->last_error, sizeof w->last_error) != 0)
+	if (hsph_check_domain(min, max, w->sph.h * (1.0f + NEIGHBOUR_SKIN_MAX), w->last_error, sizeof w->last_error) != 0)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	cell_grid g;
-	int rc = hsph_grid_init(&g, min, max, w->sph.h * (1.0f + NEIGHBOUR_SKIN));
+	int rc = hsph_grid_init(&g, min, max, w->sph.h * (1.0f + NEIGHBOUR_SKIN_MAX));
 	if (rc != 0) {
 		hsph_grid_free(&g);
 		return hsph_world_fail(w, rc == -2 ? HSPH_ERROR_LIMIT : HSPH_ERROR_OUT_OF_MEMORY,
@@ -285,8 +287,9 @@ static uint64_t memory_for(const hsph_world *w, size_t capacity)
 	uint64_t bytes = (uint64_t)capacity * hsph_particles_bytes_per_particle(ps);
 	uint64_t lists = 0;
 	for (int c = 0; c < w->nbr_buffer_count; ++c)
-		lists += (uint64_t)w->nbr_buffers[c].capacity * sizeof *w->nbr_buffers[c].data;
-	float reach = w->sph.h * (1.0f + NEIGHBOUR_SKIN);
+		lists += (uint64_t)(w->nbr_buffers[c].capacity + w->nbr_buffers[c].near_capacity) * sizeof *w->nbr_buffers[c].data;
+	// The lists of the first build (the small skin, no near lists: neighbours.h).
+	float reach = w->sph.h * (1.0f + NEIGHBOUR_SKIN_SMALL);
 	uint64_t estimate = (uint64_t)capacity * sizeof(uint32_t) * (uint64_t)(hsph_lattice_neighbours(reach, w->sph.dx) + 8);
 	bytes += lists > estimate ? lists : estimate;
 	bytes += (uint64_t)(w->grid.cell_count + 1) * sizeof *w->grid.cell_start;

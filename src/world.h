@@ -55,6 +55,11 @@ typedef struct neighbour_buffer {
 	size_t size;
 	size_t capacity;
 	int failed;             // an allocation failed during the build
+	// The near lists of the chunk's particles, written by the density pass and read by the force
+	// pass and the curvature (neighbours.h): per particle, particle after particle, its count of
+	// fluid entries within h, its count of images within h, then those entries in list order.
+	uint32_t *near;
+	size_t near_capacity;
 	// The build updates size per particle: without the padding two chunks' buffers shared a cache
 	// line, and a 100k build on 2 threads took 20.9 ms against 25.4 ms on one (parallel.h).
 	char pad[PARALLEL_CACHE_LINE];
@@ -111,7 +116,11 @@ struct hsph_world {
 	int nbr_chunks;                // chunks of the last list build (every pass must match)
 	int lists_valid;               // 0 after adding/removing particles or a failed build
 	int lists_inside_walls;        // the build found every particle in the walls' box (neighbours.c)
+	int near_lists;                // the density pass writes near lists (the large skin, neighbours.h)
+	int near_valid;                // it has written them for the force pass to come
 	float max_displacement;        // m; largest particle displacement since the last build
+	float skin;                    // of the lists, a fraction of h (neighbours.h)
+	uint64_t build_step;           // step_count at the last build
 	uint64_t list_builds;          // how many times the lists were rebuilt
 	uint64_t list_compactions;     // how many removals the lists were kept through (neighbours.c)
 	uint32_t *kept_before;         // scratch of hsph_neighbours_compact: kept particles below an old index

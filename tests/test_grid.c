@@ -105,7 +105,7 @@ END_TEST
 // exactly the particles and images within the list reach h (1 + skin) at the build.
 static void check_world_lists(hsph_world *w, int threads)
 {
-	const float h = 0.01f, reach = h * (1.0f + NEIGHBOUR_SKIN);
+	const float h = 0.01f, reach = h * (1.0f + w->skin);
 	particle_store *ps = &w->particles;
 	int chunks = w->nbr_chunks;
 	ck_assert_int_eq(chunks, hsph_parallel_chunk_count(ps->count, threads));
@@ -278,6 +278,122 @@ START_TEST(test_lists_hold_every_pair_through_removals)
 }
 END_TEST
 
+// The near lists of particle chunk after chunk (neighbours.h), walked as the force pass walks them,
+// against brute force on the current positions: exactly the particles within h, in list order.
+static void check_near_lists(const hsph_world *w)
+{
+	const particle_store *ps = &w->particles;
+	const float h = w->sph.h, h2 = w->sph.h2;
+	for (int c = 0; c < w->nbr_chunks; ++c) {
+		size_t begin, end;
+		hsph_parallel_chunk_bounds(ps->count, w->nbr_chunks, c, &begin, &end);
+		neighbour_walk walk = neighbour_walk_of(w, c);
+		ck_assert_ptr_nonnull(walk.near);
+		for (size_t i = begin; i < end; ++i) {
+			uint32_t fluid, images;
+			const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
+			ck_assert_uint_eq(images, 0); // no particle near a wall here
+			uint32_t k = 0;
+			for (size_t j = 0; j < ps->count; ++j) {
+				float dx = ps->x[i] - ps->x[j], dy = ps->y[i] - ps->y[j], dz = ps->z[i] - ps->z[j];
+				float r2 = dx * dx + dy * dy + dz * dz;
+				if (j == i || !(r2 < h2 || sqrtf(r2) < h))
+					continue;
+				ck_assert_msg(k < fluid && list[k] == j, "particle %zu: neighbour %zu at %g h missing from its near list",
+				              i, j, (double)(sqrtf(r2) / h));
+				++k;
+			}
+			ck_assert_uint_eq(k, fluid);
+		}
+	}
+}
+
+// The skin follows the flow (neighbours.h): a block carried at ~0.035 h per step, which the small
+// skin would last under two steps, gets the large skin and near lists at its next build; slowed
+// down 50 times, the small skin again. With near lists the force pass gives the accelerations of
+// the whole lists (the entries beyond h give exactly zero there) up to the order of the sums.
+START_TEST(test_skin_follows_the_flow)
+{
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = 0.01f;
+	def.num_threads = 2;
+	def.gravity[1] = 0.0f;
+	def.stiffness = 100.0f; // sound speed 10 m/s: the CFL step is ~0.036 h / (1 m/s)
+	def.surface_tension = 0.0728f;
+	def.domain_max[0] = 1.0f;
+	def.domain_max[1] = def.domain_max[2] = 0.12f;
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	hsph_block_def block;
+	hsph_block_def_init(&block, sizeof block);
+	const float lo[3] = { 0.05f, 0.03f, 0.03f }, hi[3] = { 0.25f, 0.09f, 0.09f };
+	for (int a = 0; a < 3; ++a) {
+		block.min[a] = lo[a];
+		block.max[a] = hi[a];
+	}
+	block.velocity[0] = 1.0f;
+	ck_assert_int_eq(hsph_world_add_block(w, &block, NULL), HSPH_OK);
+	particle_store *ps = &w->particles;
+	int step = 0;
+	for (; step < 20 && w->skin != NEIGHBOUR_SKIN_LARGE; ++step)
+		ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	ck_assert_msg(w->skin == NEIGHBOUR_SKIN_LARGE, "skin %g h after %d steps at 1 m/s", (double)w->skin, step);
+	printf("grid: the large skin after %d steps at %.3f h per step (%llu builds)\n", step,
+	       (double)(1.0 * w->stats.dt / w->sph.h), (unsigned long long)w->list_builds);
+
+	// The near lists and the forces they give, on the state between two steps.
+	if (hsph_neighbours_stale(w))
+		ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	ck_assert(w->near_lists);
+	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	check_near_lists(w);
+	float a_max, v_max;
+	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	const size_t n = ps->count;
+	float *a_near = malloc(3 * n * sizeof *a_near);
+	for (size_t i = 0; i < n; ++i) {
+		a_near[3 * i] = ps->ax[i];
+		a_near[3 * i + 1] = ps->ay[i];
+		a_near[3 * i + 2] = ps->az[i];
+	}
+	w->near_lists = 0; // the whole lists, as with the small skin
+	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	w->near_lists = 1;
+	double largest = 0.0, worst = 0.0;
+	size_t surface = 0;
+	for (size_t i = 0; i < n; ++i) {
+		const float a[3] = { ps->ax[i], ps->ay[i], ps->az[i] };
+		for (int k = 0; k < 3; ++k) {
+			largest = fmax(largest, fabs((double)a[k]));
+			worst = fmax(worst, fabs((double)a[k] - (double)a_near[3 * i + k]));
+		}
+		surface += ps->curvature[i] != 0.0f;
+	}
+	free(a_near);
+	printf("grid: near lists against whole lists: accelerations differ by %.3g m/s^2 at most (largest %.3g m/s^2, "
+	       "%zu surface particles with a curvature)\n",
+	       worst, largest, surface);
+	ck_assert_double_gt(largest, 0.1); // the block's surface is pulled in (pressure and tension)
+	ck_assert_uint_gt(surface, 0);
+	ck_assert_double_le(worst, 1e-5 * largest);
+
+	// 50 times slower: the small skin lasts ~70 steps, and the next build but one at the latest takes it.
+	for (size_t i = 0; i < n; ++i) {
+		ps->vx[i] *= 0.02f;
+		ps->vhx[i] *= 0.02f;
+	}
+	int slow = 0;
+	for (; slow < 400 && w->skin != NEIGHBOUR_SKIN_SMALL; ++slow)
+		ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	ck_assert_msg(w->skin == NEIGHBOUR_SKIN_SMALL, "skin %g h after %d slow steps", (double)w->skin, slow);
+	ck_assert(!w->near_lists);
+	printf("grid: the small skin again %d steps after the slow-down\n", slow);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 START_TEST(test_ranges_for_points_outside)
 {
 	// Reflected query points lie outside the box, and a particle can be outside it for a step: the
@@ -360,6 +476,7 @@ Suite *grid_suite(void)
 	tcase_add_test(tc, test_neighbour_lists_match_brute_force);
 	tcase_add_test(tc, test_lists_kept_through_removal);
 	tcase_add_test(tc, test_lists_hold_every_pair_through_removals);
+	tcase_add_test(tc, test_skin_follows_the_flow);
 	tcase_add_test(tc, test_ranges_for_points_outside);
 	tcase_add_test(tc, test_sort_keeps_identity);
 	tcase_add_test(tc, test_empty_and_far_outside);
