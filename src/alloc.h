@@ -4,10 +4,14 @@
 #define HSPH_ALLOC_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 void *hsph_mem_alloc(size_t size);
 void *hsph_mem_calloc(size_t count, size_t size); // zeroed; NULL when count * size overflows
 void *hsph_mem_realloc(void *ptr, size_t size);
 void hsph_mem_free(void *ptr);
+// Grow *data to hold at least `needed` entries (the capacity doubles from 1024): 1, or 0 when out of
+// memory (*data and *capacity then unchanged).
+int hsph_mem_reserve_u32(uint32_t **data, size_t *capacity, size_t needed);
 
 #endif

@@ -1294,18 +1294,6 @@ static int reserve_cache(pair_cache *pc, size_t n, int chunks)
 	return 1;
 }
 
-static int reserve_u32(uint32_t **data, size_t *capacity, size_t needed)
-{
-	if (needed <= *capacity)
-		return 1;
-	size_t cap = grown_capacity(*capacity, needed);
-	uint32_t *grown = hsph_mem_realloc(*data, cap * sizeof *grown);
-	if (grown == NULL)
-		return 0;
-	*data = grown;
-	*capacity = cap;
-	return 1;
-}
 
 // Search pass of fluid particle q: the pseudo-particles within `reach` in the coarse cells around
 // it, in cell order, appended to out from n on as their cell slots (the caller turns them into
@@ -1339,7 +1327,7 @@ static size_t search_cells(const coupling_state *c, skin_list *out, size_t n, co
 			uint32_t e0 = c->cell_start[row + (size_t)x0], e1 = c->cell_start[row + (size_t)x1 + 1];
 			if (e1 == e0)
 				continue;
-			if (!reserve_u32(&out->b, &out->capacity, n + (e1 - e0)))
+			if (!hsph_mem_reserve_u32(&out->b, &out->capacity, n + (e1 - e0)))
 				return SIZE_MAX;
 			uint32_t *restrict out_b = out->b;
 			uint32_t e = e0;
@@ -1404,7 +1392,7 @@ static void fluid_find_range(void *context, size_t begin, size_t end, int chunk)
 		}
 		if (keep) {
 			uint32_t count = old->count[j];
-			if (!reserve_u32(&out->b, &out->capacity, m + count)) {
+			if (!hsph_mem_reserve_u32(&out->b, &out->capacity, m + count)) {
 				pb->failed = 1;
 				return;
 			}

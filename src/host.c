@@ -991,6 +991,21 @@ void *hsph_mem_realloc(void *ptr, size_t size)
 	return allocator.realloc ? allocator.realloc(ptr, size, allocator.user) : realloc(ptr, size);
 }
 
+int hsph_mem_reserve_u32(uint32_t **data, size_t *capacity, size_t needed)
+{
+	if (needed <= *capacity)
+		return 1;
+	size_t cap = *capacity ? *capacity : 1024;
+	while (cap < needed)
+		cap *= 2;
+	uint32_t *grown = hsph_mem_realloc(*data, cap * sizeof *grown);
+	if (grown == NULL)
+		return 0;
+	*data = grown;
+	*capacity = cap;
+	return 1;
+}
+
 void hsph_mem_free(void *ptr)
 {
 	if (ptr == NULL)

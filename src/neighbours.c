@@ -11,17 +11,7 @@
 
 static int buffer_reserve(neighbour_buffer *nb, size_t needed)
 {
-	if (needed <= nb->capacity)
-		return 0;
-	size_t cap = nb->capacity ? nb->capacity : 4096;
-	while (cap < needed)
-		cap *= 2;
-	uint32_t *grown = hsph_mem_realloc(nb->data, cap * sizeof *grown);
-	if (grown == NULL)
-		return -1;
-	nb->data = grown;
-	nb->capacity = cap;
-	return 0;
+	return hsph_mem_reserve_u32(&nb->data, &nb->capacity, needed) ? 0 : -1;
 }
 
 // Append the particles within `reach` of the point q (the particle itself for code 0, else its

@@ -177,17 +177,8 @@ static int reserve_near(hsph_world *w)
 		neighbour_buffer *nb = &w->nbr_buffers[c];
 		size_t begin, end;
 		hsph_parallel_chunk_bounds(n, w->nbr_chunks, c, &begin, &end);
-		size_t needed = nb->size + 2 * (end - begin) + SIMD_LANES;
-		if (needed <= nb->near_capacity)
-			continue;
-		size_t capacity = nb->near_capacity > 0 ? nb->near_capacity : 4096;
-		while (capacity < needed)
-			capacity *= 2;
-		uint32_t *grown = hsph_mem_realloc(nb->near, capacity * sizeof *grown);
-		if (grown == NULL)
+		if (!hsph_mem_reserve_u32(&nb->near, &nb->near_capacity, nb->size + 2 * (end - begin) + SIMD_LANES))
 			return -1;
-		nb->near = grown;
-		nb->near_capacity = capacity;
 	}
 	return 0;
 }
