@@ -177,6 +177,19 @@ static int ensure_chunks(hsph_world *w, int chunks)
 	return 0;
 }
 
+// Whether the large skin's lists stay under max_memory_mib: lists (1.2 / 1.1)^3 as long and near
+// lists of ~0.8 of the present ones, so at most 1.5x the present lists more, counted generously.
+static int large_skin_fits(const hsph_world *w)
+{
+	if (w->def.max_memory_mib == 0)
+		return 1;
+	uint64_t lists = 0;
+	for (int c = 0; c < w->nbr_buffer_count; ++c)
+		lists += (uint64_t)w->nbr_buffers[c].capacity * sizeof *w->nbr_buffers[c].data;
+	const uint64_t limit = (uint64_t)w->def.max_memory_mib << 20;
+	return hsph_world_memory_bytes(w) + lists + lists / 2 <= limit;
+}
+
 // The skin of the next build (neighbours.h): from the largest displacement per step since the last
 // build, how many steps the small skin would last (2 d >= skin h rebuilds).
 static float choose_skin(const hsph_world *w)
@@ -188,7 +201,7 @@ static float choose_skin(const hsph_world *w)
 	const float per_step = w->max_displacement / (float)steps;
 	const float small_lasts = NEIGHBOUR_SKIN_SMALL * w->sph.h / (2.0f * per_step);
 	if (small_lasts < NEIGHBOUR_SKIN_LARGE_STEPS)
-		return NEIGHBOUR_SKIN_LARGE;
+		return current == NEIGHBOUR_SKIN_LARGE || large_skin_fits(w) ? NEIGHBOUR_SKIN_LARGE : current;
 	if (small_lasts > NEIGHBOUR_SKIN_BACK_STEPS)
 		return NEIGHBOUR_SKIN_SMALL;
 	return current;

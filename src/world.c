@@ -297,6 +297,11 @@ static uint64_t memory_for(const hsph_world *w, size_t capacity)
 	return bytes;
 }
 
+uint64_t hsph_world_memory_bytes(const hsph_world *w)
+{
+	return memory_for(w, w->particles.capacity);
+}
+
 static hsph_result reserve_particles(hsph_world *w, size_t extra)
 {
 	particle_store *ps = &w->particles;
@@ -828,7 +833,7 @@ hsph_result hsph_world_get_info(const hsph_world *w, hsph_world_info *info, size
 		in.domain_min[a] = w->def.domain_min[a];
 		in.domain_max[a] = w->def.domain_max[a];
 	}
-	in.memory_bytes = memory_for(w, w->particles.capacity);
+	in.memory_bytes = hsph_world_memory_bytes(w);
 	in.recovered_particles = w->recovered_particles;
 	memcpy(info, &in, info_size < sizeof in ? info_size : sizeof in);
 	return HSPH_OK;

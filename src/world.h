@@ -204,6 +204,9 @@ hsph_result hsph_world_fail(hsph_world *w, hsph_result result, const char *fmt, 
 hsph_result hsph_world_def_misuse(hsph_world *w, const char *function, const char *what, const char *init);
 
 // Mass that makes a perfect cubic lattice of spacing dx sum to exactly rho0 with the density kernel.
+// Bytes of what grows with the fluid (particle arrays, neighbour lists, grid): what max_memory_mib
+// limits and hsph_world_info.memory_bytes reports.
+uint64_t hsph_world_memory_bytes(const hsph_world *w);
 // Room for `extra` more particles (honours max_particles; an error recorded with hsph_world_fail).
 hsph_result hsph_world_reserve_particles(hsph_world *w, size_t extra);
 // Append one particle of `phase` at rest density, marked fresh (its velocity is v_n), with the next id;

@@ -394,6 +394,60 @@ START_TEST(test_skin_follows_the_flow)
 }
 END_TEST
 
+// The large skin holds longer lists and the near lists: where that would pass max_memory_mib the
+// lists keep the small skin, and the world steps on.
+START_TEST(test_large_skin_within_memory_limit)
+{
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = 0.01f;
+	def.num_threads = 2;
+	def.gravity[1] = 0.0f;
+	def.stiffness = 100.0f;
+	def.surface_tension = 0.0f;
+	def.domain_max[0] = 1.0f;
+	def.domain_max[1] = def.domain_max[2] = 0.2f;
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	hsph_block_def block;
+	hsph_block_def_init(&block, sizeof block);
+	const float lo[3] = { 0.05f, 0.03f, 0.03f }, hi[3] = { 0.55f, 0.15f, 0.15f };
+	for (int a = 0; a < 3; ++a) {
+		block.min[a] = lo[a];
+		block.max[a] = hi[a];
+	}
+	block.velocity[0] = 1.0f; // ~0.035 h per step: without a limit the large skin at the second build
+	ck_assert_int_eq(hsph_world_add_block(w, &block, NULL), HSPH_OK);
+	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	ck_assert(w->skin == NEIGHBOUR_SKIN_SMALL);
+	uint64_t lists = 0;
+	for (int c = 0; c < w->nbr_buffer_count; ++c)
+		lists += (uint64_t)w->nbr_buffers[c].capacity * sizeof(uint32_t);
+	const uint64_t bytes = hsph_world_memory_bytes(w), mib = 1u << 20;
+	// A limit above what the world holds but below what the large skin would take.
+	const uint64_t limit = (bytes + lists + lists / 2 - 1) / mib;
+	ck_assert_msg(limit * mib >= bytes, "no whole MiB between %llu and %llu bytes", (unsigned long long)bytes,
+	              (unsigned long long)(bytes + lists + lists / 2));
+	w->def.max_memory_mib = (uint32_t)limit;
+	for (int step = 0; step < 12; ++step) {
+		ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+		ck_assert_msg(w->skin == NEIGHBOUR_SKIN_SMALL, "step %d: skin %g h under a limit of %llu MiB", step,
+		              (double)w->skin, (unsigned long long)limit);
+	}
+	ck_assert_uint_ge(w->list_builds, 5); // rebuilt every ~2 steps: the large skin was asked for
+	ck_assert_uint_le(hsph_world_memory_bytes(w), limit * mib);
+	printf("grid: %zu particles at %.2f MiB, lists %.2f MiB: the small skin kept under max_memory_mib = %llu "
+	       "(%llu builds in 13 steps)\n",
+	       w->particles.count, (double)bytes / (double)mib, (double)lists / (double)mib, (unsigned long long)limit,
+	       (unsigned long long)w->list_builds);
+	w->def.max_memory_mib = 0; // no limit: the large skin at the next build
+	for (int step = 0; step < 4 && w->skin != NEIGHBOUR_SKIN_LARGE; ++step)
+		ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	ck_assert(w->skin == NEIGHBOUR_SKIN_LARGE);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 START_TEST(test_ranges_for_points_outside)
 {
 	// Reflected query points lie outside the box, and a particle can be outside it for a step: the
@@ -477,6 +531,7 @@ Suite *grid_suite(void)
 	tcase_add_test(tc, test_lists_kept_through_removal);
 	tcase_add_test(tc, test_lists_hold_every_pair_through_removals);
 	tcase_add_test(tc, test_skin_follows_the_flow);
+	tcase_add_test(tc, test_large_skin_within_memory_limit);
 	tcase_add_test(tc, test_ranges_for_points_outside);
 	tcase_add_test(tc, test_sort_keeps_identity);
 	tcase_add_test(tc, test_empty_and_far_outside);
