@@ -10,9 +10,6 @@
 #include "simd.h"
 #include "world.h"
 
-// Particles whose Shepard sum sum_j V_j W_ij (1 inside the fluid) is at least this count as interior
-// for the gradient correction: near a free surface the moment misses half the neighbourhood.
-#define INTERIOR_SHEPARD 0.95f
 // The gradient correction needs this many interior particles, and stays within these bounds.
 #define GRADIENT_MIN_INTERIOR 64
 #define GRADIENT_SCALE_MIN 0.8

@@ -157,6 +157,16 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 	// Laplacian of poly6 at r = 0: the particle's own term (its gradient term is zero).
 	const float lap_self = s->kern.poly6_grad * h2 * 3.0f * h2;
 	const float threshold = s->tension_threshold;
+	// Next to tissue or a tool whose pseudo-particles fill in the density (wall_delta), the colour
+	// field still sees no fluid beyond the wall, and |n| there is as large as at a free surface: on
+	// scenes/vessel_flow.ini half the particles were taken for surface particles, nine in ten of
+	// them only for the vessel wall. A particle whose neighbourhood the wall fills (its Shepard sum
+	// with the wall's share is that of the interior) is not at a free surface: its normal is
+	// dropped, so it gets no curvature and no tension force and does not count as a reliable normal
+	// in its neighbours' curvature (docs/physics.md). The box walls' images fill the colour field
+	// itself and need no such rule.
+	const int wall_fills = colour && w->coupling_density;
+	const float filled_vol = s->volume / INTERIOR_SHEPARD; // V0 sum_w >= INTERIOR_SHEPARD <=> vol <= this
 	const step_limits limits = limits_of(w);
 
 	res->a_max2 = 0.0f;
@@ -290,6 +300,8 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 
 		if (colour) {
 			float len = sqrtf(nx * nx + ny * ny + nz * nz);
+			if (wall_fills && ps->wall_delta[i] > 0.0f && vol_i <= filled_vol)
+				len = 0.0f; // the wall's side, not a free surface (above)
 			float inv = len > 0.0f ? 1.0f / len : 0.0f;
 			ps->normal_x[i] = nx * inv;
 			ps->normal_y[i] = ny * inv;

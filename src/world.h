@@ -155,6 +155,11 @@ struct hsph_world {
 	uint64_t recovered_particles;  // removed by the recovery since creation
 };
 
+// Particles whose Shepard sum V0 sum_j W_ij (1 inside the fluid, the wall's share included) is at
+// least this count as interior: for the gradient correction (sph_density.c; near a free surface the
+// moment misses half the neighbourhood) and for the colour field next to tissue (sph_forces.c).
+#define INTERIOR_SHEPARD 0.95f
+
 // Blow-up criteria of the force pass (sph_forces.c), checked every step and reported with the
 // particle's id; the recovery (recovery.c) applies the same ones to every particle.
 #define BLOW_UP_MACH 1.0f // weakly compressible SPH is only valid well below the sound speed

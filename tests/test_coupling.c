@@ -204,6 +204,90 @@ START_TEST(test_wall_density)
 }
 END_TEST
 
+// Surface tension next to tissue (sph_forces.c): the colour field sees no fluid beyond the tissue,
+// so the first layer on a tissue floor has a colour gradient as large as at a free surface; the
+// floor's pseudo-particles fill in its density, and it must not be taken for a surface particle
+// (no curvature, no tension force), while the free top of the same layer is.
+START_TEST(test_tissue_is_not_a_free_surface)
+{
+	const float dx = 0.001f;
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = dx;
+	def.gravity[1] = 0.0f;
+	def.viscosity = 0.001f;
+	def.surface_tension = 0.055f;
+	def.num_threads = 2;
+	for (int a = 0; a < 3; ++a)
+		def.domain_max[a] = 0.02f;
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	hsph_box_mesh_params bp;
+	memset(&bp, 0, sizeof bp);
+	bp.min[0] = 0.0f, bp.max[0] = 0.02f;
+	bp.min[1] = 0.002f, bp.max[1] = 0.005f;
+	bp.min[2] = 0.0f, bp.max[2] = 0.02f;
+	bp.cells[0] = 10, bp.cells[1] = 2, bp.cells[2] = 10;
+	hsph_mesh_data md;
+	char error[256];
+	ck_assert_msg(hsph_mesh_generate_box(&bp, &md, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_mesh_id id = add_mesh(w, &md, 1e6f, "floor");
+	float all_lo[3] = { -1, -1, -1 }, all_hi[3] = { 1, 1, 1 };
+	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(w, id, all_lo, all_hi, 1, NULL), HSPH_OK);
+	hsph_block_def b;
+	hsph_block_def_init(&b, sizeof b);
+	b.min[0] = 0.0f, b.max[0] = 0.02f; // the box walls close the sides (their images fill the colour field)
+	b.min[1] = 0.005f, b.max[1] = 0.012f;
+	b.min[2] = 0.0f, b.max[2] = 0.02f;
+	ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
+	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
+	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	float a_max, v_max;
+	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	const particle_store *ps = &w->particles;
+	const float threshold = w->sph.tension_threshold, h2 = w->sph.h2;
+	size_t floor_layer = 0, floor_surface = 0, top_layer = 0, top_surface = 0;
+	double floor_raw = 0.0; // the largest colour gradient of the floor layer from the fluid alone
+	for (size_t i = 0; i < ps->count; ++i) {
+		const int surface = ps->normal_len[i] > threshold;
+		if (fabsf(ps->y[i] - 0.0055f) < 1e-5f) {
+			++floor_layer;
+			floor_surface += (size_t)surface;
+			ck_assert_float_eq(ps->curvature[i], 0.0f);
+			ck_assert_float_gt(ps->wall_delta[i], 0.0f);
+			double n[3] = { 0, 0, 0 };
+			for (size_t j = 0; j < ps->count; ++j) {
+				const double d[3] = { ps->x[i] - ps->x[j], ps->y[i] - ps->y[j], ps->z[i] - ps->z[j] };
+				const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+				if (j == i || r2 >= h2)
+					continue;
+				const double g = ps->vol[j] * w->sph.kern.poly6_grad * (h2 - r2) * (h2 - r2);
+				for (int a = 0; a < 3; ++a)
+					n[a] += g * d[a];
+			}
+			// Away from the side walls (whose images add to the colour field).
+			if (ps->x[i] > 0.004f && ps->x[i] < 0.016f && ps->z[i] > 0.004f && ps->z[i] < 0.016f)
+				floor_raw = fmax(floor_raw, fabs(n[1]));
+		} else if (fabsf(ps->y[i] - 0.0115f) < 1e-5f) {
+			++top_layer;
+			top_surface += (size_t)surface;
+			ck_assert_float_eq(ps->wall_delta[i], 0.0f);
+		}
+	}
+	printf("coupling: a layer on a tissue floor: %zu of %zu floor-layer particles at a surface (|grad c| from the "
+	       "fluid alone up to %.2f/h against the threshold %.2f/h), %zu of %zu at the free top\n",
+	       floor_surface, floor_layer, floor_raw * w->sph.h, threshold * w->sph.h, top_surface, top_layer);
+	ck_assert_uint_eq(floor_layer, 400);
+	ck_assert_uint_eq(top_layer, 400);
+	ck_assert_msg(floor_raw > 2.0 * threshold, "the floor layer's own colour gradient %g is no surface-like one", floor_raw);
+	ck_assert_uint_eq(floor_surface, 0);
+	ck_assert_uint_eq(top_surface, top_layer);
+	hsph_mesh_data_free(&md);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 // Total momentum of the fluid (half-step velocities: the leap-frog state) and of the mesh nodes, with
 // the impulses a mesh with a step interval has received since its last step and not yet applied.
 static void momentum(const hsph_world *w, double p[3])
@@ -788,6 +872,7 @@ Suite *coupling_suite(void)
 	TCase *tc = tcase_create("coupling");
 	tcase_set_timeout(tc, 600);
 	tcase_add_test(tc, test_wall_density);
+	tcase_add_test(tc, test_tissue_is_not_a_free_surface);
 	tcase_add_test(tc, test_momentum_exchange);
 	tcase_add_test(tc, test_vessel_carries_weight);
 	tcase_add_test(tc, test_no_crossing);
