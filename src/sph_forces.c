@@ -373,7 +373,7 @@ hsph_result hsph_force_pass(hsph_world *w, float *a_max, float *v_max)
 	hsph_parallel_for(&w->exec, ps->count, forces_range, w);
 	if (w->sph.surface_tension > 0.0f)
 		hsph_parallel_for(&w->exec, ps->count, tension_range, w);
-	w->near_valid = 0; // the step moves the particles next
+	w->near_valid = 0; // the step (or the recovery) moves the particles next
 	float a2 = 0.0f, v2 = 0.0f;
 	for (int c = 0; c < w->nbr_chunks; ++c) {
 		const chunk_result *r = &w->chunk_results[c];
