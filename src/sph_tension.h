@@ -21,8 +21,8 @@
 #include "world.h"
 
 // Curvature kappa of a surface particle i (normal_len[i] above tension_threshold) from the normals and
-// colour Laplacians of this step, over i's near list (neighbours.h: `fluid` entries, then `images`
-// wall images). Reads the neighbours' x y z V from the density pass's packed records
+// colour Laplacians of this step, over i's entries as neighbour_walk_next gives them (its near list
+// or its whole list, neighbours.h: `fluid` entries, then `images` wall images). Reads the neighbours' x y z V from the density pass's packed records
 // (particle_store.pos_vol).
 float hsph_tension_curvature(const hsph_world *w, const uint32_t *list, uint32_t fluid, uint32_t images, size_t i);
 

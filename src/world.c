@@ -277,7 +277,6 @@ hsph_result hsph_world_set_domain(hsph_world *w, const float min[3], const float
 	return HSPH_OK;
 }
 
-// Room for `extra` more particles, honouring max_particles; grows geometrically.
 // Bytes of what grows with the fluid: the particle arrays, the neighbour lists and the grid. With
 // `capacity` particles the lists are estimated from the lattice neighbours within the list reach
 // (h (1 + skin)) plus the images of the walls, until a build has measured them.
@@ -302,6 +301,7 @@ uint64_t hsph_world_memory_bytes(const hsph_world *w)
 	return memory_for(w, w->particles.capacity);
 }
 
+// Room for `extra` more particles, honouring max_particles; grows geometrically.
 static hsph_result reserve_particles(hsph_world *w, size_t extra)
 {
 	particle_store *ps = &w->particles;

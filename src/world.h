@@ -208,7 +208,6 @@ hsph_result hsph_world_fail(hsph_world *w, hsph_result result, const char *fmt, 
 // host's misuse handler hears of it, and an HSPH_ERROR_INVALID_ARGUMENT naming the function to call.
 hsph_result hsph_world_def_misuse(hsph_world *w, const char *function, const char *what, const char *init);
 
-// Mass that makes a perfect cubic lattice of spacing dx sum to exactly rho0 with the density kernel.
 // Bytes of what grows with the fluid (particle arrays, neighbour lists, grid): what max_memory_mib
 // limits and hsph_world_info.memory_bytes reports.
 uint64_t hsph_world_memory_bytes(const hsph_world *w);
@@ -219,6 +218,7 @@ hsph_result hsph_world_reserve_particles(hsph_world *w, size_t extra);
 void hsph_world_append_particle(hsph_world *w, float x, float y, float z, float vx, float vy, float vz,
                                 uint32_t phase);
 
+// Mass that makes a perfect cubic lattice of spacing dx sum to exactly rho0 with the density kernel.
 float hsph_lattice_mass(const kernel_coeffs *k, int density_kernel, float dx, float rho0);
 // Integral of the colour-field gradient magnitude across a flat face of the lattice, over the particle
 // layers above the surface threshold (sph_tension.h).

@@ -14,14 +14,15 @@
 #include "test_util.h"
 #include "world.h"
 
-static hsph_world *make_world(float spacing, float gravity_y, const float lo[3], const float hi[3], float viscosity)
+static hsph_world *make_world_tension(float spacing, float gravity_y, const float lo[3], const float hi[3],
+                                      float viscosity, float surface_tension)
 {
 	hsph_world_def def;
 	hsph_world_def_init(&def, sizeof def);
 	def.spacing = spacing;
 	def.gravity[1] = gravity_y;
 	def.viscosity = viscosity;
-	def.surface_tension = 0.0f;
+	def.surface_tension = surface_tension;
 	def.num_threads = 2;
 	for (int a = 0; a < 3; ++a) {
 		def.domain_min[a] = lo[a];
@@ -31,6 +32,11 @@ static hsph_world *make_world(float spacing, float gravity_y, const float lo[3],
 	char error[512];
 	ck_assert_msg(hsph_world_create(&def, &w, error, sizeof error) == HSPH_OK, "%s", error);
 	return w;
+}
+
+static hsph_world *make_world(float spacing, float gravity_y, const float lo[3], const float hi[3], float viscosity)
+{
+	return make_world_tension(spacing, gravity_y, lo, hi, viscosity, 0.0f);
 }
 
 static hsph_mesh_id add_mesh_stepped(hsph_world *w, const hsph_mesh_data *md, float young, const char *name,
@@ -155,20 +161,22 @@ static int inside_tissue(const hsph_mesh_view *m, const float p[3], double margi
 // pseudo-particles' share makes the first layer's density the rest density (the calibration of
 // hsph_coupling_wall_density_per_area on the real triangles of a mesh), where without it the layer
 // misses the half of its neighbourhood below the wall.
-START_TEST(test_wall_density)
+// A fixed tissue floor (y from 2 to 5 mm, 10 x 2 x 10 box cells) under a fluid lattice that fills
+// the 2 cm box from its top to y = 12 mm (the box walls close the sides: their images fill the colour
+// field), no gravity, dx = 1 mm; the lists built, the coupling prepared and the density pass run.
+static hsph_world *tissue_floor(float surface_tension, hsph_mesh_data *md)
 {
 	const float dx = 0.001f, lo[3] = { 0, 0, 0 }, hi[3] = { 0.02f, 0.02f, 0.02f };
-	hsph_world *w = make_world(dx, 0.0f, lo, hi, 0.001f);
+	hsph_world *w = make_world_tension(dx, 0.0f, lo, hi, 0.001f, surface_tension);
 	hsph_box_mesh_params bp;
 	memset(&bp, 0, sizeof bp);
 	bp.min[0] = 0.0f, bp.max[0] = 0.02f;
 	bp.min[1] = 0.002f, bp.max[1] = 0.005f;
 	bp.min[2] = 0.0f, bp.max[2] = 0.02f;
 	bp.cells[0] = 10, bp.cells[1] = 2, bp.cells[2] = 10;
-	hsph_mesh_data md;
 	char error[256];
-	ck_assert_msg(hsph_mesh_generate_box(&bp, &md, error, sizeof error) == HSPH_OK, "%s", error);
-	hsph_mesh_id id = add_mesh(w, &md, 1e6f, "floor");
+	ck_assert_msg(hsph_mesh_generate_box(&bp, md, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_mesh_id id = add_mesh(w, md, 1e6f, "floor");
 	float all_lo[3] = { -1, -1, -1 }, all_hi[3] = { 1, 1, 1 };
 	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(w, id, all_lo, all_hi, 1, NULL), HSPH_OK);
 	hsph_block_def b;
@@ -180,6 +188,13 @@ START_TEST(test_wall_density)
 	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
 	ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
 	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	return w;
+}
+
+START_TEST(test_wall_density)
+{
+	hsph_mesh_data md;
+	hsph_world *w = tissue_floor(0.0f, &md);
 	const particle_store *ps = &w->particles;
 	double sum = 0.0, worst = 0.0, without = 0.0;
 	size_t n = 0;
@@ -210,39 +225,8 @@ END_TEST
 // (no curvature, no tension force), while the free top of the same layer is.
 START_TEST(test_tissue_is_not_a_free_surface)
 {
-	const float dx = 0.001f;
-	hsph_world_def def;
-	hsph_world_def_init(&def, sizeof def);
-	def.spacing = dx;
-	def.gravity[1] = 0.0f;
-	def.viscosity = 0.001f;
-	def.surface_tension = 0.055f;
-	def.num_threads = 2;
-	for (int a = 0; a < 3; ++a)
-		def.domain_max[a] = 0.02f;
-	hsph_world *w = NULL;
-	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
-	hsph_box_mesh_params bp;
-	memset(&bp, 0, sizeof bp);
-	bp.min[0] = 0.0f, bp.max[0] = 0.02f;
-	bp.min[1] = 0.002f, bp.max[1] = 0.005f;
-	bp.min[2] = 0.0f, bp.max[2] = 0.02f;
-	bp.cells[0] = 10, bp.cells[1] = 2, bp.cells[2] = 10;
 	hsph_mesh_data md;
-	char error[256];
-	ck_assert_msg(hsph_mesh_generate_box(&bp, &md, error, sizeof error) == HSPH_OK, "%s", error);
-	hsph_mesh_id id = add_mesh(w, &md, 1e6f, "floor");
-	float all_lo[3] = { -1, -1, -1 }, all_hi[3] = { 1, 1, 1 };
-	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(w, id, all_lo, all_hi, 1, NULL), HSPH_OK);
-	hsph_block_def b;
-	hsph_block_def_init(&b, sizeof b);
-	b.min[0] = 0.0f, b.max[0] = 0.02f; // the box walls close the sides (their images fill the colour field)
-	b.min[1] = 0.005f, b.max[1] = 0.012f;
-	b.min[2] = 0.0f, b.max[2] = 0.02f;
-	ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	hsph_world *w = tissue_floor(0.055f, &md);
 	float a_max, v_max;
 	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
 	const particle_store *ps = &w->particles;

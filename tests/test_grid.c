@@ -308,32 +308,42 @@ static void check_near_lists(const hsph_world *w)
 	}
 }
 
-// The skin follows the flow (neighbours.h): a block carried at ~0.035 h per step, which the small
-// skin would last under two steps, gets the large skin and near lists at its next build; slowed
-// down 50 times, the small skin again. With near lists the force pass gives the accelerations of
-// the whole lists (the entries beyond h give exactly zero there) up to the order of the sums.
-START_TEST(test_skin_follows_the_flow)
+// A block from (0.05, 0.03, 0.03) m to `hi` moving at 1 m/s along x without gravity, in a box 1 m
+// long and `side` across, spacing 0.01 m: with a sound speed of 10 m/s the CFL step moves it
+// ~0.035 h per step, which the small skin would last under two steps.
+static hsph_world *moving_block(float side, const float hi[3], float surface_tension)
 {
 	hsph_world_def def;
 	hsph_world_def_init(&def, sizeof def);
 	def.spacing = 0.01f;
 	def.num_threads = 2;
 	def.gravity[1] = 0.0f;
-	def.stiffness = 100.0f; // sound speed 10 m/s: the CFL step is ~0.036 h / (1 m/s)
-	def.surface_tension = 0.0728f;
+	def.stiffness = 100.0f;
+	def.surface_tension = surface_tension;
 	def.domain_max[0] = 1.0f;
-	def.domain_max[1] = def.domain_max[2] = 0.12f;
+	def.domain_max[1] = def.domain_max[2] = side;
 	hsph_world *w = NULL;
 	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
 	hsph_block_def block;
 	hsph_block_def_init(&block, sizeof block);
-	const float lo[3] = { 0.05f, 0.03f, 0.03f }, hi[3] = { 0.25f, 0.09f, 0.09f };
+	const float lo[3] = { 0.05f, 0.03f, 0.03f };
 	for (int a = 0; a < 3; ++a) {
 		block.min[a] = lo[a];
 		block.max[a] = hi[a];
 	}
 	block.velocity[0] = 1.0f;
 	ck_assert_int_eq(hsph_world_add_block(w, &block, NULL), HSPH_OK);
+	return w;
+}
+
+// The skin follows the flow (neighbours.h): a block carried at ~0.035 h per step, which the small
+// skin would last under two steps, gets the large skin and near lists at its next build; slowed
+// down 50 times, the small skin again. With near lists the force pass gives the accelerations of
+// the whole lists (the entries beyond h give exactly zero there) up to the order of the sums.
+START_TEST(test_skin_follows_the_flow)
+{
+	const float hi[3] = { 0.25f, 0.09f, 0.09f };
+	hsph_world *w = moving_block(0.12f, hi, 0.0728f);
 	particle_store *ps = &w->particles;
 	int step = 0;
 	for (; step < 20 && w->skin != NEIGHBOUR_SKIN_LARGE; ++step)
@@ -398,26 +408,9 @@ END_TEST
 // lists keep the small skin, and the world steps on.
 START_TEST(test_large_skin_within_memory_limit)
 {
-	hsph_world_def def;
-	hsph_world_def_init(&def, sizeof def);
-	def.spacing = 0.01f;
-	def.num_threads = 2;
-	def.gravity[1] = 0.0f;
-	def.stiffness = 100.0f;
-	def.surface_tension = 0.0f;
-	def.domain_max[0] = 1.0f;
-	def.domain_max[1] = def.domain_max[2] = 0.2f;
-	hsph_world *w = NULL;
-	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
-	hsph_block_def block;
-	hsph_block_def_init(&block, sizeof block);
-	const float lo[3] = { 0.05f, 0.03f, 0.03f }, hi[3] = { 0.55f, 0.15f, 0.15f };
-	for (int a = 0; a < 3; ++a) {
-		block.min[a] = lo[a];
-		block.max[a] = hi[a];
-	}
-	block.velocity[0] = 1.0f; // ~0.035 h per step: without a limit the large skin at the second build
-	ck_assert_int_eq(hsph_world_add_block(w, &block, NULL), HSPH_OK);
+	// 7200 particles, so that the large skin's lists take more than a whole MiB beyond the small one's.
+	const float hi[3] = { 0.55f, 0.15f, 0.15f };
+	hsph_world *w = moving_block(0.2f, hi, 0.0f);
 	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
 	ck_assert(w->skin == NEIGHBOUR_SKIN_SMALL);
 	uint64_t lists = 0;
