@@ -13,5 +13,9 @@ void hsph_mem_free(void *ptr);
 // Grow *data to hold at least `needed` entries (the capacity doubles from 1024): 1, or 0 when out of
 // memory (*data and *capacity then unchanged).
 int hsph_mem_reserve_u32(uint32_t **data, size_t *capacity, size_t needed);
+// The same, doubling no further than `most` entries while `needed` is within it (the neighbour lists
+// near max_memory_mib, neighbours.c); past it, doubling again, so that growing entry by entry stays
+// linear.
+int hsph_mem_reserve_u32_within(uint32_t **data, size_t *capacity, size_t needed, size_t most);
 
 #endif

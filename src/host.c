@@ -993,11 +993,18 @@ void *hsph_mem_realloc(void *ptr, size_t size)
 
 int hsph_mem_reserve_u32(uint32_t **data, size_t *capacity, size_t needed)
 {
+	return hsph_mem_reserve_u32_within(data, capacity, needed, SIZE_MAX);
+}
+
+int hsph_mem_reserve_u32_within(uint32_t **data, size_t *capacity, size_t needed, size_t most)
+{
 	if (needed <= *capacity)
 		return 1;
 	size_t cap = *capacity ? *capacity : 1024;
 	while (cap < needed)
 		cap *= 2;
+	if (cap > most && needed <= most)
+		cap = most;
 	uint32_t *grown = hsph_mem_realloc(*data, cap * sizeof *grown);
 	if (grown == NULL)
 		return 0;

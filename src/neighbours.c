@@ -11,7 +11,7 @@
 
 static int buffer_reserve(neighbour_buffer *nb, size_t needed)
 {
-	return hsph_mem_reserve_u32(&nb->data, &nb->capacity, needed) ? 0 : -1;
+	return hsph_mem_reserve_u32_within(&nb->data, &nb->capacity, needed, nb->grow_most) ? 0 : -1;
 }
 
 // Append the particles within `reach` of the point q (the particle itself for code 0, else its
@@ -207,6 +207,60 @@ static float choose_skin(const hsph_world *w)
 	return current;
 }
 
+// Each buffer's share of the room max_memory_mib leaves the lists (what the near lists hold already
+// taken off), so that the doubling of the buffers does not take the world past its limit.
+static void bound_growth(hsph_world *w, int chunks, uint64_t room)
+{
+	size_t most = SIZE_MAX;
+	if (room != UINT64_MAX) {
+		uint64_t entries = room / sizeof(uint32_t), near = 0;
+		for (int c = 0; c < w->nbr_buffer_count; ++c)
+			near += w->nbr_buffers[c].near_capacity;
+		entries = entries > near ? entries - near : 0;
+		most = (size_t)(entries / (uint64_t)chunks);
+	}
+	for (int c = 0; c < w->nbr_buffer_count; ++c)
+		w->nbr_buffers[c].grow_most = most;
+}
+
+static void free_lists(hsph_world *w)
+{
+	for (int c = 0; c < w->nbr_buffer_count; ++c) {
+		neighbour_buffer *nb = &w->nbr_buffers[c];
+		hsph_mem_free(nb->data);
+		hsph_mem_free(nb->near);
+		nb->data = nb->near = NULL;
+		nb->size = nb->capacity = nb->near_capacity = 0;
+	}
+}
+
+// Whether the lists of this build, and the near lists the density pass writes from them, fit in the
+// room max_memory_mib leaves them. Counted in entries, not in the buffers' capacities, so the answer
+// is the same for any thread count. Where they do not, the buffers are let go (the world is back
+// under its limit) and the step fails with HSPH_ERROR_LIMIT: a fluid compressed far beyond its rest
+// density (a blow-up under way, particles pushed together by a tool) or a limit set too tight.
+static hsph_result check_list_room(hsph_world *w, int chunks, uint64_t room)
+{
+	if (room == UINT64_MAX)
+		return HSPH_OK;
+	uint64_t entries = 0;
+	for (int c = 0; c < chunks; ++c)
+		entries += w->nbr_buffers[c].size;
+	const uint64_t count = w->particles.count;
+	const uint64_t need = (entries + (w->near_lists ? entries + 2 * count : 0)) * sizeof(uint32_t);
+	if (need <= room)
+		return HSPH_OK;
+	free_lists(w);
+	const double mib = 1048576.0;
+	return hsph_world_fail(w, HSPH_ERROR_LIMIT,
+	                       "the neighbour lists of %llu particles need %.1f MiB (%.1f entries per particle), "
+	                       "more than the %.1f MiB that max_memory_mib = %u leaves them beside the particle "
+	                       "arrays and the grid: the fluid is compressed far beyond its rest density, or the "
+	                       "limit is too tight",
+	                       (unsigned long long)count, (double)need / mib, count ? (double)entries / (double)count : 0.0,
+	                       (double)room / mib, w->def.max_memory_mib);
+}
+
 hsph_result hsph_neighbours_build(hsph_world *w)
 {
 	particle_store *ps = &w->particles;
@@ -217,6 +271,8 @@ hsph_result hsph_neighbours_build(hsph_world *w)
 	w->near_lists = w->skin > NEIGHBOUR_SKIN_SMALL;
 	if (ensure_chunks(w, chunks) != 0)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %d neighbour buffers", chunks);
+	const uint64_t room = hsph_world_list_room(w);
+	bound_growth(w, chunks, room);
 	hsph_grid_sort(&w->grid, ps);
 	w->lists_inside_walls = all_inside_walls(ps, &w->sph.walls);
 	w->nbr_chunks = chunks;
@@ -224,6 +280,9 @@ hsph_result hsph_neighbours_build(hsph_world *w)
 	for (int c = 0; c < chunks; ++c)
 		if (w->nbr_buffers[c].failed)
 			return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory growing the neighbour lists");
+	hsph_result r = check_list_room(w, chunks, room);
+	if (r != HSPH_OK)
+		return r;
 	w->lists_valid = 1;
 	w->max_displacement = 0.0f;
 	w->build_step = w->step_count;

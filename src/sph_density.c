@@ -166,15 +166,25 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 }
 
 // Room for the near lists of every chunk: no more entries than its lists, two counts per particle,
-// and the four slots simd_append_kept may write past the last one.
+// and the four slots simd_append_kept may write past the last one. Under max_memory_mib each doubles
+// only within its share of what the lists leave (the list build checked that the near lists fit).
 static int reserve_near(hsph_world *w)
 {
 	const size_t n = w->particles.count;
+	size_t most = SIZE_MAX;
+	const uint64_t room = hsph_world_list_room(w);
+	if (room != UINT64_MAX) {
+		uint64_t entries = room / sizeof(uint32_t), lists = 0;
+		for (int c = 0; c < w->nbr_buffer_count; ++c)
+			lists += w->nbr_buffers[c].capacity;
+		entries = entries > lists ? entries - lists : 0;
+		most = (size_t)(entries / (uint64_t)w->nbr_chunks);
+	}
 	for (int c = 0; c < w->nbr_chunks; ++c) {
 		neighbour_buffer *nb = &w->nbr_buffers[c];
 		size_t begin, end;
 		hsph_parallel_chunk_bounds(n, w->nbr_chunks, c, &begin, &end);
-		if (!hsph_mem_reserve_u32(&nb->near, &nb->near_capacity, nb->size + 2 * (end - begin) + SIMD_LANES))
+		if (!hsph_mem_reserve_u32_within(&nb->near, &nb->near_capacity, nb->size + 2 * (end - begin) + SIMD_LANES, most))
 			return -1;
 	}
 	return 0;

@@ -277,28 +277,41 @@ hsph_result hsph_world_set_domain(hsph_world *w, const float min[3], const float
 	return HSPH_OK;
 }
 
+// Bytes of what grows with the fluid besides the neighbour lists: the particle arrays with room for
+// `capacity` particles, the grid's cell starts and the block sums.
+static uint64_t arrays_for(const hsph_world *w, size_t capacity)
+{
+	uint64_t bytes = (uint64_t)capacity * hsph_particles_bytes_per_particle(&w->particles);
+	bytes += (uint64_t)(w->grid.cell_count + 1) * sizeof *w->grid.cell_start;
+	bytes += (uint64_t)w->block_capacity * sizeof *w->blocks;
+	return bytes;
+}
+
 // Bytes of what grows with the fluid: the particle arrays, the neighbour lists and the grid. With
 // `capacity` particles the lists are estimated from the lattice neighbours within the list reach
 // (h (1 + skin)) plus the images of the walls, until a build has measured them.
 static uint64_t memory_for(const hsph_world *w, size_t capacity)
 {
-	const particle_store *ps = &w->particles;
-	uint64_t bytes = (uint64_t)capacity * hsph_particles_bytes_per_particle(ps);
 	uint64_t lists = 0;
 	for (int c = 0; c < w->nbr_buffer_count; ++c)
 		lists += (uint64_t)(w->nbr_buffers[c].capacity + w->nbr_buffers[c].near_capacity) * sizeof *w->nbr_buffers[c].data;
 	// The lists of the first build (the small skin, no near lists: neighbours.h).
 	float reach = w->sph.h * (1.0f + NEIGHBOUR_SKIN_SMALL);
 	uint64_t estimate = (uint64_t)capacity * sizeof(uint32_t) * (uint64_t)(hsph_lattice_neighbours(reach, w->sph.dx) + 8);
-	bytes += lists > estimate ? lists : estimate;
-	bytes += (uint64_t)(w->grid.cell_count + 1) * sizeof *w->grid.cell_start;
-	bytes += (uint64_t)w->block_capacity * sizeof *w->blocks;
-	return bytes;
+	return arrays_for(w, capacity) + (lists > estimate ? lists : estimate);
 }
 
 uint64_t hsph_world_memory_bytes(const hsph_world *w)
 {
 	return memory_for(w, w->particles.capacity);
+}
+
+uint64_t hsph_world_list_room(const hsph_world *w)
+{
+	if (w->def.max_memory_mib == 0)
+		return UINT64_MAX;
+	const uint64_t limit = (uint64_t)w->def.max_memory_mib << 20, arrays = arrays_for(w, w->particles.capacity);
+	return limit > arrays ? limit - arrays : 0;
 }
 
 // Room for `extra` more particles, honouring max_particles; grows geometrically.

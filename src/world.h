@@ -55,6 +55,8 @@ typedef struct neighbour_buffer {
 	size_t size;
 	size_t capacity;
 	int failed;             // an allocation failed during the build
+	size_t grow_most;       // entries: this build's buffer doubles no further (its share of the room
+	                        // max_memory_mib leaves the lists; SIZE_MAX without a limit)
 	// The near lists of the chunk's particles, written by the density pass and read by the force
 	// pass and the curvature (neighbours.h): per particle, particle after particle, its count of
 	// fluid entries within h, its count of images within h, then those entries in list order.
@@ -211,6 +213,9 @@ hsph_result hsph_world_def_misuse(hsph_world *w, const char *function, const cha
 // Bytes of what grows with the fluid (particle arrays, neighbour lists, grid): what max_memory_mib
 // limits and hsph_world_info.memory_bytes reports.
 uint64_t hsph_world_memory_bytes(const hsph_world *w);
+// Bytes max_memory_mib leaves the neighbour and near lists beside the rest of what it counts;
+// UINT64_MAX without a limit.
+uint64_t hsph_world_list_room(const hsph_world *w);
 // Room for `extra` more particles (honours max_particles; an error recorded with hsph_world_fail).
 hsph_result hsph_world_reserve_particles(hsph_world *w, size_t extra);
 // Append one particle of `phase` at rest density, marked fresh (its velocity is v_n), with the next id;

@@ -441,6 +441,47 @@ START_TEST(test_large_skin_within_memory_limit)
 }
 END_TEST
 
+// The lists grow with the fluid's compression at their builds. Under max_memory_mib a build whose
+// lists would not fit fails with HSPH_ERROR_LIMIT, says so with the limit, and leaves the world
+// under it; with the limit lifted the same build goes through, and its lists are larger than the
+// room the limit left (so the refusal was needed).
+START_TEST(test_list_growth_within_memory_limit)
+{
+	const float hi[3] = { 0.55f, 0.15f, 0.15f };
+	hsph_world *w = moving_block(0.2f, hi, 0.0f);
+	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	const uint64_t mib = 1u << 20, bytes = hsph_world_memory_bytes(w);
+	const uint32_t limit = (uint32_t)(bytes / mib + 1);
+	// The block squeezed to half its size about its centre: eight times the neighbours per particle.
+	particle_store *ps = &w->particles;
+	const float centre[3] = { 0.3f, 0.09f, 0.09f };
+	for (size_t i = 0; i < ps->count; ++i) {
+		ps->x[i] = centre[0] + 0.5f * (ps->x[i] - centre[0]);
+		ps->y[i] = centre[1] + 0.5f * (ps->y[i] - centre[1]);
+		ps->z[i] = centre[2] + 0.5f * (ps->z[i] - centre[2]);
+	}
+	w->lists_valid = 0; // (moved behind the step's back: the lists must be built again)
+	w->def.max_memory_mib = limit;
+	hsph_result squeezed = hsph_world_step(w, HSPH_DT_AUTO);
+	ck_assert_msg(squeezed == HSPH_ERROR_LIMIT, "%d: %s", (int)squeezed, hsph_world_last_error(w));
+	char expected[64];
+	snprintf(expected, sizeof expected, "max_memory_mib = %u", limit);
+	ck_assert_msg(strstr(hsph_world_last_error(w), "neighbour lists") != NULL &&
+	                  strstr(hsph_world_last_error(w), expected) != NULL,
+	              "message: %s", hsph_world_last_error(w));
+	ck_assert_uint_le(hsph_world_memory_bytes(w), (uint64_t)limit * mib);
+	const uint64_t room = hsph_world_list_room(w);
+	printf("grid: %s\n", hsph_world_last_error(w));
+	w->def.max_memory_mib = 0;
+	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	uint64_t entries = 0;
+	for (int c = 0; c < w->nbr_chunks; ++c)
+		entries += w->nbr_buffers[c].size;
+	ck_assert_uint_gt(entries * sizeof(uint32_t), room);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 START_TEST(test_ranges_for_points_outside)
 {
 	// Reflected query points lie outside the box, and a particle can be outside it for a step: the
@@ -525,6 +566,7 @@ Suite *grid_suite(void)
 	tcase_add_test(tc, test_lists_hold_every_pair_through_removals);
 	tcase_add_test(tc, test_skin_follows_the_flow);
 	tcase_add_test(tc, test_large_skin_within_memory_limit);
+	tcase_add_test(tc, test_list_growth_within_memory_limit);
 	tcase_add_test(tc, test_ranges_for_points_outside);
 	tcase_add_test(tc, test_sort_keeps_identity);
 	tcase_add_test(tc, test_empty_and_far_outside);

@@ -92,7 +92,7 @@ typedef struct hsph_world_def {
 	float surface_threshold;  ///< |grad c| above which a particle is at the surface, in units of 1/h; default 0.3
 
 	int32_t on_instability;   ///< hsph_instability_policy: stop (default) or recover when a step blows up
-	uint32_t max_memory_mib;  ///< refuse growth that would take the world's arrays above this many MiB; 0 = no limit
+	uint32_t max_memory_mib;  ///< refuse growth that would take the world's arrays (particles, neighbour lists, grid) above this many MiB: adding particles, or a step whose lists would not fit, fails with HSPH_ERROR_LIMIT; 0 = no limit
 } hsph_world_def;
 
 /// A box of fluid filled on a cubic lattice with the world's spacing. Initialise with
