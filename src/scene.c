@@ -726,7 +726,7 @@ static int finish_fluid(parser *p)
 {
 	hsph_world_def *d = &p->scene->def;
 	if (p->key_line[FLUID_MODEL]) {
-		// A shorthand for three keys; keys written out in the file win, wherever they stand.
+		// A shorthand for four keys; keys written out in the file win, wherever they stand.
 		hsph_world_def m;
 		hsph_world_def_init(&m, sizeof m);
 		if (p->model == MODEL_PAPER) {

@@ -152,7 +152,7 @@ typedef struct hsph_sink_stats {
 } hsph_sink_stats;
 
 /// Where the fluid of one phase (or all) came from and went. Volumes are counts x V0, and the counts
-/// always add up exactly: present = initial + emitted - outlet - suction - host_removed.
+/// always add up exactly: present = initial + emitted - outlet - suction - host_removed - unstable.
 typedef struct hsph_volume_stats {
 	uint64_t initial_particles;      ///< added by hsph_world_add_block() and hsph_world_add_particles()
 	uint64_t emitted_particles;      ///< added by emitters

@@ -1,6 +1,7 @@
 /// @file surface.h
 /// @brief The free surface of the fluid: the iso-surface of the colour field (paper eq. 11,
-/// c(x) = sum_j m_j / rho_j W_poly6(x - x_j)) by marching cubes, for hosts that render it themselves.
+/// c(x) = sum_j m_j / rho_j W_poly6(x - x_j)) by marching tetrahedra in the cubes of a lattice
+/// (docs/surface.md), for hosts that render it themselves.
 #ifndef HEMOSPH_SURFACE_H
 #define HEMOSPH_SURFACE_H
 
@@ -16,7 +17,7 @@ typedef struct hsph_surface hsph_surface;
 typedef struct hsph_surface_def {
 	uint32_t struct_size;     ///< sizeof(hsph_surface_def) as the host compiled it (set by init)
 	uint32_t internal_cookie; ///< set by hsph_surface_def_init()
-	float cell_fraction;      ///< marching-cubes cell size as a fraction of the support h, [0.1, 1]; default 0.5.
+	float cell_fraction;      ///< lattice cell size as a fraction of the support h, [0.1, 1]; default 0.5.
 	                          ///< Adjusted per axis to divide the domain exactly (docs/surface.md).
 	float iso;                ///< iso value of the colour field, [0, 1); default 0: calibrated per world so
 	                          ///< that a flat face of the rest lattice has its surface half a spacing beyond

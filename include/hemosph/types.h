@@ -165,9 +165,9 @@ typedef struct hsph_step_stats {
 	double e_pot;             ///< J; sum -m g . (x - domain_min)
 	double e_int;             ///< J; internal energy of compression of the equation of state
 	double wall_ms;           ///< ms of wall-clock time for the whole step
-	double grid_ms;           ///< ms; cell sort and permutation
-	double density_ms;        ///< ms; neighbour search and density
-	double forces_ms;         ///< ms; pressure, viscosity, gravity
+	double grid_ms;           ///< ms; cell sort and neighbour lists (when rebuilt), coupling pair search, tools' density share
+	double density_ms;        ///< ms; density pass (density, pressure, gradient correction)
+	double forces_ms;         ///< ms; pressure, viscosity, gravity, surface tension; coupling, host-field and tool forces
 	double integrate_ms;      ///< ms; leap-frog and statistics
 	float gradient_scale;     ///< alpha of the gradient correction this step (1 when off)
 	double fem_ms;            ///< ms; all tissue meshes (mesh.h)
@@ -193,7 +193,7 @@ typedef struct hsph_world_info {
 	uint64_t steps;           ///< steps taken
 	float domain_min[3];      ///< m; the walls of the domain
 	float domain_max[3];      ///< m
-	uint64_t memory_bytes;    ///< bytes held by the world's arrays (particles, lists, grid, meshes, coupling)
+	uint64_t memory_bytes;    ///< bytes of what grows with the fluid: particle arrays, neighbour lists, grid, block sums (not meshes, coupling)
 	uint64_t recovered_particles; ///< particles removed as blown up since the world was created
 } hsph_world_info;
 

@@ -391,9 +391,10 @@ int hsph_cli_run(int argc, char **argv)
 			progress_clear(&s.bar);
 			hsph_cli_error("step %" PRIu64 " at t = %.9g s failed (%s): %s", steps, hsph_world_time(world),
 			               hsph_result_string(r), hsph_world_last_error(world));
-			// The world is left as it was before the failed step: keep that state for diagnosis.
+			// Keep the state the failure left for diagnosis: the fluid as it was before the step after
+			// a fluid failure; after a mesh failure the fluid has moved and the meshes have not.
 			if (s.o->dump_every > 0 && s.last_dump != steps && write_dump(&s, steps) == 0)
-				hsph_cli_error("wrote the last good state to %s", s.dump_path);
+				hsph_cli_error("wrote the state after the failed step to %s", s.dump_path);
 			goto done;
 		}
 		++steps;
