@@ -36,6 +36,7 @@ static inline f4 f4_max(f4 a, f4 b) { return _mm_max_ps(a, b); }
 // All ones where a < b, zero elsewhere.
 static inline f4 f4_less(f4 a, f4 b) { return _mm_cmplt_ps(a, b); }
 static inline f4 f4_and(f4 a, f4 mask) { return _mm_and_ps(a, mask); }
+static inline f4 f4_or(f4 a, f4 b) { return _mm_or_ps(a, b); }
 // a where the mask is set, b elsewhere (bit for bit: signs of zero kept).
 static inline f4 f4_select(f4 mask, f4 a, f4 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); }
 static inline void f4_store(float out[4], f4 a) { _mm_storeu_ps(out, a); }
@@ -92,6 +93,7 @@ static inline float f4_float(uint32_t u)
 }
 static inline f4 f4_less(f4 a, f4 b) { F4_MAP(f4_float(a.v[l] < b.v[l] ? 0xffffffffu : 0u)); }
 static inline f4 f4_and(f4 a, f4 mask) { F4_MAP(f4_float(f4_bits(a.v[l]) & f4_bits(mask.v[l]))); }
+static inline f4 f4_or(f4 a, f4 b) { F4_MAP(f4_float(f4_bits(a.v[l]) | f4_bits(b.v[l]))); }
 static inline f4 f4_select(f4 mask, f4 a, f4 b)
 {
 	F4_MAP(f4_float((f4_bits(mask.v[l]) & f4_bits(a.v[l])) | (~f4_bits(mask.v[l]) & f4_bits(b.v[l]))));
