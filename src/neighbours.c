@@ -234,21 +234,58 @@ static void free_lists(hsph_world *w)
 	}
 }
 
-// Whether the lists of this build, and the near lists the density pass writes from them, fit in the
-// room max_memory_mib leaves them. Counted in entries, not in the buffers' capacities, so the answer
-// is the same for any thread count. Where they do not, the buffers are let go (the world is back
-// under its limit) and the step fails with HSPH_ERROR_LIMIT: a fluid compressed far beyond its rest
-// density (a blow-up under way, particles pushed together by a tool) or a limit set too tight.
-static hsph_result check_list_room(hsph_world *w, int chunks, uint64_t room)
+// After a build that fits: buffers whose capacity (grown earlier, for a larger skin or a denser
+// fluid) would keep the world above its limit are let go or cut to what they hold, so that
+// hsph_world_memory_bytes stays under max_memory_mib.
+static void trim_to_room(hsph_world *w, int chunks, uint64_t room)
 {
-	if (room == UINT64_MAX)
-		return HSPH_OK;
+	uint64_t held = 0;
+	for (int c = 0; c < w->nbr_buffer_count; ++c)
+		held += (uint64_t)(w->nbr_buffers[c].capacity + w->nbr_buffers[c].near_capacity) * sizeof(uint32_t);
+	if (room == UINT64_MAX || held <= room)
+		return;
+	for (int c = 0; c < w->nbr_buffer_count; ++c) {
+		neighbour_buffer *nb = &w->nbr_buffers[c];
+		if (!w->near_lists || c >= chunks) { // not read before the next build
+			hsph_mem_free(nb->near);
+			nb->near = NULL;
+			nb->near_capacity = 0;
+		}
+		const size_t keep = c < chunks ? nb->size + SIMD_LANES : 0;
+		if (nb->capacity > keep) {
+			uint32_t *cut = keep > 0 ? hsph_mem_realloc(nb->data, keep * sizeof *cut) : NULL;
+			if (keep == 0) {
+				hsph_mem_free(nb->data);
+				nb->data = NULL;
+				nb->capacity = 0;
+			} else if (cut != NULL) {
+				nb->data = cut;
+				nb->capacity = keep;
+			}
+		}
+	}
+}
+
+// Bytes the lists of this build need, with the near lists the density pass writes from them: counted
+// in entries, not in the buffers' capacities, so the same for any thread count.
+static uint64_t list_need(const hsph_world *w, int chunks, uint64_t *entries_out)
+{
 	uint64_t entries = 0;
 	for (int c = 0; c < chunks; ++c)
 		entries += w->nbr_buffers[c].size;
-	const uint64_t count = w->particles.count;
-	const uint64_t need = (entries + (w->near_lists ? entries + 2 * count : 0)) * sizeof(uint32_t);
-	if (need <= room)
+	*entries_out = entries;
+	return (entries + (w->near_lists ? entries + 2 * (uint64_t)w->particles.count : 0)) * sizeof(uint32_t);
+}
+
+// Whether the lists of this build fit in the room max_memory_mib leaves them. Where they do not, the
+// buffers are let go (the world is back under its limit) and the step fails with HSPH_ERROR_LIMIT: a
+// fluid compressed far beyond its rest density (a blow-up under way, particles pushed together by a
+// tool) or a limit set too tight.
+static hsph_result check_list_room(hsph_world *w, int chunks, uint64_t room)
+{
+	uint64_t entries;
+	const uint64_t need = list_need(w, chunks, &entries), count = w->particles.count;
+	if (room == UINT64_MAX || need <= room)
 		return HSPH_OK;
 	free_lists(w);
 	const double mib = 1048576.0;
@@ -276,13 +313,24 @@ hsph_result hsph_neighbours_build(hsph_world *w)
 	hsph_grid_sort(&w->grid, ps);
 	w->lists_inside_walls = all_inside_walls(ps, &w->sph.walls);
 	w->nbr_chunks = chunks;
-	hsph_parallel_for(&w->exec, ps->count, build_range, w);
-	for (int c = 0; c < chunks; ++c)
-		if (w->nbr_buffers[c].failed)
-			return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory growing the neighbour lists");
+	for (int attempt = 0; attempt < 2; ++attempt) {
+		hsph_parallel_for(&w->exec, ps->count, build_range, w);
+		for (int c = 0; c < chunks; ++c)
+			if (w->nbr_buffers[c].failed)
+				return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory growing the neighbour lists");
+		uint64_t entries;
+		if (room == UINT64_MAX || list_need(w, chunks, &entries) <= room || !w->near_lists)
+			break;
+		// The large skin's longer lists and its near lists do not fit (the fluid grew, or the limit
+		// came down, since it was taken): the small skin's may.
+		w->skin = NEIGHBOUR_SKIN_SMALL;
+		w->near_lists = 0;
+		bound_growth(w, chunks, room);
+	}
 	hsph_result r = check_list_room(w, chunks, room);
 	if (r != HSPH_OK)
 		return r;
+	trim_to_room(w, chunks, room);
 	w->lists_valid = 1;
 	w->max_displacement = 0.0f;
 	w->build_step = w->step_count;

@@ -33,7 +33,8 @@
 // fastest particles move 0.03 h per step). The choice is from the largest displacement per step
 // since the last build, with some hysteresis (docs/performance.md), and so depends only on the
 // particle state: the same for any thread count. The large skin holds more memory (longer lists and
-// the near lists): it is not taken where that would pass max_memory_mib.
+// the near lists): it is not taken where that would pass max_memory_mib, and a build whose lists
+// with it would not fit is done again with the small skin (neighbours.c).
 #define NEIGHBOUR_SKIN_SMALL 0.1f
 #define NEIGHBOUR_SKIN_LARGE 0.2f
 #define NEIGHBOUR_SKIN_MAX NEIGHBOUR_SKIN_LARGE // what the grid's cells and the domain check allow for

@@ -404,15 +404,22 @@ START_TEST(test_skin_follows_the_flow)
 }
 END_TEST
 
+// A moving block in a box 0.2 m wide after its first step, which builds the lists on the small skin.
+static hsph_world *moving_block_first_step(const float hi[3])
+{
+	hsph_world *w = moving_block(0.2f, hi, 0.0f);
+	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	ck_assert(w->skin == NEIGHBOUR_SKIN_SMALL);
+	return w;
+}
+
 // The large skin holds longer lists and the near lists: where that would pass max_memory_mib the
 // lists keep the small skin, and the world steps on.
 START_TEST(test_large_skin_within_memory_limit)
 {
 	// 7200 particles, so that the large skin's lists take more than a whole MiB beyond the small one's.
 	const float hi[3] = { 0.55f, 0.15f, 0.15f };
-	hsph_world *w = moving_block(0.2f, hi, 0.0f);
-	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
-	ck_assert(w->skin == NEIGHBOUR_SKIN_SMALL);
+	hsph_world *w = moving_block_first_step(hi);
 	uint64_t lists = 0;
 	for (int c = 0; c < w->nbr_buffer_count; ++c)
 		lists += (uint64_t)w->nbr_buffers[c].capacity * sizeof(uint32_t);
@@ -441,6 +448,15 @@ START_TEST(test_large_skin_within_memory_limit)
 }
 END_TEST
 
+// Entries in the lists of the last build, all chunks.
+static uint64_t list_entries(const hsph_world *w)
+{
+	uint64_t entries = 0;
+	for (int c = 0; c < w->nbr_chunks; ++c)
+		entries += w->nbr_buffers[c].size;
+	return entries;
+}
+
 // The lists grow with the fluid's compression at their builds. Under max_memory_mib a build whose
 // lists would not fit fails with HSPH_ERROR_LIMIT, says so with the limit, and leaves the world
 // under it; with the limit lifted the same build goes through, and its lists are larger than the
@@ -448,8 +464,7 @@ END_TEST
 START_TEST(test_list_growth_within_memory_limit)
 {
 	const float hi[3] = { 0.55f, 0.15f, 0.15f };
-	hsph_world *w = moving_block(0.2f, hi, 0.0f);
-	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	hsph_world *w = moving_block_first_step(hi);
 	const uint64_t mib = 1u << 20, bytes = hsph_world_memory_bytes(w);
 	const uint32_t limit = (uint32_t)(bytes / mib + 1);
 	// The block squeezed to half its size about its centre: eight times the neighbours per particle.
@@ -474,10 +489,38 @@ START_TEST(test_list_growth_within_memory_limit)
 	printf("grid: %s\n", hsph_world_last_error(w));
 	w->def.max_memory_mib = 0;
 	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	uint64_t entries = 0;
-	for (int c = 0; c < w->nbr_chunks; ++c)
-		entries += w->nbr_buffers[c].size;
-	ck_assert_uint_gt(entries * sizeof(uint32_t), room);
+	ck_assert_uint_gt(list_entries(w) * sizeof(uint32_t), room);
+	hsph_world_destroy(w);
+}
+END_TEST
+
+// A world on the large skin whose lists no longer fit in what a lowered max_memory_mib leaves them
+// takes the small skin at its next build, whose lists do fit, and steps on.
+START_TEST(test_large_skin_gives_way_under_memory_limit)
+{
+	const float hi[3] = { 0.95f, 0.15f, 0.15f };
+	hsph_world *w = moving_block_first_step(hi);
+	const uint64_t small = list_entries(w) * sizeof(uint32_t);
+	for (int step = 0; step < 20 && w->skin != NEIGHBOUR_SKIN_LARGE; ++step)
+		ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	ck_assert(w->skin == NEIGHBOUR_SKIN_LARGE);
+	// With its near lists: no more entries than the lists, and two counts per particle.
+	const uint64_t large = (2 * list_entries(w) + 2 * w->particles.count) * sizeof(uint32_t);
+	// The largest whole MiB that leaves the lists less room than the large skin needs; it must leave
+	// the small skin's lists 10 % more than they took.
+	uint32_t limit = (uint32_t)(hsph_world_memory_bytes(w) >> 20) + 1;
+	for (w->def.max_memory_mib = limit; limit > 1 && hsph_world_list_room(w) >= large;)
+		w->def.max_memory_mib = --limit;
+	const uint64_t room = hsph_world_list_room(w);
+	ck_assert_msg(room < large && room >= small + small / 10,
+	              "no whole MiB between the small skin's %llu and the large skin's %llu bytes of lists",
+	              (unsigned long long)small, (unsigned long long)large);
+	w->lists_valid = 0; // the next step builds
+	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	ck_assert(w->skin == NEIGHBOUR_SKIN_SMALL && !w->near_lists);
+	ck_assert_uint_le(hsph_world_memory_bytes(w), (uint64_t)limit << 20);
+	printf("grid: the large skin (%.2f MiB of lists) gave way to the small one (%.2f MiB) under max_memory_mib = %u\n",
+	       (double)large / 1048576.0, (double)small / 1048576.0, limit);
 	hsph_world_destroy(w);
 }
 END_TEST
@@ -567,6 +610,7 @@ Suite *grid_suite(void)
 	tcase_add_test(tc, test_skin_follows_the_flow);
 	tcase_add_test(tc, test_large_skin_within_memory_limit);
 	tcase_add_test(tc, test_list_growth_within_memory_limit);
+	tcase_add_test(tc, test_large_skin_gives_way_under_memory_limit);
 	tcase_add_test(tc, test_ranges_for_points_outside);
 	tcase_add_test(tc, test_sort_keeps_identity);
 	tcase_add_test(tc, test_empty_and_far_outside);
