@@ -1294,7 +1294,6 @@ static int reserve_cache(pair_cache *pc, size_t n, int chunks)
 	return 1;
 }
 
-
 // Search pass of fluid particle q: the pseudo-particles within `reach` in the coarse cells around
 // it, in cell order, appended to out from n on as their cell slots (the caller turns them into
 // pseudo-particle indices). The distance loop reads the cell-sorted copies of the positions and

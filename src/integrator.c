@@ -65,6 +65,14 @@ static int clamp_axis(float *x, float *vh, float *v, float lo, float hi)
 	return 0;
 }
 
+// Whether one of the four particles from i on is fresh (its v_n is its given velocity, not the kick
+// from v_{n-1/2}): such a group is taken one particle at a time.
+static inline int group_has_fresh(const particle_store *ps, size_t i)
+{
+	const uint8_t *flags = ps->flags + i;
+	return ((flags[0] | flags[1] | flags[2] | flags[3]) & PARTICLE_FRESH) != 0;
+}
+
 // Partial sums of the statistics, one per lane (particle b0 + j of a block in lane j % 4).
 typedef struct stat_lanes {
 	double e_kin[SIMD_LANES], e_pot[SIMD_LANES], e_int[SIMD_LANES], rho_sum[SIMD_LANES], mass[SIMD_LANES];
@@ -103,7 +111,8 @@ static void particle_statistics(const hsph_world *w, size_t i, float half_prev, 
 // The internal energy per unit mass of four particles of one phase in single precision: the series
 // of internal_energy where |u| < 0.03 (0 where u <= 0 with the pressure clamped), internal_energy in
 // double on the lanes beyond. Horner's scheme to u^6 (the next term is below 1e-10 of the sum): the
-// powers of Estrin's scheme (u^8) are subnormal floats for |u| < 1e-5, which cost ~100 cycles each.
+// powers of Estrin's scheme (u^8) are subnormal floats for |u| < 1e-5, which the FPU takes slowly
+// (16 % of the pass's samples fell on one multiply; Horner's form: 0.22 -> 0.16 ms, 16k particles).
 static f4 internal_energy4(const sph_settings *s, f4 rho, float rho0, float inv_rho0)
 {
 	const f4 u = f4_mul(f4_sub(rho, f4_set1(rho0)), f4_set1(inv_rho0));
@@ -153,9 +162,8 @@ static void block_statistics(const hsph_world *w, size_t b0, size_t b1, float ha
 	double mass = 0.0;
 	size_t i = b0;
 	for (; i + SIMD_LANES <= b1; i += SIMD_LANES) {
-		const uint8_t *flags = ps->flags + i, *phase = ps->phase + i;
-		const unsigned fresh = (flags[0] | flags[1] | flags[2] | flags[3]) & PARTICLE_FRESH;
-		if (fresh || phase[1] != phase[0] || phase[2] != phase[0] || phase[3] != phase[0]) {
+		const uint8_t *phase = ps->phase + i;
+		if (group_has_fresh(ps, i) || phase[1] != phase[0] || phase[2] != phase[0] || phase[3] != phase[0]) {
 			for (int l = 0; l < SIMD_LANES; ++l)
 				particle_statistics(w, i + (size_t)l, half_prev, &acc, l);
 			continue;
@@ -304,8 +312,7 @@ static void integrate_range(void *context, size_t begin, size_t end, int chunk)
 		f4 disp2_4 = f4_zero();
 		size_t i = b0;
 		for (; i + SIMD_LANES <= b1; i += SIMD_LANES) {
-			const uint8_t *flags = ps->flags + i;
-			if ((flags[0] | flags[1] | flags[2] | flags[3]) & PARTICLE_FRESH) {
+			if (group_has_fresh(ps, i)) {
 				for (size_t k = i; k < i + SIMD_LANES; ++k)
 					step_particle(ps, k, dt, half_dt, half_prev, lo, hi, &disp2, &st.wall_clamps);
 				continue;

@@ -207,18 +207,22 @@ static float choose_skin(const hsph_world *w)
 	return current;
 }
 
-// Each buffer's share of the room max_memory_mib leaves the lists (what the near lists hold already
-// taken off), so that the doubling of the buffers does not take the world past its limit.
-static void bound_growth(hsph_world *w, int chunks, uint64_t room)
+size_t hsph_neighbours_share(const hsph_world *w, int chunks, int near)
 {
-	size_t most = SIZE_MAX;
-	if (room != UINT64_MAX) {
-		uint64_t entries = room / sizeof(uint32_t), near = 0;
-		for (int c = 0; c < w->nbr_buffer_count; ++c)
-			near += w->nbr_buffers[c].near_capacity;
-		entries = entries > near ? entries - near : 0;
-		most = (size_t)(entries / (uint64_t)chunks);
-	}
+	const uint64_t room = hsph_world_list_room(w);
+	if (room == UINT64_MAX)
+		return SIZE_MAX;
+	uint64_t entries = room / sizeof(uint32_t), other = 0;
+	for (int c = 0; c < w->nbr_buffer_count; ++c)
+		other += near ? w->nbr_buffers[c].capacity : w->nbr_buffers[c].near_capacity;
+	entries = entries > other ? entries - other : 0;
+	return (size_t)(entries / (uint64_t)chunks);
+}
+
+// Each list buffer's share of the room, so that their doubling does not take the world past its limit.
+static void bound_growth(hsph_world *w, int chunks)
+{
+	const size_t most = hsph_neighbours_share(w, chunks, 0);
 	for (int c = 0; c < w->nbr_buffer_count; ++c)
 		w->nbr_buffers[c].grow_most = most;
 }
@@ -239,10 +243,7 @@ static void free_lists(hsph_world *w)
 // hsph_world_memory_bytes stays under max_memory_mib.
 static void trim_to_room(hsph_world *w, int chunks, uint64_t room)
 {
-	uint64_t held = 0;
-	for (int c = 0; c < w->nbr_buffer_count; ++c)
-		held += (uint64_t)(w->nbr_buffers[c].capacity + w->nbr_buffers[c].near_capacity) * sizeof(uint32_t);
-	if (room == UINT64_MAX || held <= room)
+	if (hsph_world_list_bytes(w) <= room)
 		return;
 	for (int c = 0; c < w->nbr_buffer_count; ++c) {
 		neighbour_buffer *nb = &w->nbr_buffers[c];
@@ -251,16 +252,15 @@ static void trim_to_room(hsph_world *w, int chunks, uint64_t room)
 			nb->near = NULL;
 			nb->near_capacity = 0;
 		}
-		const size_t keep = c < chunks ? nb->size + SIMD_LANES : 0;
-		if (nb->capacity > keep) {
-			uint32_t *cut = keep > 0 ? hsph_mem_realloc(nb->data, keep * sizeof *cut) : NULL;
-			if (keep == 0) {
-				hsph_mem_free(nb->data);
-				nb->data = NULL;
-				nb->capacity = 0;
-			} else if (cut != NULL) {
+		if (c >= chunks) {
+			hsph_mem_free(nb->data);
+			nb->data = NULL;
+			nb->capacity = 0;
+		} else if (nb->capacity > nb->size + SIMD_LANES) {
+			uint32_t *cut = hsph_mem_realloc(nb->data, (nb->size + SIMD_LANES) * sizeof *cut);
+			if (cut != NULL) { // (else it keeps its room)
 				nb->data = cut;
-				nb->capacity = keep;
+				nb->capacity = nb->size + SIMD_LANES;
 			}
 		}
 	}
@@ -277,16 +277,12 @@ static uint64_t list_need(const hsph_world *w, int chunks, uint64_t *entries_out
 	return (entries + (w->near_lists ? entries + 2 * (uint64_t)w->particles.count : 0)) * sizeof(uint32_t);
 }
 
-// Whether the lists of this build fit in the room max_memory_mib leaves them. Where they do not, the
-// buffers are let go (the world is back under its limit) and the step fails with HSPH_ERROR_LIMIT: a
-// fluid compressed far beyond its rest density (a blow-up under way, particles pushed together by a
-// tool) or a limit set too tight.
-static hsph_result check_list_room(hsph_world *w, int chunks, uint64_t room)
+// Lists that do not fit in the room max_memory_mib leaves them: the buffers are let go (the world is
+// back under its limit) and the step fails with HSPH_ERROR_LIMIT: a fluid compressed far beyond its
+// rest density (a blow-up under way, particles pushed together by a tool) or a limit set too tight.
+static hsph_result lists_too_large(hsph_world *w, uint64_t need, uint64_t entries, uint64_t room)
 {
-	uint64_t entries;
-	const uint64_t need = list_need(w, chunks, &entries), count = w->particles.count;
-	if (room == UINT64_MAX || need <= room)
-		return HSPH_OK;
+	const uint64_t count = w->particles.count;
 	free_lists(w);
 	const double mib = 1048576.0;
 	return hsph_world_fail(w, HSPH_ERROR_LIMIT,
@@ -308,28 +304,28 @@ hsph_result hsph_neighbours_build(hsph_world *w)
 	w->near_lists = w->skin > NEIGHBOUR_SKIN_SMALL;
 	if (ensure_chunks(w, chunks) != 0)
 		return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %d neighbour buffers", chunks);
-	const uint64_t room = hsph_world_list_room(w);
-	bound_growth(w, chunks, room);
+	const uint64_t room = hsph_world_list_room(w); // UINT64_MAX without a limit
+	bound_growth(w, chunks);
 	hsph_grid_sort(&w->grid, ps);
 	w->lists_inside_walls = all_inside_walls(ps, &w->sph.walls);
 	w->nbr_chunks = chunks;
-	for (int attempt = 0; attempt < 2; ++attempt) {
+	uint64_t need, entries;
+	for (;;) {
 		hsph_parallel_for(&w->exec, ps->count, build_range, w);
 		for (int c = 0; c < chunks; ++c)
 			if (w->nbr_buffers[c].failed)
 				return hsph_world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory growing the neighbour lists");
-		uint64_t entries;
-		if (room == UINT64_MAX || list_need(w, chunks, &entries) <= room || !w->near_lists)
+		need = list_need(w, chunks, &entries);
+		if (need <= room || !w->near_lists)
 			break;
 		// The large skin's longer lists and its near lists do not fit (the fluid grew, or the limit
 		// came down, since it was taken): the small skin's may.
 		w->skin = NEIGHBOUR_SKIN_SMALL;
 		w->near_lists = 0;
-		bound_growth(w, chunks, room);
+		bound_growth(w, chunks);
 	}
-	hsph_result r = check_list_room(w, chunks, room);
-	if (r != HSPH_OK)
-		return r;
+	if (need > room)
+		return lists_too_large(w, need, entries, room);
 	trim_to_room(w, chunks, room);
 	w->lists_valid = 1;
 	w->max_displacement = 0.0f;

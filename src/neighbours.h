@@ -73,6 +73,11 @@ static inline const uint32_t *neighbour_walk_next(neighbour_walk *walk, const pa
 	return list;
 }
 
+// Entries each of `chunks` list buffers (near = 0) or near-list buffers (near = 1) may double up to:
+// its share of the room max_memory_mib leaves the lists, less what the other kind already holds;
+// SIZE_MAX without a limit.
+size_t hsph_neighbours_share(const hsph_world *w, int chunks, int near);
+
 // Sort the particles by cell and rebuild every list. HSPH_OK or HSPH_ERROR_OUT_OF_MEMORY.
 hsph_result hsph_neighbours_build(hsph_world *w);
 

@@ -170,16 +170,7 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 // only within its share of what the lists leave (the list build checked that the near lists fit).
 static int reserve_near(hsph_world *w)
 {
-	const size_t n = w->particles.count;
-	size_t most = SIZE_MAX;
-	const uint64_t room = hsph_world_list_room(w);
-	if (room != UINT64_MAX) {
-		uint64_t entries = room / sizeof(uint32_t), lists = 0;
-		for (int c = 0; c < w->nbr_buffer_count; ++c)
-			lists += w->nbr_buffers[c].capacity;
-		entries = entries > lists ? entries - lists : 0;
-		most = (size_t)(entries / (uint64_t)w->nbr_chunks);
-	}
+	const size_t n = w->particles.count, most = hsph_neighbours_share(w, w->nbr_chunks, 1);
 	for (int c = 0; c < w->nbr_chunks; ++c) {
 		neighbour_buffer *nb = &w->nbr_buffers[c];
 		size_t begin, end;

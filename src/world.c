@@ -287,14 +287,20 @@ static uint64_t arrays_for(const hsph_world *w, size_t capacity)
 	return bytes;
 }
 
+uint64_t hsph_world_list_bytes(const hsph_world *w)
+{
+	uint64_t entries = 0;
+	for (int c = 0; c < w->nbr_buffer_count; ++c)
+		entries += w->nbr_buffers[c].capacity + w->nbr_buffers[c].near_capacity;
+	return entries * sizeof(uint32_t);
+}
+
 // Bytes of what grows with the fluid: the particle arrays, the neighbour lists and the grid. With
 // `capacity` particles the lists are estimated from the lattice neighbours within the list reach
 // (h (1 + skin)) plus the images of the walls, until a build has measured them.
 static uint64_t memory_for(const hsph_world *w, size_t capacity)
 {
-	uint64_t lists = 0;
-	for (int c = 0; c < w->nbr_buffer_count; ++c)
-		lists += (uint64_t)(w->nbr_buffers[c].capacity + w->nbr_buffers[c].near_capacity) * sizeof *w->nbr_buffers[c].data;
+	const uint64_t lists = hsph_world_list_bytes(w);
 	// The lists of the first build (the small skin, no near lists: neighbours.h).
 	float reach = w->sph.h * (1.0f + NEIGHBOUR_SKIN_SMALL);
 	uint64_t estimate = (uint64_t)capacity * sizeof(uint32_t) * (uint64_t)(hsph_lattice_neighbours(reach, w->sph.dx) + 8);

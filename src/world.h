@@ -213,6 +213,8 @@ hsph_result hsph_world_def_misuse(hsph_world *w, const char *function, const cha
 // Bytes of what grows with the fluid (particle arrays, neighbour lists, grid): what max_memory_mib
 // limits and hsph_world_info.memory_bytes reports.
 uint64_t hsph_world_memory_bytes(const hsph_world *w);
+// Bytes the neighbour and near lists hold (their buffers' capacities).
+uint64_t hsph_world_list_bytes(const hsph_world *w);
 // Bytes max_memory_mib leaves the neighbour and near lists beside the rest of what it counts;
 // UINT64_MAX without a limit.
 uint64_t hsph_world_list_room(const hsph_world *w);
