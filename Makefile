@@ -38,14 +38,16 @@ CFLAGS_ALL = $(WARN) $(OPT) -g -fno-math-errno -fopenmp -fPIC -fvisibility=hidde
 # -ldl: the plugin loader (dlopen); part of libc since glibc 2.34, where -ldl is an empty stub.
 LDLIBS_LIB = $(shell pkg-config --libs $(PKGS) 2>/dev/null || echo -linih) -lm -ldl -fopenmp
 
-LIB_SRC   := $(wildcard src/*.c)
+# The library's layers, one folder each (docs/architecture.md); src/render/ is the renderer's own library.
+LAYERS    := base fluid tissue boundary sources world io
+LIB_SRC   := $(foreach l,$(LAYERS),$(wildcard src/$(l)/*.c))
 CLI_SRC   := $(wildcard tools/hemosph/*.c)
 EXAMPLE_SRC := $(wildcard tools/examples/*.c)
 EXAMPLE_CXX_SRC := $(wildcard tools/examples/*.cpp)
 PLUGIN_SRC := $(wildcard plugins/*.c)
 TEST_PLUGIN_SRC := $(wildcard tests/plugins/*.c)
 TEST_SRC  := $(wildcard tests/*.c)
-RENDER_SRC := $(wildcard tools/render/*.c)
+RENDER_SRC := $(wildcard src/render/*.c)
 RENDER_TEST_SRC := $(wildcard tests/render/*.c)
 
 LIB_OBJ   := $(LIB_SRC:%.c=$(BUILD)/obj/%.o)
@@ -89,10 +91,32 @@ deps:
 deps-test:
 	@sh tools/deps.sh test $(PKGS) $(TEST_PKGS)
 
-# Library sources see only include/ and src/.
-$(BUILD)/obj/src/%.o: src/%.c
+# The folders of src/ that each layer's files may include, by the arrows of docs/architecture.md. A file
+# is compiled with include/ and only these on its include path ($(BUILD)/layers/NAME holds a link to each),
+# so an include against the arrows does not compile; tools/check_layers.sh checks the rest (which header
+# of world/ a lower layer may include, and which layer's functions each object calls).
+INCLUDES_base        := base
+INCLUDES_fluid       := base fluid world
+INCLUDES_tissue      := base tissue
+INCLUDES_tissue_door := base fluid tissue world
+INCLUDES_boundary    := base fluid tissue boundary world
+INCLUDES_sources     := base fluid sources world
+INCLUDES_world       := base fluid tissue boundary sources world
+INCLUDES_io          := base io
+INCLUDES_render      := render
+LAYER_SETS := $(LAYERS) tissue_door render
+# src/tissue/fem.c is the one file of the tissue that sees the world (its door).
+layer_of = $(if $(filter src/tissue/fem.c,$(1)),tissue_door,$(word 2,$(subst /, ,$(1))))
+LAYER_STAMP := $(BUILD)/layers/.made
+$(LAYER_STAMP): Makefile
+	@rm -rf $(BUILD)/layers
+	@$(foreach s,$(LAYER_SETS),mkdir -p $(BUILD)/layers/$(s) && \
+	    $(foreach d,$(INCLUDES_$(s)),ln -s $(abspath src/$(d)) $(BUILD)/layers/$(s)/$(d) &&) true;)
+	@touch $@
+
+$(BUILD)/obj/src/%.o: src/%.c | $(LAYER_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_ALL) -Iinclude -Isrc -c $< -o $@
+	$(CC) $(CFLAGS_ALL) -Iinclude -I$(BUILD)/layers/$(call layer_of,$<) -c $< -o $@
 
 # The CLI uses only the public headers.
 $(BUILD)/obj/tools/%.o: tools/%.c

@@ -5,14 +5,14 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "coupling.h"
-#include "fem.h"
+#include "boundary/coupling.h"
+#include "tissue/fem.h"
 #include "hemosph/coupling.h"
 #include "hemosph/sources.h"
-#include "neighbours.h"
+#include "fluid/neighbours.h"
 #include "suites.h"
 #include "test_util.h"
-#include "world.h"
+#include "world/world.h"
 
 static hsph_world *make_world_tension(float spacing, float gravity_y, const float lo[3], const float hi[3],
                                       float viscosity, float surface_tension)
@@ -159,7 +159,7 @@ static int inside_tissue(const hsph_mesh_view *m, const float p[3], double margi
 
 // A fluid lattice resting half a spacing above the flat top of a tissue block, without gravity: the
 // pseudo-particles' share makes the first layer's density the rest density (the calibration of
-// hsph_coupling_wall_density_per_area on the real triangles of a mesh), where without it the layer
+// hsph__coupling_wall_density_per_area on the real triangles of a mesh), where without it the layer
 // misses the half of its neighbourhood below the wall.
 // A fixed tissue floor (y from 2 to 5 mm, 10 x 2 x 10 box cells) under a fluid lattice that fills
 // the 2 cm box from its top to y = 12 mm (the box walls close the sides: their images fill the colour
@@ -185,9 +185,9 @@ static hsph_world *tissue_floor(float surface_tension, hsph_mesh_data *md)
 	b.min[1] = 0.005f, b.max[1] = 0.012f;
 	b.min[2] = 0.0f, b.max[2] = 0.02f;
 	ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__coupling_prepare(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	return w;
 }
 
@@ -228,7 +228,7 @@ START_TEST(test_tissue_is_not_a_free_surface)
 	hsph_mesh_data md;
 	hsph_world *w = tissue_floor(0.055f, &md);
 	float a_max, v_max;
-	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
 	const particle_store *ps = &w->particles;
 	const float threshold = w->sph.tension_threshold, h2 = w->sph.h2;
 	size_t floor_layer = 0, floor_surface = 0, top_layer = 0, top_surface = 0;
@@ -553,10 +553,10 @@ START_TEST(test_pair_cache_misses_no_pair)
 		test_step_ok(w, HSPH_DT_AUTO);
 		if (s % 10 != 0)
 			continue;
-		if (hsph_neighbours_stale(w))
-			ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-		ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
-		size_t listed, searched, brute = hsph_coupling_count_pairs_brute(w, &listed, &searched);
+		if (hsph__neighbours_stale(w))
+			ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+		ck_assert_int_eq(hsph__coupling_prepare(w), HSPH_OK);
+		size_t listed, searched, brute = hsph__coupling_count_pairs_brute(w, &listed, &searched);
 		ck_assert_msg(listed == brute, "step %d: %zu pairs listed, %zu within h by brute force", s, listed, brute);
 		ck_assert_uint_gt(brute, 0);
 		++checks;
@@ -580,13 +580,13 @@ static void coupled_forces(hsph_world *w, float *a, double mesh_force[3])
 {
 	fem_mesh *m = w->meshes[0];
 	memset(m->f_ext, 0, 3 * (size_t)m->node_count * sizeof *m->f_ext);
-	if (hsph_neighbours_stale(w))
-		ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_coupling_prepare(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	if (hsph__neighbours_stale(w))
+		ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__coupling_prepare(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	float a_max = 0.0f, v_max = 0.0f;
-	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
-	ck_assert_int_eq(hsph_coupling_forces(w, &a_max), HSPH_OK);
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph__coupling_forces(w, &a_max), HSPH_OK);
 	const particle_store *ps = &w->particles;
 	for (size_t i = 0; i < ps->count; ++i) {
 		a[3 * i] = ps->ax[i];
@@ -618,10 +618,10 @@ START_TEST(test_fallback_search_gives_the_same_forces)
 	double f_cells[3], f_fallback[3];
 	coupled_forces(w, a_cells, f_cells);
 	size_t pairs_cells, pairs_fallback, searched;
-	hsph_coupling_count_pairs_brute(w, &pairs_cells, &searched);
-	hsph_coupling_force_fallback(w, 1);
+	hsph__coupling_count_pairs_brute(w, &pairs_cells, &searched);
+	hsph__coupling_force_fallback(w, 1);
 	coupled_forces(w, a_fallback, f_fallback);
-	hsph_coupling_count_pairs_brute(w, &pairs_fallback, &searched);
+	hsph__coupling_count_pairs_brute(w, &pairs_fallback, &searched);
 	double a_scale = 0.0, a_diff = 0.0;
 	for (size_t k = 0; k < 3 * n; ++k) {
 		a_scale = fmax(a_scale, fabs(a_cells[k]));

@@ -7,7 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fem.h"
+#include "tissue/fem.h"
 #include "hemosph/mesh.h"
 #include "suites.h"
 #include "test_util.h"
@@ -113,8 +113,8 @@ START_TEST(test_rigid_rotation_has_no_elastic_force)
 		}
 		for (int k = 0; k < 3; ++k) {
 			m->params.rotation = modes[k];
-			hsph_fem_rotations(m, x);
-			hsph_fem_elastic_forces(m, x, m->rot, modes[k], NULL, f);
+			hsph__fem_rotations(m, x);
+			hsph__fem_elastic_forces(m, x, m->rot, modes[k], NULL, f);
 			double fmax = max_force(m, f);
 			printf("rigid rotation %3.0f deg, %-7s: max |f| = %.3e N = %.2e E h^2\n", cases[c].angle * 180 / M_PI,
 			       names[k], fmax, fmax / scale);

@@ -5,10 +5,10 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "neighbours.h"
-#include "parallel.h"
+#include "fluid/neighbours.h"
+#include "base/parallel.h"
 #include "suites.h"
-#include "world.h"
+#include "world/world.h"
 
 static uint64_t rng_state = 88172645463325252ull;
 
@@ -65,10 +65,10 @@ static void add_blob(hsph_world *w, int n_side)
 
 static void compute_forces(hsph_world *w)
 {
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	float a_max, v_max;
-	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
 }
 
 static void check_momentum(int pressure_form, int density_kernel)
@@ -119,8 +119,8 @@ static double lattice_gradient_ratio(int pressure_form, int corrected)
 		b.max[a] = 0.51f;
 	}
 	ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	particle_store *ps = &w->particles;
 	const float G = 1e4f; // Pa/m
 	size_t centre = 0;
@@ -134,9 +134,9 @@ static double lattice_gradient_ratio(int pressure_form, int corrected)
 			centre = i;
 	}
 	ck_assert(fabsf(ps->x[centre] - 0.455f) < 1e-4f);
-	hsph_density_pack(w);
+	hsph__density_pack(w);
 	float a_max, v_max;
-	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
 	double exact = -G / w->sph.rho0;
 	double ratio = ps->ay[centre] / exact;
 	ck_assert(fabsf(ps->ax[centre]) < 1e-3f * fabsf((float)exact));
@@ -171,8 +171,8 @@ START_TEST(test_lattice_rest_density_with_walls)
 	for (int a = 0; a < 3; ++a)
 		b.max[a] = 0.1f;
 	ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	const particle_store *ps = &w->particles;
 	for (size_t i = 0; i < ps->count; ++i)
 		ck_assert_msg(fabsf(ps->rho[i] - 1000.0f) < 0.01f, "particle at %g %g %g: rho = %g kg/m^3", ps->x[i],

@@ -8,10 +8,10 @@
 
 #include "suites.h"
 #include "hemosph/sources.h"
-#include "neighbours.h"
-#include "parallel.h"
-#include "walls.h"
-#include "world.h"
+#include "fluid/neighbours.h"
+#include "base/parallel.h"
+#include "fluid/walls.h"
+#include "world/world.h"
 
 // Deterministic pseudo-random numbers in [0, 1) (xorshift), so a failure reproduces.
 static double next_uniform(uint64_t *state)
@@ -67,7 +67,7 @@ START_TEST(test_ranges_match_brute_force)
 	const float h = 0.01f;
 	hsph_world *w = random_world(3000, h, 1, 12345);
 	particle_store *ps = &w->particles;
-	hsph_grid_sort(&w->grid, ps);
+	hsph__grid_sort(&w->grid, ps);
 	// Sorted by cell: the cell index never decreases.
 	for (size_t i = 1; i < ps->count; ++i)
 		ck_assert_uint_le(ps->cell[i - 1], ps->cell[i]);
@@ -75,7 +75,7 @@ START_TEST(test_ranges_match_brute_force)
 	for (size_t i = 0; i < ps->count; ++i) {
 		index_range ranges[GRID_MAX_RANGES];
 		const float q[3] = { ps->x[i], ps->y[i], ps->z[i] };
-		int nr = hsph_grid_ranges(&w->grid, q, h, ranges);
+		int nr = hsph__grid_ranges(&w->grid, q, h, ranges);
 		size_t nfound = 0;
 		for (int r = 0; r < nr; ++r)
 			for (uint32_t j = ranges[r].begin; j < ranges[r].end; ++j) {
@@ -108,10 +108,10 @@ static void check_world_lists(hsph_world *w, int threads)
 	const float h = 0.01f, reach = h * (1.0f + w->skin);
 	particle_store *ps = &w->particles;
 	int chunks = w->nbr_chunks;
-	ck_assert_int_eq(chunks, hsph_parallel_chunk_count(ps->count, threads));
+	ck_assert_int_eq(chunks, hsph__parallel_chunk_count(ps->count, threads));
 	for (int c = 0; c < chunks; ++c) {
 		size_t begin, end;
-		hsph_parallel_chunk_bounds(ps->count, chunks, c, &begin, &end);
+		hsph__parallel_chunk_bounds(ps->count, chunks, c, &begin, &end);
 		const uint32_t *data = w->nbr_buffers[c].data;
 		for (size_t i = begin; i < end; ++i) {
 			const uint32_t *list = data + ps->nbr_offset[i];
@@ -153,7 +153,7 @@ static void check_world_lists(hsph_world *w, int threads)
 static void check_lists(int threads)
 {
 	hsph_world *w = random_world(4000, 0.01f, threads, 777);
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
 	check_world_lists(w, threads);
 	hsph_world_destroy(w);
 }
@@ -165,7 +165,7 @@ START_TEST(test_neighbour_lists_match_brute_force)
 }
 END_TEST
 
-// Removing particles keeps the lists (hsph_neighbours_compact): with nothing moved they must be
+// Removing particles keeps the lists (hsph__neighbours_compact): with nothing moved they must be
 // exactly the lists of a new build -- every pair within reach, nothing else, in ascending order --
 // and the grid's cells must hold the survivors. The removals are every 7th particle and a run at
 // the front, so that the chunk boundaries move (3 threads: lists change buffers) and the block count
@@ -175,7 +175,7 @@ static void check_compaction(int threads)
 	const float h = 0.01f;
 	hsph_world *w = random_world(4000, h, threads, 4711);
 	particle_store *ps = &w->particles;
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
 	uint8_t *remove = calloc(ps->count, 1);
 	size_t removed = 0;
 	for (size_t i = 0; i < ps->count; ++i) {
@@ -184,7 +184,7 @@ static void check_compaction(int threads)
 	}
 	const size_t before = ps->count;
 	uint64_t builds = w->list_builds;
-	hsph_neighbours_compact(w, remove);
+	hsph__neighbours_compact(w, remove);
 	free(remove);
 	ck_assert_uint_eq(ps->count, before - removed);
 	ck_assert_msg(w->lists_valid, "the lists were not kept");
@@ -194,7 +194,7 @@ static void check_compaction(int threads)
 	for (size_t c = 0; c < w->grid.cell_count; ++c)
 		for (uint32_t i = w->grid.cell_start[c]; i < w->grid.cell_start[c + 1]; ++i) {
 			int cc[3];
-			hsph_grid_cell_coords(&w->grid, ps->x[i], ps->y[i], ps->z[i], cc);
+			hsph__grid_cell_coords(&w->grid, ps->x[i], ps->y[i], ps->z[i], cc);
 			ck_assert_uint_eq(((size_t)cc[2] * (size_t)w->grid.dims[1] + (size_t)cc[1]) * (size_t)w->grid.dims[0] +
 			                      (size_t)cc[0],
 			                  c);
@@ -211,7 +211,7 @@ START_TEST(test_lists_kept_through_removal)
 END_TEST
 
 // The contract of the lists while particles move and an outlet removes some in most steps: whenever
-// hsph_neighbours_stale says they may be used, every pair within h at the current positions is in
+// hsph__neighbours_stale says they may be used, every pair within h at the current positions is in
 // them (brute force over all pairs). A dam break runs into an outlet over the far third of the
 // floor; 3 threads, so that removals move lists across chunks.
 START_TEST(test_lists_hold_every_pair_through_removals)
@@ -246,12 +246,12 @@ START_TEST(test_lists_hold_every_pair_through_removals)
 	for (int step = 0; step < 400 && ps->count > 0; ++step) {
 		uint64_t compactions = w->list_compactions;
 		ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
-		if (w->list_compactions == compactions || hsph_neighbours_stale(w))
+		if (w->list_compactions == compactions || hsph__neighbours_stale(w))
 			continue; // only the lists kept through this step's removal, and still in use
 		++kept;
 		for (int c = 0; c < w->nbr_chunks; ++c) {
 			size_t begin, end;
-			hsph_parallel_chunk_bounds(ps->count, w->nbr_chunks, c, &begin, &end);
+			hsph__parallel_chunk_bounds(ps->count, w->nbr_chunks, c, &begin, &end);
 			for (size_t i = begin; i < end; ++i) {
 				const uint32_t *list = w->nbr_buffers[c].data + ps->nbr_offset[i];
 				for (uint32_t k = 0; k < ps->nbr_count[i]; ++k) {
@@ -286,7 +286,7 @@ static void check_near_lists(const hsph_world *w)
 	const float h = w->sph.h, h2 = w->sph.h2;
 	for (int c = 0; c < w->nbr_chunks; ++c) {
 		size_t begin, end;
-		hsph_parallel_chunk_bounds(ps->count, w->nbr_chunks, c, &begin, &end);
+		hsph__parallel_chunk_bounds(ps->count, w->nbr_chunks, c, &begin, &end);
 		neighbour_walk walk = neighbour_walk_of(w, c);
 		ck_assert_ptr_nonnull(walk.near);
 		for (size_t i = begin; i < end; ++i) {
@@ -353,13 +353,13 @@ START_TEST(test_skin_follows_the_flow)
 	       (double)(1.0 * w->stats.dt / w->sph.h), (unsigned long long)w->list_builds);
 
 	// The near lists and the forces they give, on the state between two steps.
-	if (hsph_neighbours_stale(w))
-		ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	if (hsph__neighbours_stale(w))
+		ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
 	ck_assert(w->near_lists);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	check_near_lists(w);
 	float a_max, v_max;
-	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
 	const size_t n = ps->count;
 	float *a_near = malloc(3 * n * sizeof *a_near);
 	for (size_t i = 0; i < n; ++i) {
@@ -368,8 +368,8 @@ START_TEST(test_skin_follows_the_flow)
 		a_near[3 * i + 2] = ps->az[i];
 	}
 	w->near_lists = 0; // the whole lists, as with the small skin
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
-	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
 	w->near_lists = 1;
 	double largest = 0.0, worst = 0.0;
 	size_t surface = 0;
@@ -423,7 +423,7 @@ START_TEST(test_large_skin_within_memory_limit)
 	uint64_t lists = 0;
 	for (int c = 0; c < w->nbr_buffer_count; ++c)
 		lists += (uint64_t)w->nbr_buffers[c].capacity * sizeof(uint32_t);
-	const uint64_t bytes = hsph_world_memory_bytes(w), mib = 1u << 20;
+	const uint64_t bytes = hsph__world_memory_bytes(w), mib = 1u << 20;
 	// A limit above what the world holds but below what the large skin would take.
 	const uint64_t limit = (bytes + lists + lists / 2 - 1) / mib;
 	ck_assert_msg(limit * mib >= bytes, "no whole MiB between %llu and %llu bytes", (unsigned long long)bytes,
@@ -435,7 +435,7 @@ START_TEST(test_large_skin_within_memory_limit)
 		              (double)w->skin, (unsigned long long)limit);
 	}
 	ck_assert_uint_ge(w->list_builds, 5); // rebuilt every ~2 steps: the large skin was asked for
-	ck_assert_uint_le(hsph_world_memory_bytes(w), limit * mib);
+	ck_assert_uint_le(hsph__world_memory_bytes(w), limit * mib);
 	printf("grid: %zu particles at %.2f MiB, lists %.2f MiB: the small skin kept under max_memory_mib = %llu "
 	       "(%llu builds in 13 steps)\n",
 	       w->particles.count, (double)bytes / (double)mib, (double)lists / (double)mib, (unsigned long long)limit,
@@ -465,7 +465,7 @@ START_TEST(test_list_growth_within_memory_limit)
 {
 	const float hi[3] = { 0.55f, 0.15f, 0.15f };
 	hsph_world *w = moving_block_first_step(hi);
-	const uint64_t mib = 1u << 20, bytes = hsph_world_memory_bytes(w);
+	const uint64_t mib = 1u << 20, bytes = hsph__world_memory_bytes(w);
 	const uint32_t limit = (uint32_t)(bytes / mib + 1);
 	// The block squeezed to half its size about its centre: eight times the neighbours per particle.
 	particle_store *ps = &w->particles;
@@ -484,11 +484,11 @@ START_TEST(test_list_growth_within_memory_limit)
 	ck_assert_msg(strstr(hsph_world_last_error(w), "neighbour lists") != NULL &&
 	                  strstr(hsph_world_last_error(w), expected) != NULL,
 	              "message: %s", hsph_world_last_error(w));
-	ck_assert_uint_le(hsph_world_memory_bytes(w), (uint64_t)limit * mib);
-	const uint64_t room = hsph_world_list_room(w);
+	ck_assert_uint_le(hsph__world_memory_bytes(w), (uint64_t)limit * mib);
+	const uint64_t room = hsph__world_list_room(w);
 	printf("grid: %s\n", hsph_world_last_error(w));
 	w->def.max_memory_mib = 0;
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
 	ck_assert_uint_gt(list_entries(w) * sizeof(uint32_t), room);
 	hsph_world_destroy(w);
 }
@@ -508,17 +508,17 @@ START_TEST(test_large_skin_gives_way_under_memory_limit)
 	const uint64_t large = (2 * list_entries(w) + 2 * w->particles.count) * sizeof(uint32_t);
 	// The largest whole MiB that leaves the lists less room than the large skin needs; it must leave
 	// the small skin's lists 10 % more than they took.
-	uint32_t limit = (uint32_t)(hsph_world_memory_bytes(w) >> 20) + 1;
-	for (w->def.max_memory_mib = limit; limit > 1 && hsph_world_list_room(w) >= large;)
+	uint32_t limit = (uint32_t)(hsph__world_memory_bytes(w) >> 20) + 1;
+	for (w->def.max_memory_mib = limit; limit > 1 && hsph__world_list_room(w) >= large;)
 		w->def.max_memory_mib = --limit;
-	const uint64_t room = hsph_world_list_room(w);
+	const uint64_t room = hsph__world_list_room(w);
 	ck_assert_msg(room < large && room >= small + small / 10,
 	              "no whole MiB between the small skin's %llu and the large skin's %llu bytes of lists",
 	              (unsigned long long)small, (unsigned long long)large);
 	w->lists_valid = 0; // the next step builds
 	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
 	ck_assert(w->skin == NEIGHBOUR_SKIN_SMALL && !w->near_lists);
-	ck_assert_uint_le(hsph_world_memory_bytes(w), (uint64_t)limit << 20);
+	ck_assert_uint_le(hsph__world_memory_bytes(w), (uint64_t)limit << 20);
 	printf("grid: the large skin (%.2f MiB of lists) gave way to the small one (%.2f MiB) under max_memory_mib = %u\n",
 	       (double)large / 1048576.0, (double)small / 1048576.0, limit);
 	hsph_world_destroy(w);
@@ -535,14 +535,14 @@ START_TEST(test_ranges_for_points_outside)
 	uint64_t seed = 5;
 	for (size_t i = 0; i < ps->count; i += 7) // push some particles just outside a face
 		ps->y[i] = w->def.domain_min[1] - (float)(0.5 * reach * next_uniform(&seed));
-	hsph_grid_sort(&w->grid, ps);
+	hsph__grid_sort(&w->grid, ps);
 	for (int t = 0; t < 2000; ++t) {
 		float q[3];
 		for (int a = 0; a < 3; ++a)
 			q[a] = w->def.domain_min[a] - reach +
 			       (float)next_uniform(&seed) * (w->def.domain_max[a] - w->def.domain_min[a] + 2 * reach);
 		index_range ranges[GRID_MAX_RANGES];
-		int nr = hsph_grid_ranges(&w->grid, q, reach, ranges);
+		int nr = hsph__grid_ranges(&w->grid, q, reach, ranges);
 		size_t in_ranges = 0, brute = 0;
 		for (int r = 0; r < nr; ++r)
 			for (uint32_t j = ranges[r].begin; j < ranges[r].end; ++j) {
@@ -571,7 +571,7 @@ START_TEST(test_sort_keeps_identity)
 		x_by_id[ps->id[i]] = ps->x[i];
 		vy_by_id[ps->id[i]] = ps->vy[i];
 	}
-	hsph_grid_sort(&w->grid, ps);
+	hsph__grid_sort(&w->grid, ps);
 	for (size_t i = 0; i < ps->count; ++i) {
 		ck_assert(ps->x[i] == x_by_id[ps->id[i]]);
 		ck_assert(ps->vy[i] == vy_by_id[ps->id[i]]);
@@ -587,14 +587,14 @@ START_TEST(test_empty_and_far_outside)
 	// A grid over a small box; a NaN and far-away coordinates land in border cells, never outside.
 	cell_grid g;
 	float lo[3] = { 0, 0, 0 }, hi[3] = { 0.1f, 0.1f, 0.1f };
-	ck_assert_int_eq(hsph_grid_init(&g, lo, hi, 0.04f), 0);
+	ck_assert_int_eq(hsph__grid_init(&g, lo, hi, 0.04f), 0);
 	int c[3];
-	hsph_grid_cell_coords(&g, NAN, -1e30f, 1e30f, c);
+	hsph__grid_cell_coords(&g, NAN, -1e30f, 1e30f, c);
 	for (int a = 0; a < 3; ++a)
 		ck_assert(c[a] >= 0 && c[a] < g.dims[a]);
-	hsph_grid_free(&g);
-	ck_assert_int_eq(hsph_grid_init(&g, lo, (float[3]){ 1e4f, 1e4f, 1e4f }, 1e-3f), -2); // too many cells
-	hsph_grid_free(&g);
+	hsph__grid_free(&g);
+	ck_assert_int_eq(hsph__grid_init(&g, lo, (float[3]){ 1e4f, 1e4f, 1e4f }, 1e-3f), -2); // too many cells
+	hsph__grid_free(&g);
 }
 END_TEST
 

@@ -12,7 +12,7 @@
 #include "hemosph/host.h"
 #include "suites.h"
 #include "test_util.h"
-#include "world.h"
+#include "world/world.h"
 
 static hsph_world *make_world(float gravity_y, int threads)
 {

@@ -2,7 +2,7 @@
 #include <check.h>
 #include <math.h>
 
-#include "kernels.h"
+#include "fluid/kernels.h"
 #include "suites.h"
 
 static const double support = 0.02; // m

@@ -10,7 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "fem.h"
+#include "tissue/fem.h"
 #include "hemosph/io.h"
 #include "hemosph/mesh.h"
 #include "suites.h"
@@ -49,7 +49,7 @@ static void check_solid(const char *what, const hsph_mesh_data *d, double expect
 	ck_assert_msg(smallest > 0.0, "%s: a tetrahedron has volume %g m^3", what, smallest);
 	uint32_t *tri = NULL;
 	size_t count = 0, bad = 0;
-	ck_assert_int_eq(hsph_mesh_boundary(d->tets, d->tet_count, &tri, &count, &bad), 0);
+	ck_assert_int_eq(hsph__mesh_boundary(d->tets, d->tet_count, &tri, &count, &bad), 0);
 	double flux = 0.0;
 	uint64_t *edges = malloc(3 * count * sizeof *edges);
 	for (size_t k = 0; k < count; ++k) {
@@ -160,13 +160,13 @@ START_TEST(test_boundary_rejects_overlaps)
 	uint32_t *tri = NULL;
 	size_t count = 0, bad = 0;
 	const uint32_t same_side[8] = { 0, 1, 2, 3, 0, 1, 2, 4 }; // both on the same side of face 0 1 2
-	ck_assert_int_eq(hsph_mesh_boundary(same_side, 2, &tri, &count, &bad), -2);
+	ck_assert_int_eq(hsph__mesh_boundary(same_side, 2, &tri, &count, &bad), -2);
 	ck_assert_uint_eq(bad, 1);
 	ck_assert_ptr_null(tri);
 	const uint32_t three[12] = { 0, 1, 2, 3, 0, 2, 1, 4, 0, 1, 2, 5 }; // face 0 1 2 in three tets
-	ck_assert_int_eq(hsph_mesh_boundary(three, 3, &tri, &count, &bad), -2);
+	ck_assert_int_eq(hsph__mesh_boundary(three, 3, &tri, &count, &bad), -2);
 	const uint32_t pair[8] = { 0, 1, 2, 3, 0, 2, 1, 4 };
-	ck_assert_int_eq(hsph_mesh_boundary(pair, 2, &tri, &count, &bad), 0);
+	ck_assert_int_eq(hsph__mesh_boundary(pair, 2, &tri, &count, &bad), 0);
 	ck_assert_uint_eq(count, 6);
 	free(tri);
 }

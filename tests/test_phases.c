@@ -6,10 +6,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "neighbours.h"
+#include "fluid/neighbours.h"
 #include "suites.h"
 #include "test_util.h"
-#include "world.h"
+#include "world/world.h"
 
 static hsph_world *make_world(float gravity_y, float viscosity, const float domain_max[3])
 {
@@ -63,8 +63,8 @@ START_TEST(test_lattice_rests_at_each_density)
 	uint32_t light = add_phase(w, 500.0f, 0.001f);
 	add_block(w, 0.0f, 0.1f, 0.0f, 0.1f, 0.1f, 0);
 	add_block(w, 0.1f, 0.2f, 0.0f, 0.1f, 0.1f, light);
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	const particle_store *ps = &w->particles;
 	const float h = w->sph.h;
 	double worst = 0.0, worst_single = 0.0;
@@ -130,10 +130,10 @@ START_TEST(test_two_phase_momentum)
 		ps->phase[i] = (uint8_t)(i % 3 == 0 ? 0 : i % 3 == 1 ? saline : heavy);
 		ps->mu[i] = w->sph.phase_mu[ps->phase[i]];
 	}
-	ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-	ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	float a_max, v_max;
-	ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
 	double total[3] = { 0, 0, 0 }, magnitude = 0.0;
 	for (size_t i = 0; i < ps->count; ++i) {
 		double m = w->sph.phase_mass[ps->phase[i]];

@@ -9,7 +9,7 @@
 #include "hemosph/sources.h"
 #include "suites.h"
 #include "test_util.h"
-#include "world.h"
+#include "world/world.h"
 
 #define PI 3.14159265358979323846
 #define DX 0.004f // m; h = 8 mm: a few thousand particles at most, so each test runs in seconds

@@ -16,7 +16,7 @@
 #include "hemosph/surface.h"
 #include "suites.h"
 #include "test_util.h"
-#include "world.h"
+#include "world/world.h"
 
 // ---------------------------------------------------------------------------------------------
 // Worlds

@@ -5,11 +5,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "neighbours.h"
-#include "sph_tension.h"
+#include "fluid/neighbours.h"
+#include "fluid/sph_tension.h"
 #include "suites.h"
 #include "test_util.h"
-#include "world.h"
+#include "world/world.h"
 
 // Water-like drop at 2 mm spacing without gravity. The sound speed c = 2 m/s is 25 times the capillary
 // velocity sqrt(sigma / (rho R)) ~ 0.08 m/s; mu = 0.3 Pa s damps the l = 2 shape mode (rate
@@ -264,10 +264,10 @@ START_TEST(test_flat_face_feels_no_force)
 		b.max[0] = b.max[2] = 0.1f; // fills the box across: only the top face is free
 		b.max[1] = 0.04f;
 		ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
-		ck_assert_int_eq(hsph_neighbours_build(w), HSPH_OK);
-		ck_assert_int_eq(hsph_density_pass(w), HSPH_OK);
+		ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+		ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 		float a_max, v_max; // the force pass computes the normals and curvatures
-		ck_assert_int_eq(hsph_force_pass(w, &a_max, &v_max), HSPH_OK);
+		ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
 		const particle_store *ps = &w->particles;
 		double top = 0.0;
 		int count = 0;
@@ -275,7 +275,7 @@ START_TEST(test_flat_face_feels_no_force)
 			if (ps->y[i] < 0.04f - spacing)
 				continue;
 			float a[3];
-			hsph_tension_acceleration(w, i, a);
+			hsph__tension_acceleration(w, i, a);
 			top += a[1];
 			++count;
 		}

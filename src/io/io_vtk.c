@@ -1,0 +1,1067 @@
+// Particle dumps as legacy VTK POLYDATA (binary, big-endian), the functions of hemosph/io.h.
+//
+// A format module: it sees the world only through the public API (hemosph.h), like any host.
+// The layout is documented in docs/output-formats.md. The reader is meant to survive hostile input
+// (it is fuzzed): every header line is bounded, every count is checked against the bytes left in the
+// file before anything is allocated, and every loop consumes input, so it cannot hang.
+#define _POSIX_C_SOURCE 200809L
+
+#include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+#include <sys/types.h>
+#include <unistd.h>
+
+#include "hemosph/hemosph.h"
+#include "base/alloc.h"
+#include "hemosph/io.h"
+#include "hemosph/mesh.h"
+#include "io/io_file.h"
+#include "base/message.h"
+
+#define PRINTF_LIKE HSPH_PRINTF_LIKE
+
+
+// ---------------------------------------------------------------------------------------------
+// Writer
+// ---------------------------------------------------------------------------------------------
+
+// Values are converted to big-endian in this buffer and written in large pieces.
+#define OUT_BUFFER 8192
+
+typedef struct vtk_out {
+	FILE *f;
+	int err;                  // errno of the first failed write, 0 while all is well
+	unsigned char buf[OUT_BUFFER];
+} vtk_out;
+
+static void out_bytes(vtk_out *o, const void *data, size_t size)
+{
+	if (o->err || size == 0)
+		return;
+	errno = 0;
+	if (fwrite(data, 1, size, o->f) != size)
+		o->err = errno ? errno : EIO;
+}
+
+static void PRINTF_LIKE(2, 3) out_text(vtk_out *o, const char *fmt, ...)
+{
+	if (o->err)
+		return;
+	va_list ap;
+	va_start(ap, fmt);
+	errno = 0;
+	int n = vfprintf(o->f, fmt, ap);
+	va_end(ap);
+	if (n < 0)
+		o->err = errno ? errno : EIO;
+}
+
+static void put_be32(unsigned char *p, uint32_t u)
+{
+	p[0] = (unsigned char)(u >> 24);
+	p[1] = (unsigned char)(u >> 16);
+	p[2] = (unsigned char)(u >> 8);
+	p[3] = (unsigned char)u;
+}
+
+// Interleave up to three float arrays (tuples of `ncomp`) as big-endian 32-bit words.
+static void out_floats(vtk_out *o, size_t count, int ncomp, const float *a, const float *b, const float *c)
+{
+	const float *src[3] = { a, b, c };
+	size_t per = OUT_BUFFER / (4 * (size_t)ncomp), i = 0;
+	while (i < count && !o->err) {
+		size_t n = count - i < per ? count - i : per;
+		unsigned char *p = o->buf;
+		for (size_t k = 0; k < n; ++k)
+			for (int m = 0; m < ncomp; ++m, p += 4) {
+				uint32_t u;
+				memcpy(&u, &src[m][i + k], 4);
+				put_be32(p, u);
+			}
+		out_bytes(o, o->buf, (size_t)(p - o->buf));
+		i += n;
+	}
+}
+
+static void out_u32(vtk_out *o, size_t count, const uint32_t *v)
+{
+	size_t per = OUT_BUFFER / 4, i = 0;
+	while (i < count && !o->err) {
+		size_t n = count - i < per ? count - i : per;
+		for (size_t k = 0; k < n; ++k)
+			put_be32(o->buf + 4 * k, v[i + k]);
+		out_bytes(o, o->buf, 4 * n);
+		i += n;
+	}
+}
+
+// VERTICES: one cell per point, written as the pairs (1, i) of the 3.0 cell format.
+static void out_vertices(vtk_out *o, size_t count)
+{
+	size_t per = OUT_BUFFER / 8, i = 0;
+	while (i < count && !o->err) {
+		size_t n = count - i < per ? count - i : per;
+		for (size_t k = 0; k < n; ++k) {
+			put_be32(o->buf + 8 * k, 1u);
+			put_be32(o->buf + 8 * k + 4, (uint32_t)(i + k));
+		}
+		out_bytes(o, o->buf, 8 * n);
+		i += n;
+	}
+}
+
+static void out_double(vtk_out *o, double v)
+{
+	uint64_t u;
+	memcpy(&u, &v, 8);
+	unsigned char b[8];
+	put_be32(b, (uint32_t)(u >> 32));
+	put_be32(b + 4, (uint32_t)u);
+	out_bytes(o, b, 8);
+}
+
+hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, char *error, size_t error_size)
+{
+	if (path == NULL) {
+		hsph__message(error, error_size, "hsph_vtk_write_particles: path is NULL");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	hsph_particle_view v;
+	memset(&v, 0, sizeof v);
+	if (hsph_world_get_particles(world, &v, sizeof v) != HSPH_OK) {
+		hsph__message(error, error_size, "%s: invalid world handle", path);
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	// The 3.0 cell format stores 2 N int32 values and the point indices as int32.
+	if (v.count > (size_t)INT32_MAX / 2) {
+		hsph__message(error, error_size, "%s: %zu particles do not fit the int32 indices of legacy VTK", path, v.count);
+		return HSPH_ERROR_LIMIT;
+	}
+	double time = hsph_world_time(world);
+
+	size_t tmp_size = strlen(path) + 48;
+	char *tmp = hsph__mem_alloc(tmp_size);
+	vtk_out *o = hsph__mem_alloc(sizeof *o);
+	if (tmp == NULL || o == NULL) {
+		hsph__mem_free(tmp);
+		hsph__mem_free(o);
+		hsph__message(error, error_size, "%s: out of memory", path);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	o->err = 0;
+	o->f = hsph__io_open_temp(path, tmp, tmp_size, &o->err);
+	if (o->f == NULL) {
+		hsph__message(error, error_size, "%s: cannot create temporary file %s: %s", path, tmp, strerror(o->err));
+		hsph__mem_free(tmp);
+		hsph__mem_free(o);
+		return HSPH_ERROR_IO;
+	}
+
+	size_t n = v.count;
+	out_text(o, "# vtk DataFile Version 3.0\n");
+	// The title is for people; readers take the time from the TIME field below.
+	out_text(o, "hemosph %s particles, time %.17g s\n", hsph_version_string(), time);
+	out_text(o, "BINARY\nDATASET POLYDATA\n");
+	out_text(o, "FIELD FieldData 1\nTIME 1 1 double\n");
+	out_double(o, time);
+	out_text(o, "\nPOINTS %zu float\n", n);
+	out_floats(o, n, 3, v.x, v.y, v.z);
+	out_text(o, "\nVERTICES %zu %zu\n", n, 2 * n);
+	out_vertices(o, n);
+	out_text(o, "\nPOINT_DATA %zu\nVECTORS velocity float\n", n);
+	out_floats(o, n, 3, v.vx, v.vy, v.vz);
+	out_text(o, "\nSCALARS density float 1\nLOOKUP_TABLE default\n");
+	out_floats(o, n, 1, v.density, NULL, NULL);
+	out_text(o, "\nSCALARS pressure float 1\nLOOKUP_TABLE default\n");
+	out_floats(o, n, 1, v.pressure, NULL, NULL);
+	out_text(o, "\nSCALARS id unsigned_int 1\nLOOKUP_TABLE default\n");
+	out_u32(o, n, v.id);
+	out_text(o, "\n");
+
+	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);
+	hsph__mem_free(tmp);
+	hsph__mem_free(o);
+	return r;
+}
+
+// Tissue meshes (mesh.h) as legacy VTK UNSTRUCTURED_GRID, binary big-endian like the particle dumps:
+// POINTS (current positions), CELLS of 4 int32 node indices with CELL_TYPES 10 (VTK_TETRA), and
+// point arrays `displacement` (position - rest position), `velocity` and `fixed`.
+hsph_result hsph_vtk_write_mesh(const hsph_world *world, hsph_mesh_id mesh, const char *path, char *error,
+                                size_t error_size)
+{
+	if (path == NULL) {
+		hsph__message(error, error_size, "hsph_vtk_write_mesh: path is NULL");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	hsph_mesh_view v;
+	memset(&v, 0, sizeof v);
+	hsph_result vr = hsph_mesh_get_view(world, mesh, &v, sizeof v);
+	if (vr != HSPH_OK) {
+		hsph__message(error, error_size, "%s: %s", path,
+		             vr == HSPH_ERROR_NOT_FOUND ? "no such mesh in this world" : "invalid world handle");
+		return vr;
+	}
+	// Legacy VTK's CELLS size (5 int32 per tet) and point indices are int32.
+	if (v.tet_count > (size_t)INT32_MAX / 5 || v.node_count > (size_t)INT32_MAX) {
+		hsph__message(error, error_size, "%s: mesh %s is too large for the int32 indices of legacy VTK", path, v.name);
+		return HSPH_ERROR_LIMIT;
+	}
+	const size_t n = v.node_count, t = v.tet_count;
+	size_t tmp_size = strlen(path) + 48;
+	char *tmp = hsph__mem_alloc(tmp_size);
+	vtk_out *o = hsph__mem_alloc(sizeof *o);
+	float *disp = hsph__mem_alloc((n > 0 ? 3 * n : 1) * sizeof *disp);
+	if (tmp == NULL || o == NULL || disp == NULL) {
+		hsph__mem_free(tmp);
+		hsph__mem_free(o);
+		hsph__mem_free(disp);
+		hsph__message(error, error_size, "%s: out of memory", path);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	o->err = 0;
+	o->f = hsph__io_open_temp(path, tmp, tmp_size, &o->err);
+	if (o->f == NULL) {
+		hsph__message(error, error_size, "%s: cannot create temporary file %s: %s", path, tmp, strerror(o->err));
+		hsph__mem_free(tmp);
+		hsph__mem_free(o);
+		hsph__mem_free(disp);
+		return HSPH_ERROR_IO;
+	}
+	for (size_t k = 0; k < 3 * n; ++k)
+		disp[k] = v.positions[k] - v.rest_positions[k];
+	double time = hsph_world_time(world);
+	out_text(o, "# vtk DataFile Version 3.0\n");
+	out_text(o, "hemosph %s mesh %s, time %.17g s\n", hsph_version_string(), v.name, time);
+	out_text(o, "BINARY\nDATASET UNSTRUCTURED_GRID\n");
+	out_text(o, "FIELD FieldData 1\nTIME 1 1 double\n");
+	out_double(o, time);
+	out_text(o, "\nPOINTS %zu float\n", n);
+	out_floats(o, 3 * n, 1, v.positions, NULL, NULL);
+	out_text(o, "\nCELLS %zu %zu\n", t, 5 * t);
+	for (size_t c = 0; c < t && !o->err; ++c) {
+		unsigned char cell[20];
+		put_be32(cell, 4u);
+		for (int a = 0; a < 4; ++a)
+			put_be32(cell + 4 + 4 * a, v.tets[4 * c + (size_t)a]);
+		out_bytes(o, cell, sizeof cell);
+	}
+	out_text(o, "\nCELL_TYPES %zu\n", t);
+	for (size_t c = 0; c < t && !o->err; ++c) {
+		unsigned char type[4];
+		put_be32(type, 10u); // VTK_TETRA
+		out_bytes(o, type, sizeof type);
+	}
+	out_text(o, "\nPOINT_DATA %zu\nVECTORS displacement float\n", n);
+	out_floats(o, 3 * n, 1, disp, NULL, NULL);
+	out_text(o, "\nVECTORS velocity float\n");
+	out_floats(o, 3 * n, 1, v.velocities, NULL, NULL);
+	out_text(o, "\nSCALARS fixed unsigned_char 1\nLOOKUP_TABLE default\n");
+	out_bytes(o, v.fixed, n);
+	out_text(o, "\n");
+	hsph__mem_free(disp);
+
+	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);
+	hsph__mem_free(tmp);
+	hsph__mem_free(o);
+	return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reader
+// ---------------------------------------------------------------------------------------------
+
+#define IN_BUFFER 16384
+// Longest header line accepted (VTK itself limits titles to 256 characters).
+#define LINE_MAX_BYTES 1024
+#define MAX_TOKENS 8
+
+typedef struct vtk_in {
+	FILE *f;
+	const char *path;
+	char *error;
+	size_t error_size;
+	uint64_t size;            // file size in bytes, taken once: nothing larger is ever allocated
+	uint64_t offset;          // file offset of buf[pos]
+	size_t pos, len;          // buf[pos, len) is read but not consumed
+	int eof;                  // fread reached the end (or failed: see io_error)
+	int io_error;             // errno of a failed read
+	int version_major;        // 5 and later write cells as OFFSETS + CONNECTIVITY
+	unsigned char buf[IN_BUFFER];
+} vtk_in;
+
+static hsph_result PRINTF_LIKE(3, 4) fail_at(vtk_in *in, uint64_t offset, const char *fmt, ...)
+{
+	char what[512];
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(what, sizeof what, fmt, ap);
+	va_end(ap);
+	if (in->io_error) {
+		hsph__message(in->error, in->error_size, "%s: byte %llu: read error: %s", in->path, (unsigned long long)offset,
+		          strerror(in->io_error));
+		return HSPH_ERROR_IO;
+	}
+	hsph__message(in->error, in->error_size, "%s: byte %llu: %s", in->path, (unsigned long long)offset, what);
+	return HSPH_ERROR_PARSE;
+}
+
+static uint64_t remaining(const vtk_in *in)
+{
+	return in->offset < in->size ? in->size - in->offset : 0;
+}
+
+// Make at least `need` (<= IN_BUFFER) bytes available in buf[pos...]; returns how many are.
+static size_t fill(vtk_in *in, size_t need)
+{
+	if (in->len - in->pos >= need || in->eof)
+		return in->len - in->pos;
+	memmove(in->buf, in->buf + in->pos, in->len - in->pos);
+	in->len -= in->pos;
+	in->pos = 0;
+	while (in->len < need && !in->eof) {
+		size_t got = fread(in->buf + in->len, 1, IN_BUFFER - in->len, in->f);
+		in->len += got;
+		if (got == 0) {
+			in->eof = 1;
+			if (ferror(in->f))
+				in->io_error = errno ? errno : EIO;
+		}
+	}
+	return in->len - in->pos;
+}
+
+static void consume(vtk_in *in, size_t n)
+{
+	in->pos += n;
+	in->offset += n;
+}
+
+// Skip the whitespace between sections. Returns 0 at the end of the file.
+static int skip_space(vtk_in *in)
+{
+	for (;;) {
+		if (fill(in, 1) == 0)
+			return 0;
+		unsigned char c = in->buf[in->pos];
+		if (c != ' ' && c != '\t' && c != '\r' && c != '\n' && c != '\f' && c != '\v')
+			return 1;
+		consume(in, 1);
+	}
+}
+
+// Read one header line (without '\n' and a trailing '\r') into `line`.
+static hsph_result read_line(vtk_in *in, char *line, uint64_t *start)
+{
+	*start = in->offset;
+	size_t n = 0;
+	for (;;) {
+		if (fill(in, 1) == 0)
+			return fail_at(in, in->offset, n ? "unexpected end of file inside a header line"
+			                                 : "unexpected end of file where a header line should be");
+		unsigned char c = in->buf[in->pos];
+		consume(in, 1);
+		if (c == '\n')
+			break;
+		if (c == '\0')
+			return fail_at(in, in->offset - 1, "NUL byte in a header line");
+		if (n + 1 >= LINE_MAX_BYTES)
+			return fail_at(in, *start, "header line longer than %d bytes", LINE_MAX_BYTES - 1);
+		line[n++] = (char)c;
+	}
+	if (n > 0 && line[n - 1] == '\r')
+		--n;
+	line[n] = '\0';
+	return HSPH_OK;
+}
+
+// Split a header line at blanks; at most MAX_TOKENS tokens (more is an error).
+static int tokenize(char *line, char *tok[MAX_TOKENS])
+{
+	int n = 0;
+	char *p = line;
+	for (;;) {
+		while (*p == ' ' || *p == '\t')
+			++p;
+		if (*p == '\0')
+			return n;
+		if (n == MAX_TOKENS)
+			return -1;
+		tok[n++] = p;
+		while (*p && *p != ' ' && *p != '\t')
+			++p;
+		if (*p)
+			*p++ = '\0';
+	}
+}
+
+// A count: decimal digits only (no sign, no blanks), at most `max`.
+static hsph_result parse_count(vtk_in *in, uint64_t at, const char *text, const char *what, uint64_t max,
+                               uint64_t *out)
+{
+	if (text == NULL)
+		return fail_at(in, at, "missing %s", what);
+	uint64_t v = 0;
+	const char *p = text;
+	if (*p < '0' || *p > '9')
+		return fail_at(in, at, "%s '%.40s' is not a non-negative integer", what, text);
+	for (; *p; ++p) {
+		if (*p < '0' || *p > '9')
+			return fail_at(in, at, "%s '%.40s' is not a non-negative integer", what, text);
+		unsigned d = (unsigned)(*p - '0');
+		if (d > max || v > (max - d) / 10)
+			return fail_at(in, at, "%s '%.40s' is too large (at most %llu)", what, text, (unsigned long long)max);
+		v = v * 10 + d;
+	}
+	*out = v;
+	return HSPH_OK;
+}
+
+typedef enum value_kind { KIND_FLOAT, KIND_SIGNED, KIND_UNSIGNED, KIND_BIT } value_kind;
+
+typedef struct vtk_type {
+	const char *name;
+	unsigned size;            // bytes per value (bit arrays are packed, see data_bytes)
+	value_kind kind;
+} vtk_type;
+
+static const vtk_type vtk_types[] = {
+	{ "float", 4, KIND_FLOAT },         { "double", 8, KIND_FLOAT },
+	{ "int", 4, KIND_SIGNED },          { "unsigned_int", 4, KIND_UNSIGNED },
+	{ "char", 1, KIND_SIGNED },         { "unsigned_char", 1, KIND_UNSIGNED },
+	{ "short", 2, KIND_SIGNED },        { "unsigned_short", 2, KIND_UNSIGNED },
+	// Writers on LP64 systems store long as 8 bytes.
+	{ "long", 8, KIND_SIGNED },         { "unsigned_long", 8, KIND_UNSIGNED },
+	{ "vtktypeint64", 8, KIND_SIGNED }, { "vtktypeuint64", 8, KIND_UNSIGNED },
+	{ "vtkIdType", 4, KIND_SIGNED },    { "bit", 1, KIND_BIT },
+};
+
+static hsph_result find_type(vtk_in *in, uint64_t at, const char *name, const vtk_type **out)
+{
+	if (name == NULL)
+		return fail_at(in, at, "missing data type");
+	for (size_t i = 0; i < sizeof vtk_types / sizeof vtk_types[0]; ++i)
+		if (strcasecmp(name, vtk_types[i].name) == 0) {
+			*out = &vtk_types[i];
+			return HSPH_OK;
+		}
+	return fail_at(in, at, "unknown data type '%.40s'", name);
+}
+
+// Bytes of `values` values of type t, or an error if that does not fit in the rest of the file.
+// Checking before any allocation bounds memory by the file size, whatever the header claims.
+static hsph_result data_bytes(vtk_in *in, uint64_t at, const vtk_type *t, uint64_t tuples, uint64_t ncomp,
+                              const char *what, uint64_t *out)
+{
+	uint64_t left = remaining(in);
+	if (ncomp != 0 && tuples > UINT64_MAX / ncomp)
+		return fail_at(in, at, "%s: %llu x %llu values overflow", what, (unsigned long long)tuples,
+		               (unsigned long long)ncomp);
+	uint64_t values = tuples * ncomp, bytes;
+	if (t->kind == KIND_BIT)
+		bytes = values / 8 + (values % 8 != 0);
+	else if (values > UINT64_MAX / t->size)
+		return fail_at(in, at, "%s: %llu values overflow", what, (unsigned long long)values);
+	else
+		bytes = values * t->size;
+	if (bytes > left)
+		return fail_at(in, at, "%s declares %llu bytes of data but only %llu bytes remain in the file", what,
+		               (unsigned long long)bytes, (unsigned long long)left);
+	*out = bytes;
+	return HSPH_OK;
+}
+
+static hsph_result skip_bytes(vtk_in *in, uint64_t bytes, const char *what)
+{
+	uint64_t start = in->offset;
+	while (bytes > 0) {
+		size_t want = bytes < IN_BUFFER ? (size_t)bytes : IN_BUFFER;
+		size_t have = fill(in, want);
+		if (have == 0)
+			return fail_at(in, start, "unexpected end of file in the data of %s", what);
+		if (have > want)
+			have = want;
+		consume(in, have);
+		bytes -= have;
+	}
+	return HSPH_OK;
+}
+
+static uint64_t get_be(const unsigned char *p, unsigned size)
+{
+	uint64_t u = 0;
+	for (unsigned i = 0; i < size; ++i)
+		u = u << 8 | p[i];
+	return u;
+}
+
+static double decode(const vtk_type *t, const unsigned char *p)
+{
+	uint64_t u = get_be(p, t->size);
+	if (t->kind == KIND_FLOAT) {
+		if (t->size == 4) {
+			uint32_t w = (uint32_t)u;
+			float f;
+			memcpy(&f, &w, 4);
+			return f;
+		}
+		double d;
+		memcpy(&d, &u, 8);
+		return d;
+	}
+	if (t->kind == KIND_SIGNED && t->size < 8 && (u >> (8 * t->size - 1)) != 0)
+		return (double)u - (double)(UINT64_C(1) << (8 * t->size)); // sign-extend without implementation-defined casts
+	if (t->kind == KIND_SIGNED && t->size == 8 && (u >> 63) != 0)
+		return -(double)(~u) - 1.0;
+	return (double)u;
+}
+
+// Where the values of an array go: component c of tuple i to f[c][i] (float) or, for ids, u[i].
+// A NULL destination drops that component.
+typedef struct array_sink {
+	float *f[3];
+	uint32_t *u;
+	double *d;                // first value only (TIME)
+} array_sink;
+
+// Read `tuples` x `ncomp` values of type t (already checked by data_bytes) into the sink.
+// Floats keep their exact bits; other types are converted through double.
+static hsph_result read_values(vtk_in *in, const vtk_type *t, uint64_t tuples, unsigned ncomp, const array_sink *s,
+                               const char *what)
+{
+	uint64_t total = tuples * ncomp, done = 0;
+	uint64_t start = in->offset;
+	if (t->kind == KIND_BIT)
+		return fail_at(in, start, "%s: bit arrays are not supported here", what);
+	while (done < total) {
+		size_t have = fill(in, t->size);
+		if (have < t->size)
+			return fail_at(in, start, "unexpected end of file in the data of %s", what);
+		size_t n = have / t->size;
+		if (n > total - done)
+			n = (size_t)(total - done);
+		const unsigned char *p = in->buf + in->pos;
+		for (size_t k = 0; k < n; ++k, p += t->size) {
+			uint64_t v = done + k;
+			size_t i = (size_t)(v / ncomp);
+			unsigned c = (unsigned)(v % ncomp);
+			if (s->d != NULL && v == 0)
+				*s->d = decode(t, p);
+			if (c < 3 && s->f[c] != NULL) {
+				if (t->kind == KIND_FLOAT && t->size == 4) {
+					uint32_t w = (uint32_t)get_be(p, 4);
+					memcpy(&s->f[c][i], &w, 4);
+				} else {
+					s->f[c][i] = (float)decode(t, p);
+				}
+			}
+			if (c == 0 && s->u != NULL) {
+				double d = decode(t, p);
+				if (!(d >= 0.0 && d <= 4294967295.0) || (double)(uint32_t)d != d)
+					return fail_at(in, in->offset + k * t->size, "%s: value %g is not an unsigned 32-bit integer",
+					               what, d);
+				s->u[i] = (uint32_t)d;
+			}
+		}
+		consume(in, n * t->size);
+		done += n;
+	}
+	return HSPH_OK;
+}
+
+// The arrays being assembled; owned here until they are handed to the dump.
+typedef struct dump_parts {
+	int have_points;
+	uint64_t count;
+	float *x, *y, *z, *vx, *vy, *vz, *density, *pressure;
+	uint32_t *id;
+	int have_time;
+	double time;
+} dump_parts;
+
+static void parts_free(dump_parts *p)
+{
+	hsph__mem_free(p->x);
+	hsph__mem_free(p->y);
+	hsph__mem_free(p->z);
+	hsph__mem_free(p->vx);
+	hsph__mem_free(p->vy);
+	hsph__mem_free(p->vz);
+	hsph__mem_free(p->density);
+	hsph__mem_free(p->pressure);
+	hsph__mem_free(p->id);
+	memset(p, 0, sizeof *p);
+}
+
+static void *alloc_array(uint64_t count, size_t size)
+{
+	// One element even for an empty dump, so every pointer of a successful read is valid.
+	return hsph__mem_calloc(count ? (size_t)count : 1, size);
+}
+
+// Allocate *slot for one recognised point array; refuses a second array of the same name.
+static hsph_result claim_floats(vtk_in *in, uint64_t at, const char *name, uint64_t count, float **slot)
+{
+	if (*slot != NULL)
+		return fail_at(in, at, "second point array '%s'", name);
+	if ((*slot = alloc_array(count, sizeof(float))) == NULL) {
+		hsph__message(in->error, in->error_size, "%s: byte %llu: out of memory for %llu values of '%s'", in->path,
+		          (unsigned long long)at, (unsigned long long)count, name);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	return HSPH_OK;
+}
+
+// One array of point data (SCALARS, VECTORS or a FIELD array): the recognised names are read,
+// anything else is skipped by size.
+static hsph_result point_array(vtk_in *in, dump_parts *d, uint64_t at, const char *name, const vtk_type *t,
+                               uint64_t ncomp, uint64_t bytes)
+{
+	array_sink s;
+	memset(&s, 0, sizeof s);
+	hsph_result r = HSPH_OK;
+	if (strcmp(name, "velocity") == 0 && ncomp == 3 && t->kind != KIND_BIT) {
+		if ((r = claim_floats(in, at, "velocity", d->count, &d->vx)) != HSPH_OK ||
+		    (r = claim_floats(in, at, "velocity", d->count, &d->vy)) != HSPH_OK ||
+		    (r = claim_floats(in, at, "velocity", d->count, &d->vz)) != HSPH_OK)
+			return r;
+		s.f[0] = d->vx;
+		s.f[1] = d->vy;
+		s.f[2] = d->vz;
+	} else if ((strcmp(name, "density") == 0 || strcmp(name, "pressure") == 0) && ncomp == 1 && t->kind != KIND_BIT) {
+		float **slot = name[0] == 'd' ? &d->density : &d->pressure;
+		if ((r = claim_floats(in, at, name, d->count, slot)) != HSPH_OK)
+			return r;
+		s.f[0] = *slot;
+	} else if (strcmp(name, "id") == 0 && ncomp == 1 && t->kind != KIND_BIT) {
+		if (d->id != NULL)
+			return fail_at(in, at, "second point array 'id'");
+		if ((d->id = alloc_array(d->count, sizeof(uint32_t))) == NULL) {
+			hsph__message(in->error, in->error_size, "%s: byte %llu: out of memory for %llu ids", in->path,
+			          (unsigned long long)at, (unsigned long long)d->count);
+			return HSPH_ERROR_OUT_OF_MEMORY;
+		}
+		s.u = d->id;
+	} else {
+		return skip_bytes(in, bytes, name);
+	}
+	return read_values(in, t, d->count, (unsigned)ncomp, &s, name);
+}
+
+typedef enum section { SECTION_DATASET, SECTION_POINT_DATA, SECTION_CELL_DATA } section;
+
+// METADATA (VTK 4.2 and later): lines up to an empty line. Only skipped.
+static hsph_result skip_metadata(vtk_in *in, char *line)
+{
+	for (;;) {
+		if (fill(in, 1) == 0)
+			return HSPH_OK;
+		uint64_t at;
+		hsph_result r = read_line(in, line, &at);
+		if (r != HSPH_OK)
+			return r;
+		char *p = line;
+		while (*p == ' ' || *p == '\t')
+			++p;
+		if (*p == '\0')
+			return HSPH_OK;
+	}
+}
+
+// FIELD NAME N, then N arrays `NAME NCOMP NTUPLES TYPE` with their data. In the dataset section
+// only TIME is used; in POINT_DATA the recognised point arrays are.
+static hsph_result read_field(vtk_in *in, dump_parts *d, section sec, uint64_t ntuples_expected, char *tok[],
+                              int ntok, uint64_t at, char *line)
+{
+	if (ntok != 3)
+		return fail_at(in, at, "FIELD needs a name and an array count");
+	uint64_t arrays;
+	hsph_result r = parse_count(in, at, tok[2], "FIELD array count", UINT32_MAX, &arrays);
+	if (r != HSPH_OK)
+		return r;
+	// Each array consumes at least one line, so this loop is bounded by the file, not by `arrays`.
+	for (uint64_t a = 0; a < arrays;) {
+		if (!skip_space(in))
+			return fail_at(in, in->offset, "unexpected end of file: FIELD declares %llu arrays, found %llu",
+			               (unsigned long long)arrays, (unsigned long long)a);
+		char *t[MAX_TOKENS];
+		if ((r = read_line(in, line, &at)) != HSPH_OK)
+			return r;
+		int n = tokenize(line, t);
+		if (n == 1 && strcasecmp(t[0], "METADATA") == 0) {
+			if ((r = skip_metadata(in, line)) != HSPH_OK)
+				return r;
+			continue;
+		}
+		++a;
+		if (n == 1 && strcasecmp(t[0], "NULL_ARRAY") == 0)
+			continue;
+		if (n != 4)
+			return fail_at(in, at, "FIELD array header needs NAME NCOMP NTUPLES TYPE");
+		uint64_t ncomp, ntuples, bytes;
+		const vtk_type *type = NULL;
+		if ((r = parse_count(in, at, t[1], "component count", UINT32_MAX, &ncomp)) != HSPH_OK ||
+		    (r = parse_count(in, at, t[2], "tuple count", UINT64_MAX / 16, &ntuples)) != HSPH_OK ||
+		    (r = find_type(in, at, t[3], &type)) != HSPH_OK)
+			return r;
+		if (ncomp == 0)
+			return fail_at(in, at, "FIELD array '%.64s' has 0 components", t[0]);
+		if ((r = data_bytes(in, at, type, ntuples, ncomp, t[0], &bytes)) != HSPH_OK)
+			return r;
+		if (sec == SECTION_DATASET && strcmp(t[0], "TIME") == 0 && ntuples * ncomp >= 1 && type->kind != KIND_BIT) {
+			if (d->have_time)
+				return fail_at(in, at, "second TIME array");
+			array_sink s;
+			memset(&s, 0, sizeof s);
+			s.d = &d->time;
+			if ((r = read_values(in, type, ntuples, (unsigned)ncomp, &s, "TIME")) != HSPH_OK)
+				return r;
+			d->have_time = 1;
+		} else if (sec == SECTION_POINT_DATA && ntuples == ntuples_expected) {
+			if ((r = point_array(in, d, at, t[0], type, ncomp, bytes)) != HSPH_OK)
+				return r;
+		} else if ((r = skip_bytes(in, bytes, t[0])) != HSPH_OK) {
+			return r;
+		}
+	}
+	return HSPH_OK;
+}
+
+// Cells (VERTICES, LINES, POLYGONS, TRIANGLE_STRIPS): not needed for particles, only skipped.
+static hsph_result skip_cells(vtk_in *in, char *tok[], int ntok, uint64_t at, char *line)
+{
+	if (ntok != 3)
+		return fail_at(in, at, "%s needs two counts", tok[0]);
+	uint64_t cells, size, bytes;
+	hsph_result r;
+	if ((r = parse_count(in, at, tok[1], "cell count", UINT64_MAX / 16, &cells)) != HSPH_OK ||
+	    (r = parse_count(in, at, tok[2], "cell list size", UINT64_MAX / 16, &size)) != HSPH_OK)
+		return r;
+	if (in->version_major < 5) {
+		static const vtk_type int32 = { "int", 4, KIND_SIGNED };
+		if ((r = data_bytes(in, at, &int32, size, 1, tok[0], &bytes)) != HSPH_OK)
+			return r;
+		return skip_bytes(in, bytes, tok[0]);
+	}
+	// 5.x: `OFFSETS type` with `cells` values, then `CONNECTIVITY type` with `size` values.
+	static const char *const parts[2] = { "OFFSETS", "CONNECTIVITY" };
+	for (int k = 0; k < 2; ++k) {
+		if (!skip_space(in))
+			return fail_at(in, in->offset, "unexpected end of file: %s expected", parts[k]);
+		char *t[MAX_TOKENS];
+		if ((r = read_line(in, line, &at)) != HSPH_OK)
+			return r;
+		int n = tokenize(line, t);
+		const vtk_type *type = NULL;
+		if (n != 2 || strcasecmp(t[0], parts[k]) != 0)
+			return fail_at(in, at, "%s expected", parts[k]);
+		if ((r = find_type(in, at, t[1], &type)) != HSPH_OK ||
+		    (r = data_bytes(in, at, type, k == 0 ? cells : size, 1, parts[k], &bytes)) != HSPH_OK ||
+		    (r = skip_bytes(in, bytes, parts[k])) != HSPH_OK)
+			return r;
+	}
+	return HSPH_OK;
+}
+
+static hsph_result read_points(vtk_in *in, dump_parts *d, char *tok[], int ntok, uint64_t at)
+{
+	if (ntok != 3)
+		return fail_at(in, at, "POINTS needs a count and a type");
+	if (d->have_points)
+		return fail_at(in, at, "second POINTS section");
+	uint64_t count, bytes;
+	const vtk_type *type = NULL;
+	hsph_result r;
+	if ((r = parse_count(in, at, tok[1], "point count", UINT64_MAX / 16, &count)) != HSPH_OK ||
+	    (r = find_type(in, at, tok[2], &type)) != HSPH_OK)
+		return r;
+	if (type->kind != KIND_FLOAT)
+		return fail_at(in, at, "POINTS of type '%s': only float and double are supported", tok[2]);
+	if ((r = data_bytes(in, at, type, count, 3, "POINTS", &bytes)) != HSPH_OK)
+		return r;
+	if (count > SIZE_MAX / 16)
+		return fail_at(in, at, "%llu points do not fit in memory", (unsigned long long)count);
+	d->count = count;
+	d->have_points = 1;
+	if ((r = claim_floats(in, at, "x", count, &d->x)) != HSPH_OK ||
+	    (r = claim_floats(in, at, "y", count, &d->y)) != HSPH_OK ||
+	    (r = claim_floats(in, at, "z", count, &d->z)) != HSPH_OK)
+		return r;
+	array_sink s;
+	memset(&s, 0, sizeof s);
+	s.f[0] = d->x;
+	s.f[1] = d->y;
+	s.f[2] = d->z;
+	return read_values(in, type, count, 3, &s, "POINTS");
+}
+
+// Attribute arrays of POINT_DATA or CELL_DATA that are not FIELDs.
+static hsph_result read_attribute(vtk_in *in, dump_parts *d, section sec, uint64_t tuples, char *tok[], int ntok,
+                                  uint64_t at, char *line)
+{
+	const char *key = tok[0];
+	uint64_t ncomp = 0, bytes, extra;
+	const vtk_type *type = NULL;
+	hsph_result r;
+	static const vtk_type uchar = { "unsigned_char", 1, KIND_UNSIGNED };
+	if (ntok < 2)
+		return fail_at(in, at, "%s needs a name", key);
+	// The tokens live in `line`, which the LOOKUP_TABLE line below overwrites: keep the name.
+	char name[LINE_MAX_BYTES];
+	strcpy(name, tok[1]);
+
+	if (strcasecmp(key, "SCALARS") == 0) {
+		if (ntok != 3 && ntok != 4)
+			return fail_at(in, at, "SCALARS needs NAME TYPE [NCOMP]");
+		if ((r = find_type(in, at, tok[2], &type)) != HSPH_OK)
+			return r;
+		ncomp = 1;
+		if (ntok == 4 && (r = parse_count(in, at, tok[3], "component count", 4, &ncomp)) != HSPH_OK)
+			return r;
+		if (ncomp == 0)
+			return fail_at(in, at, "SCALARS with 0 components");
+		// An optional LOOKUP_TABLE line; binary data never starts with this text in practice.
+		if (fill(in, 12) >= 12 && strncasecmp((const char *)in->buf + in->pos, "LOOKUP_TABLE", 12) == 0) {
+			char *t[MAX_TOKENS];
+			uint64_t lut_at;
+			if ((r = read_line(in, line, &lut_at)) != HSPH_OK)
+				return r;
+			if (tokenize(line, t) != 2)
+				return fail_at(in, lut_at, "LOOKUP_TABLE after SCALARS needs one name");
+		}
+	} else if (strcasecmp(key, "VECTORS") == 0 || strcasecmp(key, "NORMALS") == 0 ||
+	           strcasecmp(key, "TENSORS") == 0 || strcasecmp(key, "TENSORS6") == 0) {
+		if (ntok != 3)
+			return fail_at(in, at, "%s needs NAME TYPE", key);
+		if ((r = find_type(in, at, tok[2], &type)) != HSPH_OK)
+			return r;
+		ncomp = strcasecmp(key, "TENSORS") == 0 ? 9 : strcasecmp(key, "TENSORS6") == 0 ? 6 : 3;
+	} else if (strcasecmp(key, "TEXTURE_COORDINATES") == 0) {
+		if (ntok != 4)
+			return fail_at(in, at, "TEXTURE_COORDINATES needs NAME DIM TYPE");
+		if ((r = parse_count(in, at, tok[2], "dimension", 3, &ncomp)) != HSPH_OK ||
+		    (r = find_type(in, at, tok[3], &type)) != HSPH_OK)
+			return r;
+		if (ncomp == 0)
+			return fail_at(in, at, "TEXTURE_COORDINATES of dimension 0");
+	} else if (strcasecmp(key, "GLOBAL_IDS") == 0 || strcasecmp(key, "PEDIGREE_IDS") == 0) {
+		if (ntok != 3)
+			return fail_at(in, at, "%s needs NAME TYPE", key);
+		if ((r = find_type(in, at, tok[2], &type)) != HSPH_OK)
+			return r;
+		ncomp = 1;
+	} else if (strcasecmp(key, "COLOR_SCALARS") == 0) {
+		// Binary colour scalars are unsigned chars, nValues per tuple.
+		if (ntok != 3)
+			return fail_at(in, at, "COLOR_SCALARS needs NAME NVALUES");
+		if ((r = parse_count(in, at, tok[2], "value count", 4, &ncomp)) != HSPH_OK ||
+		    (r = data_bytes(in, at, &uchar, tuples, ncomp, name, &bytes)) != HSPH_OK)
+			return r;
+		return skip_bytes(in, bytes, name);
+	} else if (strcasecmp(key, "LOOKUP_TABLE") == 0) {
+		// A table of its own: `size` RGBA entries of unsigned chars.
+		if (ntok != 3)
+			return fail_at(in, at, "LOOKUP_TABLE needs NAME SIZE");
+		if ((r = parse_count(in, at, tok[2], "table size", UINT64_MAX / 16, &extra)) != HSPH_OK ||
+		    (r = data_bytes(in, at, &uchar, extra, 4, name, &bytes)) != HSPH_OK)
+			return r;
+		return skip_bytes(in, bytes, name);
+	} else {
+		return fail_at(in, at, "unknown keyword '%.40s' in %s", key, sec == SECTION_POINT_DATA ? "POINT_DATA" : "CELL_DATA");
+	}
+	if ((r = data_bytes(in, at, type, tuples, ncomp, name, &bytes)) != HSPH_OK)
+		return r;
+	if (sec == SECTION_POINT_DATA)
+		return point_array(in, d, at, name, type, ncomp, bytes);
+	return skip_bytes(in, bytes, name);
+}
+
+static hsph_result read_header(vtk_in *in, char *line)
+{
+	uint64_t at;
+	hsph_result r = read_line(in, line, &at);
+	if (r != HSPH_OK)
+		return r;
+	static const char magic[] = "# vtk DataFile Version";
+	if (strncmp(line, magic, sizeof magic - 1) != 0)
+		return fail_at(in, at, "not a legacy VTK file (the first line must start with \"%s\")", magic);
+	const char *v = line + sizeof magic - 1;
+	while (*v == ' ')
+		++v;
+	in->version_major = 3;
+	if (*v >= '0' && *v <= '9' && (v[1] == '.' || v[1] == '\0'))
+		in->version_major = *v - '0';
+	if ((r = read_line(in, line, &at)) != HSPH_OK) // title: free text
+		return r;
+	if ((r = read_line(in, line, &at)) != HSPH_OK)
+		return r;
+	char *tok[MAX_TOKENS];
+	int n = tokenize(line, tok);
+	if (n == 1 && strcasecmp(tok[0], "ASCII") == 0)
+		return fail_at(in, at, "ASCII legacy VTK is not supported; only BINARY");
+	if (n != 1 || strcasecmp(tok[0], "BINARY") != 0)
+		return fail_at(in, at, "BINARY expected on the third line");
+	if (!skip_space(in))
+		return fail_at(in, in->offset, "unexpected end of file: DATASET expected");
+	if ((r = read_line(in, line, &at)) != HSPH_OK)
+		return r;
+	n = tokenize(line, tok);
+	if (n < 1 || strcasecmp(tok[0], "DATASET") != 0)
+		return fail_at(in, at, "DATASET expected");
+	if (n != 2 || strcasecmp(tok[1], "POLYDATA") != 0)
+		return fail_at(in, at, "dataset '%.40s' is not supported; only POLYDATA", n > 1 ? tok[1] : "");
+	return HSPH_OK;
+}
+
+static hsph_result read_body(vtk_in *in, dump_parts *d, char *line)
+{
+	section sec = SECTION_DATASET;
+	uint64_t tuples = 0; // tuples of the current POINT_DATA / CELL_DATA
+	hsph_result r;
+	while (skip_space(in)) {
+		uint64_t at;
+		char *tok[MAX_TOKENS];
+		if ((r = read_line(in, line, &at)) != HSPH_OK)
+			return r;
+		int n = tokenize(line, tok);
+		if (n < 0)
+			return fail_at(in, at, "too many words in a header line");
+		if (n == 0)
+			continue; // cannot happen after skip_space, kept for safety
+		const char *key = tok[0];
+		if (strcasecmp(key, "FIELD") == 0) {
+			r = read_field(in, d, sec, tuples, tok, n, at, line);
+		} else if (strcasecmp(key, "METADATA") == 0) {
+			r = skip_metadata(in, line);
+		} else if (strcasecmp(key, "POINT_DATA") == 0 || strcasecmp(key, "CELL_DATA") == 0) {
+			int points = strcasecmp(key, "POINT_DATA") == 0;
+			if (n != 2)
+				return fail_at(in, at, "%s needs a count", key);
+			if ((r = parse_count(in, at, tok[1], "tuple count", UINT64_MAX / 16, &tuples)) != HSPH_OK)
+				return r;
+			if (points && !d->have_points)
+				return fail_at(in, at, "POINT_DATA before POINTS");
+			if (points && tuples != d->count)
+				return fail_at(in, at, "POINT_DATA %llu does not match POINTS %llu", (unsigned long long)tuples,
+				               (unsigned long long)d->count);
+			sec = points ? SECTION_POINT_DATA : SECTION_CELL_DATA;
+		} else if (strcasecmp(key, "POINTS") == 0) {
+			r = read_points(in, d, tok, n, at);
+		} else if (strcasecmp(key, "VERTICES") == 0 || strcasecmp(key, "LINES") == 0 ||
+		           strcasecmp(key, "POLYGONS") == 0 || strcasecmp(key, "TRIANGLE_STRIPS") == 0) {
+			r = skip_cells(in, tok, n, at, line);
+		} else if (sec != SECTION_DATASET) {
+			r = read_attribute(in, d, sec, tuples, tok, n, at, line);
+		} else {
+			return fail_at(in, at, "unknown keyword '%.40s'", key);
+		}
+		if (r != HSPH_OK)
+			return r;
+	}
+	if (in->io_error)
+		return fail_at(in, in->offset, "read failed");
+	if (!d->have_points)
+		return fail_at(in, in->offset, "no POINTS section");
+	return HSPH_OK;
+}
+
+hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, char *error, size_t error_size)
+{
+	if (dump == NULL || path == NULL) {
+		hsph__message(error, error_size, "hsph_vtk_read_particles: %s is NULL", path == NULL ? "path" : "dump");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	memset(dump, 0, sizeof *dump);
+	FILE *f = fopen(path, "rb");
+	if (f == NULL) {
+		hsph__message(error, error_size, "%s: cannot open: %s", path, strerror(errno));
+		return HSPH_ERROR_IO;
+	}
+	struct stat st;
+	int stat_ok = fstat(fileno(f), &st) == 0;
+	if (!stat_ok || !S_ISREG(st.st_mode)) {
+		// The size bounds every allocation, so a stream of unknown length (pipe, device) is refused.
+		hsph__message(error, error_size, "%s: %s", path, stat_ok ? "not a regular file" : strerror(errno));
+		fclose(f);
+		return HSPH_ERROR_IO;
+	}
+	vtk_in *in = hsph__mem_alloc(sizeof *in);
+	char *line = hsph__mem_alloc(LINE_MAX_BYTES);
+	if (in == NULL || line == NULL) {
+		hsph__mem_free(in);
+		hsph__mem_free(line);
+		fclose(f);
+		hsph__message(error, error_size, "%s: out of memory", path);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	memset(in, 0, offsetof(vtk_in, buf));
+	in->f = f;
+	in->path = path;
+	in->error = error;
+	in->error_size = error_size;
+	in->size = st.st_size > 0 ? (uint64_t)st.st_size : 0;
+
+	dump_parts d;
+	memset(&d, 0, sizeof d);
+	hsph_result r = read_header(in, line);
+	if (r == HSPH_OK)
+		r = read_body(in, &d, line);
+	// Arrays the file did not have: zeros, and ids in file order.
+	if (r == HSPH_OK) {
+		float **opt[5] = { &d.vx, &d.vy, &d.vz, &d.density, &d.pressure };
+		for (int k = 0; k < 5 && r == HSPH_OK; ++k)
+			if (*opt[k] == NULL && (*opt[k] = alloc_array(d.count, sizeof(float))) == NULL)
+				r = HSPH_ERROR_OUT_OF_MEMORY;
+		if (r == HSPH_OK && d.id == NULL) {
+			if ((d.id = alloc_array(d.count, sizeof(uint32_t))) == NULL)
+				r = HSPH_ERROR_OUT_OF_MEMORY;
+			else
+				for (uint64_t i = 0; i < d.count; ++i)
+					d.id[i] = (uint32_t)i;
+		}
+		if (r != HSPH_OK)
+			hsph__message(error, error_size, "%s: out of memory for %llu particles", path, (unsigned long long)d.count);
+	}
+	if (r == HSPH_OK) {
+		dump->count = (size_t)d.count;
+		dump->time = d.have_time ? d.time : 0.0;
+		dump->x = d.x;
+		dump->y = d.y;
+		dump->z = d.z;
+		dump->vx = d.vx;
+		dump->vy = d.vy;
+		dump->vz = d.vz;
+		dump->density = d.density;
+		dump->pressure = d.pressure;
+		dump->id = d.id;
+	} else {
+		parts_free(&d);
+	}
+	fclose(f);
+	hsph__mem_free(line);
+	hsph__mem_free(in);
+	return r;
+}
+
+void hsph_particle_dump_free(hsph_particle_dump *dump)
+{
+	if (dump == NULL)
+		return;
+	hsph__mem_free(dump->x);
+	hsph__mem_free(dump->y);
+	hsph__mem_free(dump->z);
+	hsph__mem_free(dump->vx);
+	hsph__mem_free(dump->vy);
+	hsph__mem_free(dump->vz);
+	hsph__mem_free(dump->density);
+	hsph__mem_free(dump->pressure);
+	hsph__mem_free(dump->id);
+	memset(dump, 0, sizeof *dump);
+}

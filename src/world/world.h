@@ -1,0 +1,246 @@
+// The world: private definition shared by the simulation modules.
+#ifndef HSPH_WORLD_H
+#define HSPH_WORLD_H
+
+#include <stdarg.h>
+
+#include "hemosph/hemosph.h"
+#include "fluid/grid.h"
+#include <math.h>
+
+#include "fluid/kernels.h"
+#include "base/parallel.h"
+#include "fluid/particles.h"
+#include "fluid/walls.h"
+
+#define WORLD_MAGIC 0x48535048u      // "HSPH": a live world
+#define WORLD_DEAD_MAGIC 0x44454144u // "DEAD": written by destroy, catches use after destroy
+#define WORLD_ERROR_SIZE 512
+
+// Constants derived once from the definition; everything the hot loops read.
+typedef struct sph_settings {
+	kernel_coeffs kern;
+	float h, h2;            // support radius, m
+	float dx;               // lattice spacing, m
+	float mass;             // particle mass of phase 0, kg (calibrated, see hsph__lattice_mass)
+	float volume;           // mass / rho0: the lattice volume of a particle of any phase, m^3
+	float rho0;             // phase 0, kg/m^3
+	float stiffness;        // k, m^2/s^2 (all phases)
+	float viscosity;        // mu of phase 0, Pa s
+	// Phases (hsph_world_add_phase); index 0 is the world's fluid. All share the lattice volume, so
+	// a phase's mass is rho0 * volume and a lattice of it rests at its own density.
+	uint32_t phase_count;
+	float phase_rho0[HSPH_MAX_PHASES];
+	float phase_mass[HSPH_MAX_PHASES];
+	float phase_inv_mass[HSPH_MAX_PHASES];
+	float phase_mu[HSPH_MAX_PHASES];
+	int uniform_viscosity;  // every particle has mu = viscosity: the force pass skips the per-pair mean
+	float sound_speed;      // sqrt(k), m/s
+	float gravity[3];       // m/s^2
+	float w_self;           // density kernel at r = 0
+	int density_kernel;     // hsph_density_kernel
+	int pressure_form;      // hsph_pressure_form
+	int gradient_correction;
+	int clamp_negative_pressure;
+	float surface_tension;  // sigma, N/m (0: no tension pass)
+	int tension_model;      // hsph_surface_tension_model
+	float tension_threshold; // |grad c| of a surface particle, 1/m
+	float tension_band;     // integral of |grad c| across a flat lattice face (sph_tension.h)
+	wall_box walls;
+} sph_settings;
+
+// Neighbour lists of one chunk of particles (neighbours.c), read by the density and force passes.
+typedef struct neighbour_buffer {
+	uint32_t *data;         // neighbour indices (images tagged, walls.h)
+	size_t size;
+	size_t capacity;
+	int failed;             // an allocation failed during the build
+	size_t grow_most;       // entries: this build's buffer doubles no further (its share of the room
+	                        // max_memory_mib leaves the lists; SIZE_MAX without a limit)
+	// The near lists of the chunk's particles, written by the density pass and read by the force
+	// pass and the curvature (neighbours.h): per particle, particle after particle, its count of
+	// fluid entries within h, its count of images within h, then those entries in list order.
+	uint32_t *near;
+	size_t near_capacity;
+	// The build updates size per particle: without the padding two chunks' buffers shared a cache
+	// line, and a 100k build on 2 threads took 20.9 ms against 25.4 ms on one (parallel.h).
+	char pad[PARALLEL_CACHE_LINE];
+} neighbour_buffer;
+
+// Per-chunk results of the force pass (reduced in chunk order).
+typedef struct chunk_result {
+	float a_max2;           // largest |a|^2
+	float v_max2;           // largest |v_n|^2 (the leap-frog velocity at this time)
+	size_t bad_index;       // first particle that blew up, or SIZE_MAX
+	int bad_reason;         // why (sph_forces.c)
+	char pad[PARALLEL_CACHE_LINE];
+} chunk_result;
+
+// Per-block sums of the integrator, combined in block order (deterministic for any thread count).
+typedef struct block_stats {
+	double e_kin, e_pot, e_int, rho_sum, mass; // integrator: J, J, J, kg/m^3, kg
+	double moment_sum;      // density pass: sum of tr(A) over interior particles
+	uint32_t moment_count;
+	float rho_min, rho_max, v_max2;
+	uint32_t wall_clamps;
+	uint64_t neighbours;    // density pass: fluid neighbours within h
+	float displacement2;    // integrator: largest squared displacement since the list build
+	double tension_force[3]; // force pass: net surface-tension force, N
+	double tension_measure; // force pass: sum V |n| of the surface particles, m^2
+	uint32_t tension_walls; // force pass: axes whose walls surface particles touch
+} block_stats;
+
+// Particles of one phase that entered and left the world (hsph_world_get_volume_stats, sources.c).
+// Every path that adds or removes particles counts here, so that the counts always add up.
+typedef struct phase_ledger {
+	uint64_t initial;      // hsph_world_add_block, hsph_world_add_particles
+	uint64_t emitted;      // emitters (sources.c)
+	uint64_t outlet;       // removed by outlets (sources.c)
+	uint64_t suction;      // removed by suction tools (sources.c)
+	uint64_t host_removed; // hsph_world_remove_particles
+	uint64_t unstable;     // removed as blown up by the recovery (recovery.c)
+} phase_ledger;
+
+struct fem_mesh; // fem.h
+
+struct hsph_world {
+	uint32_t magic;
+	hsph_world_def def;
+	sph_settings sph;
+	int workers;
+	parallel_exec exec;            // who runs the parallel loops (parallel.h); exec.workers == workers
+
+	particle_store particles;
+	cell_grid grid;
+
+	neighbour_buffer *nbr_buffers; // one per chunk
+	int nbr_buffer_count;
+	int nbr_chunks;                // chunks of the last list build (every pass must match)
+	int lists_valid;               // 0 after adding/removing particles or a failed build
+	int lists_inside_walls;        // the build found every particle in the walls' box (neighbours.c)
+	int near_lists;                // the density pass writes near lists (the large skin, neighbours.h)
+	int near_valid;                // it has written them for the force pass to come
+	float max_displacement;        // m; largest particle displacement since the last build
+	float skin;                    // of the lists, a fraction of h (neighbours.h)
+	uint64_t build_step;           // step_count at the last build
+	uint64_t list_builds;          // how many times the lists were rebuilt
+	uint64_t list_compactions;     // how many removals the lists were kept through (neighbours.c)
+	uint32_t *kept_before;         // scratch of hsph__neighbours_compact: kept particles below an old index
+	size_t kept_before_capacity;
+	chunk_result *chunk_results;
+	block_stats *blocks;
+	size_t block_capacity;
+
+	struct host_state *host;       // callbacks, attributes' names, tools (host.c); NULL until used
+	struct plugin_set *plugins;    // loaded plugins (plugin.c); NULL when none
+	int in_callback;               // a step callback is running (host.c)
+	struct source_set *sources;    // emitters, outlets, suction tools (sources.c); NULL when none
+	phase_ledger ledger[HSPH_MAX_PHASES]; // per-phase particle counts in and out
+	struct coupling_state *coupling; // pseudo-particles of the meshes (coupling.c); NULL when no mesh couples
+	struct fem_mesh **meshes;      // tissue meshes (fem.c), stepped after the fluid
+	uint32_t mesh_count;
+	uint32_t mesh_capacity;
+	uint32_t world_generation;     // distinguishes mesh ids of different worlds (fem.c)
+
+	uint32_t next_id;
+	uint64_t step_count;
+	double time;
+	double dt_prev;                // the previous step, for the leap-frog half kick
+	int coupling_density;          // the density pass adds ps->wall_delta (coupling.c)
+	float gradient_scale;          // alpha of the gradient correction, 1 when off (sph_density.c)
+	float tension_correction[3];   // N/m^2: sph_tension.h, applied by the integrator
+	hsph_step_stats stats;
+	int in_step;
+
+	char last_error[WORLD_ERROR_SIZE];
+	hsph_failure_info failure;     // the last blow-up (recovery.c); result HSPH_OK when none
+	uint64_t recovered_particles;  // removed by the recovery since creation
+};
+
+// Particles whose Shepard sum V0 sum_j W_ij (1 inside the fluid, the wall's share included) is at
+// least this count as interior: for the gradient correction (sph_density.c; near a free surface the
+// moment misses half the neighbourhood) and for the colour field next to tissue (sph_forces.c).
+#define INTERIOR_SHEPARD 0.95f
+
+// Blow-up criteria of the force pass (sph_forces.c), checked every step and reported with the
+// particle's id; the recovery (recovery.c) applies the same ones to every particle.
+#define BLOW_UP_MACH 1.0f // weakly compressible SPH is only valid well below the sound speed
+#define BLOW_UP_DENSITY 3.0f
+enum { BLOW_UP_NONFINITE = 1, BLOW_UP_DENSITY_HIGH = 2, BLOW_UP_SPEED = 3 };
+
+// The squared speed limit (m^2/s^2): BLOW_UP_MACH times the corrected sound speed sqrt(alpha k).
+static inline float blow_up_speed_limit2(const hsph_world *w)
+{
+	return BLOW_UP_MACH * BLOW_UP_MACH * w->gradient_scale * w->sph.stiffness;
+}
+
+// Which criterion a particle with |a|^2 = a2, density rho (rest density rho0) and |v|^2 = v2 fails,
+// 0 when none: the one test of the force pass and of the recovery.
+static inline int blow_up_reason(float a2, float rho, float rho0, float v2, float speed_limit2)
+{
+	return !isfinite(a2) || !isfinite(rho) || !isfinite(v2) ? BLOW_UP_NONFINITE
+	       : rho > BLOW_UP_DENSITY * rho0                    ? BLOW_UP_DENSITY_HIGH
+	       : v2 > speed_limit2                               ? BLOW_UP_SPEED
+	                                                         : 0;
+}
+
+// The leap-frog velocity v_n of particle i at the start of the step (integrator.c), from its
+// acceleration a_n: a fresh particle's is its given velocity.
+static inline void leapfrog_velocity_now(const particle_store *ps, size_t i, float half_prev, float v[3])
+{
+	if (ps->flags[i] & PARTICLE_FRESH) {
+		v[0] = ps->vx[i];
+		v[1] = ps->vy[i];
+		v[2] = ps->vz[i];
+	} else {
+		v[0] = ps->vhx[i] + half_prev * ps->ax[i];
+		v[1] = ps->vhy[i] + half_prev * ps->ay[i];
+		v[2] = ps->vhz[i] + half_prev * ps->az[i];
+	}
+}
+
+// Record a message for hsph_world_last_error() and return `result`.
+hsph_result hsph__world_fail(hsph_world *w, hsph_result result, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+
+// A definition that is NULL or never went through its _init function (no cookie): API misuse, so the
+// host's misuse handler hears of it, and an HSPH_ERROR_INVALID_ARGUMENT naming the function to call.
+hsph_result hsph__world_def_misuse(hsph_world *w, const char *function, const char *what, const char *init);
+
+// Bytes of what grows with the fluid (particle arrays, neighbour lists, grid): what max_memory_mib
+// limits and hsph_world_info.memory_bytes reports.
+uint64_t hsph__world_memory_bytes(const hsph_world *w);
+// Bytes the neighbour and near lists hold (their buffers' capacities).
+uint64_t hsph__world_list_bytes(const hsph_world *w);
+// Bytes max_memory_mib leaves the neighbour and near lists beside the rest of what it counts;
+// UINT64_MAX without a limit.
+uint64_t hsph__world_list_room(const hsph_world *w);
+// Room for `extra` more particles (honours max_particles; an error recorded with hsph__world_fail).
+hsph_result hsph__world_reserve_particles(hsph_world *w, size_t extra);
+// Append one particle of `phase` at rest density, marked fresh (its velocity is v_n), with the next id;
+// room must have been reserved. Invalidates the neighbour lists. Counts in no ledger (the caller does).
+void hsph__world_append_particle(hsph_world *w, float x, float y, float z, float vx, float vy, float vz,
+                                uint32_t phase);
+
+// Mass that makes a perfect cubic lattice of spacing dx sum to exactly rho0 with the density kernel.
+float hsph__lattice_mass(const kernel_coeffs *k, int density_kernel, float dx, float rho0);
+// Integral of the colour-field gradient magnitude across a flat face of the lattice, over the particle
+// layers above the surface threshold (sph_tension.h).
+float hsph__surface_band_integral(const kernel_coeffs *k, float dx, float volume, float threshold);
+// Number of lattice neighbours within h, self excluded.
+int hsph__lattice_neighbours(float h, float dx);
+
+// The passes of one step, in order (sph_density.c, sph_forces.c, integrator.c).
+// Each returns HSPH_OK or an error recorded with hsph__world_fail.
+hsph_result hsph__density_pass(hsph_world *w);
+// The density pass also writes the packed copies of x y z V and vx vy vz pV^2 that the force pass
+// reads (particle_store.pos_vol, vel_pterm); whoever changes those fields in between (a test) packs
+// them again with this.
+void hsph__density_pack(hsph_world *w);
+hsph_result hsph__force_pass(hsph_world *w, float *a_max, float *v_max);
+void hsph__integrate_pass(hsph_world *w, double dt);
+
+#endif
