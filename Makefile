@@ -77,7 +77,7 @@ RENDER_TARGETS :=
 CLI_RENDER :=
 endif
 
-.PHONY: all check check-sanitize demo bench install deps deps-test clean abi-check abi-baseline
+.PHONY: all check check-sanitize check-layers demo bench install deps deps-test clean abi-check abi-baseline
 
 all: $(LIB_A) $(LIB_SO) $(RENDER_TARGETS) $(CLI) $(EXAMPLES) $(PLUGINS)
 
@@ -197,6 +197,10 @@ $(ABI_OLD_HOST): tests/abi/old_host.c $(LIB_SO)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -Iinclude -o $@ $< -L$(BUILD)/lib -lhemosph -Wl,-rpath,$(abspath $(BUILD)/lib) $(LDFLAGS)
 
+# The layers' arrows, from the objects' symbols (tools/check_layers.sh, docs/architecture.md).
+check-layers: $(LIB_OBJ) $(RENDER_OBJ)
+	sh tools/check_layers.sh $(BUILD)
+
 abi-check: $(LIB_SO) $(ABI_LAYOUT) $(ABI_OLD_HOST)
 	sh tests/abi/check_abi.sh check $(BUILD)/lib/libhemosph.so $(ABI_LAYOUT) tests/abi
 	$(ABI_OLD_HOST)
@@ -224,6 +228,7 @@ endif
 	$(BUILD)/bin/trainer_host $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host.out && tail -n 2 $(BUILD)/trainer_host.out
 	$(BUILD)/bin/trainer_host_cpp $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host_cpp.out && tail -n 2 $(BUILD)/trainer_host_cpp.out
 	$(MAKE) --no-print-directory abi-check
+	$(MAKE) --no-print-directory check-layers
 	$(MAKE) --no-print-directory fuzz-replay
 	$(MAKE) --no-print-directory check-determinism $(if $(filter 1,$(HSPH_SHORT_TESTS)),DETERMINISM_STEPS=60)
 ifneq ($(HSPH_SHORT_TESTS),1)

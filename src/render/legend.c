@@ -41,12 +41,12 @@ static void phase_swatches(overlay_image *im, int scale)
 	int x = im->width - 8 * OVERLAY_GLYPH_W * scale - 16 * scale;
 	int y = im->height / 2 - 10 * scale;
 	for (int k = 0; k < 2; ++k) {
-		overlay_fill_rect(im, x, y + 12 * scale * k, 8 * scale, 8 * scale, hsph_render_phase_colors[k]);
+		overlay_fill_rect(im, x, y + 12 * scale * k, 8 * scale, 8 * scale, hsph__render_phase_colors[k]);
 		overlay_text(im, x + 12 * scale, y + 12 * scale * k, scale, names[k], text_color);
 	}
 }
 
-void hsph_render_draw_legend(hsph_renderer *rd, const hsph_render_scene *scene, float speed_max)
+void hsph__render_draw_legend(hsph_renderer *rd, const hsph_render_scene *scene, float speed_max)
 {
 	overlay_image im = { rd->rgb, rd->width, rd->height };
 	int scale = text_scale(rd->height);

@@ -203,21 +203,6 @@ static int reserve_vertices(hsph_renderer *rd, size_t count)
 	return ok;
 }
 
-void hsph_render_speed_color(float speed, float speed_max, float rgb[3])
-{
-	float t = speed_max > 0.0f ? speed / speed_max : 0.0f;
-	t = !(t > 0.0f) ? 0.0f : t > 1.0f ? 1.0f : t;
-	// Red through orange to yellow, like the paper's fig. 1: green rises with speed.
-	rgb[0] = 1.0f;
-	rgb[1] = t;
-	rgb[2] = 0.05f * t;
-}
-
-const float hsph_render_phase_colors[2][3] = {
-	{ 0.72f, 0.04f, 0.04f }, // blood
-	{ 0.45f, 0.70f, 1.00f }, // saline
-};
-
 static void normalize3(float v[3])
 {
 	float l = sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
@@ -371,7 +356,7 @@ static float particle_speed(const hsph_render_scene *scene, size_t i)
 }
 
 // Top of the speed ramp of this frame: the setting, or the fastest particle (never 0).
-float hsph_render_frame_speed_max(const hsph_renderer *rd, const hsph_render_scene *scene)
+float hsph__render_frame_speed_max(const hsph_renderer *rd, const hsph_render_scene *scene)
 {
 	if (rd->settings.speed_max > 0.0f)
 		return rd->settings.speed_max;
@@ -397,7 +382,7 @@ static int draw_particles(hsph_renderer *rd, const hsph_render_scene *scene, con
 		float rgb[3];
 		if (rd->settings.color_by == HSPH_RENDER_COLOR_PHASE) {
 			int phase = scene->phase ? (scene->phase[i] != 0) : 0;
-			memcpy(rgb, hsph_render_phase_colors[phase], sizeof rgb);
+			memcpy(rgb, hsph__render_phase_colors[phase], sizeof rgb);
 		} else {
 			hsph_render_speed_color(particle_speed(scene, i), speed_max, rgb);
 		}
@@ -541,7 +526,7 @@ hsph_result hsph_render_draw(hsph_renderer *rd, const hsph_render_scene *scene)
 	glDepthFunc(GL_LESS);
 	setup_lighting(s);
 	load_matrices(s, &c, rd->width, rd->height);
-	float speed_max = hsph_render_frame_speed_max(rd, scene);
+	float speed_max = hsph__render_frame_speed_max(rd, scene);
 	if (s->draw_box)
 		draw_box(scene);
 	if (s->draw_particles && !draw_particles(rd, scene, &c, speed_max))
@@ -559,7 +544,7 @@ hsph_result hsph_render_draw(hsph_renderer *rd, const hsph_render_scene *scene)
 			memcpy(dst + 3 * x, src + 4 * x, 3);
 	}
 	if (s->draw_text)
-		hsph_render_draw_legend(rd, scene, speed_max);
+		hsph__render_draw_legend(rd, scene, speed_max);
 	return HSPH_OK;
 }
 

@@ -25,11 +25,11 @@ struct hsph_renderer {
 	float *vertices, *normals, *colors, *texcoords;
 };
 
-// Particle colours by phase: blood, saline (render.c).
-extern const float hsph_render_phase_colors[2][3];
+// Particle colours by phase: blood, saline (colors.c).
+extern const float hsph__render_phase_colors[2][3];
 // Top of the speed colour ramp for a frame (render.c).
-float hsph_render_frame_speed_max(const hsph_renderer *rd, const hsph_render_scene *scene);
+float hsph__render_frame_speed_max(const hsph_renderer *rd, const hsph_render_scene *scene);
 // The simulated time and the colour legend, drawn into rd->rgb (legend.c).
-void hsph_render_draw_legend(hsph_renderer *rd, const hsph_render_scene *scene, float speed_max);
+void hsph__render_draw_legend(hsph_renderer *rd, const hsph_render_scene *scene, float speed_max);
 
 #endif
