@@ -2,8 +2,8 @@
 // Nothing here sees the world: fem.h is the tissue's one door to it (the world's meshes, their step).
 //
 // Files: fem.c (mesh life cycle, the public functions of mesh.h, the step driver; fem.h), fem_element.c
-// (rest shape, element stiffness, strains and forces), fem_rotation.c (polar decomposition, per-element
-// and per-vertex rotations), fem_solver.c (sparsity pattern, assembly, conjugate gradients), mesh.c
+// (rest shape, element stiffness, strains and forces), polar.c (the polar decomposition), fem_rotation.c
+// (per-element and per-vertex rotations), fem_solver.c (sparsity pattern, assembly, conjugate gradients), mesh.c
 // (generators, boundary triangles), io/mesh_tetgen.c (the TetGen reader).
 //
 // The state is double precision: a cantilever's tip deflection is ~1e-3 of its length and the
@@ -94,12 +94,14 @@ typedef struct fem_mesh {
 // The rotations of the mesh's mode at positions x into m->rot (nothing for NONE).
 void hsph__fem_rotations(fem_mesh *m, const double *x);
 
-// --- fem_rotation.c ---------------------------------------------------------------------------
+// --- polar.c ---------------------------------------------------------------------------------
 
 // The rotation R of the polar decomposition F = R S (S symmetric), always a proper rotation
 // (det R = +1): for det F <= 0 it is the rotation of the SVD with the smallest singular direction
 // flipped (Irving, Teran, Fedkiw 2004), so that R^T F is still symmetric. Returns det F.
 double hsph__polar_rotation(const double F[9], double R[9]);
+
+// --- fem_rotation.c ---------------------------------------------------------------------------
 
 // Per-element rotations from each element's deformation gradient (rot: 9 per tet).
 void hsph__fem_element_rotations(fem_mesh *m, const double *x, double *rot);
