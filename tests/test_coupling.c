@@ -1,11 +1,11 @@
-// Fluid–tissue coupling (src/coupling.c): the wall's share of the density, momentum exchange,
+// Fluid–tissue coupling (src/boundary/coupling*.c): the wall's share of the density, momentum exchange,
 // the weight a vessel carries, containment, wounds, and a pressurised tube against Lamé.
 #include <check.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "boundary/coupling.h"
+#include "boundary/coupling_internal.h"
 #include "tissue/fem.h"
 #include "hemosph/coupling.h"
 #include "hemosph/sources.h"
@@ -536,7 +536,44 @@ START_TEST(test_wound_during_run)
 }
 END_TEST
 
-// The pair cache of the coupling (coupling.c, fluid_find_range): a fluid particle keeps its skin list
+// The fluid-pseudo pairs within h, counted by brute force over every active pseudo-particle and
+// fluid particle at their current positions; *listed gets the pairs of the last
+// hsph__coupling_prepare() and *searched how many fluid particles it searched again (the others
+// kept their skin lists).
+static size_t count_pairs_brute(const hsph_world *w, size_t *listed, size_t *searched)
+{
+	const coupling_state *c = w->coupling;
+	*listed = c ? c->pair_count : 0;
+	*searched = c ? c->searched : 0;
+	if (c == NULL)
+		return 0;
+	const particle_store *ps = &w->particles;
+	size_t pairs = 0;
+	for (size_t b = 0; b < c->count; ++b) {
+		if (!c->active[b])
+			continue;
+		const float *pos = c->rec_pos + 4 * b;
+		for (size_t i = 0; i < ps->count; ++i) {
+			float dx = ps->x[i] - pos[0], dy = ps->y[i] - pos[1], dz = ps->z[i] - pos[2];
+			pairs += dx * dx + dy * dy + dz * dz < w->sph.h2;
+		}
+	}
+	return pairs;
+}
+
+// With `on`, the pairs are found from each pseudo-particle through the fluid's grid, as when the
+// domain is too large for the coupling's cell table.
+static void force_fallback(hsph_world *w, int on)
+{
+	coupling_state *c = hsph__coupling_state(w);
+	if (c == NULL)
+		return;
+	c->force_fallback = on;
+	c->placed = 0; // sort (or not) again at the next prepare
+	c->cache_valid = 0;
+}
+
+// The pair cache of the coupling (coupling_search.c, fluid_find_range): a fluid particle keeps its skin list
 // of pseudo-particles for as long as nothing it has not seen can have come within h, through the list
 // rebuilds (sorts), the outlet's removals and the inlet's additions of scenes/vessel_flow.ini. Every
 // 10 steps the pairs of a fresh prepare are counted against a brute-force count over all fluid and
@@ -556,7 +593,7 @@ START_TEST(test_pair_cache_misses_no_pair)
 		if (hsph__neighbours_stale(w))
 			ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
 		ck_assert_int_eq(hsph__coupling_prepare(w), HSPH_OK);
-		size_t listed, searched, brute = hsph__coupling_count_pairs_brute(w, &listed, &searched);
+		size_t listed, searched, brute = count_pairs_brute(w, &listed, &searched);
 		ck_assert_msg(listed == brute, "step %d: %zu pairs listed, %zu within h by brute force", s, listed, brute);
 		ck_assert_uint_gt(brute, 0);
 		++checks;
@@ -618,10 +655,10 @@ START_TEST(test_fallback_search_gives_the_same_forces)
 	double f_cells[3], f_fallback[3];
 	coupled_forces(w, a_cells, f_cells);
 	size_t pairs_cells, pairs_fallback, searched;
-	hsph__coupling_count_pairs_brute(w, &pairs_cells, &searched);
-	hsph__coupling_force_fallback(w, 1);
+	count_pairs_brute(w, &pairs_cells, &searched);
+	force_fallback(w, 1);
 	coupled_forces(w, a_fallback, f_fallback);
-	hsph__coupling_count_pairs_brute(w, &pairs_fallback, &searched);
+	count_pairs_brute(w, &pairs_fallback, &searched);
 	double a_scale = 0.0, a_diff = 0.0;
 	for (size_t k = 0; k < 3 * n; ++k) {
 		a_scale = fmax(a_scale, fabs(a_cells[k]));

@@ -7,6 +7,12 @@
 // (particle field wall_delta), hsph__coupling_forces after the force pass, then the FEM step consumes
 // the node forces. Everything is computed per pair in a fixed order: deterministic for any thread
 // count.
+//
+// The files, one job each: coupling.c (settings, wounds, the API of hemosph/coupling.h, the state's
+// life cycle), coupling_sampling.c (the pseudo-particles on the surfaces: sampling, build, placement),
+// coupling_search.c (the pair search with its own grid: hsph__coupling_prepare), coupling_forces.c
+// (the pair forces and their reduction onto the nodes: hsph__coupling_forces), host_surfaces.c (the
+// host-owned surfaces of hemosph/host.h). The state they share is in coupling_internal.h.
 #ifndef HSPH_COUPLING_H
 #define HSPH_COUPLING_H
 
@@ -21,20 +27,5 @@ hsph_result hsph__coupling_prepare(hsph_world *w);
 hsph_result hsph__coupling_forces(hsph_world *w, float *a_max);
 
 void hsph__coupling_destroy(hsph_world *w);
-
-// For the tests of the pair cache: the fluid-pseudo pairs within h, counted by brute force over every
-// active pseudo-particle and fluid particle at their current positions; *listed gets the pairs of the
-// last hsph__coupling_prepare() and *searched how many fluid particles it searched again (the others
-// kept their skin lists).
-size_t hsph__coupling_count_pairs_brute(const hsph_world *w, size_t *listed, size_t *searched);
-
-// For the tests of the fallback: with `on`, the pairs are found from each pseudo-particle through the
-// fluid's grid, as when the domain is too large for the coupling's cell table.
-void hsph__coupling_force_fallback(hsph_world *w, int on);
-
-// Wall density per unit pseudo-particle area, 1/m^2: a pseudo-particle of area A stands for A g fluid
-// particles. Calibrated so that the first layer of a lattice half a spacing from a flat wall of
-// pseudo-particles at spacing `pseudo_spacing` has exactly the rest density.
-double hsph__coupling_wall_density_per_area(const sph_settings *s, float pseudo_spacing);
 
 #endif
