@@ -48,8 +48,13 @@ HSPH_API void hsph_phase_def_init(hsph_phase_def *def, size_t struct_size);
 /// Defaults of the renderer settings (see hsph_render_settings in types.h).
 HSPH_API void hsph_render_settings_init(hsph_render_settings *settings, size_t struct_size);
 
-/// Name, unit and accepted range of a tunable (the ranges hsph_world_create() enforces).
+/// Name, unit and accepted range of a tunable (the ranges hsph_world_create(), hsph_world_add_mesh()
+/// and the other functions taking a definition enforce, and the scene parser too).
 HSPH_API hsph_result hsph_param_get_info(hsph_param param, hsph_param_info *info);
+
+/// Which bounds of the tunable's range are open: HSPH_PARAM_MIN_OPEN | HSPH_PARAM_MAX_OPEN bits, 0 for
+/// the closed range [min, max]. HSPH_ERROR_INVALID_ARGUMENT for an unknown param or a NULL out_flags.
+HSPH_API hsph_result hsph_param_get_flags(hsph_param param, uint32_t *out_flags);
 
 /// @}
 

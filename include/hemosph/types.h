@@ -224,8 +224,11 @@ typedef struct hsph_failure_info {
 	int32_t recovered;        ///< nonzero: HSPH_INSTABILITY_RECOVER dealt with it and the step went on
 } hsph_failure_info;
 
-/// Tunables with documented ranges; hsph_param_get_info() gives the range the library enforces.
+/// Tunables with documented ranges; hsph_param_get_info() gives the range the library enforces, and
+/// hsph_param_get_flags() which of its bounds are open. The scene keys of docs/scene-format.md take
+/// their ranges from here. Append-only: new tunables get the next values, HSPH_PARAM_COUNT grows.
 typedef enum hsph_param {
+	// hsph_world_def (hsph_world_create())
 	HSPH_PARAM_REST_DENSITY = 0,
 	HSPH_PARAM_STIFFNESS = 1,
 	HSPH_PARAM_VISCOSITY = 2,
@@ -238,16 +241,63 @@ typedef enum hsph_param {
 	HSPH_PARAM_NUM_THREADS = 9,
 	HSPH_PARAM_SURFACE_TENSION = 10,
 	HSPH_PARAM_SURFACE_THRESHOLD = 11, ///< in units of 1/h
-	HSPH_PARAM_COUNT = 12
+	// hsph_mesh_def (hsph_world_add_mesh(), hsph_mesh_set_parameters())
+	HSPH_PARAM_MESH_YOUNG = 12,
+	HSPH_PARAM_MESH_POISSON = 13,
+	HSPH_PARAM_MESH_DENSITY = 14,
+	HSPH_PARAM_MESH_DAMPING_MASS = 15,
+	HSPH_PARAM_MESH_DAMPING_STIFFNESS = 16,
+	HSPH_PARAM_MESH_CG_TOLERANCE = 17,
+	HSPH_PARAM_MESH_CG_MAX_ITERATIONS = 18,
+	HSPH_PARAM_MESH_PLASTIC_YIELD = 19,
+	HSPH_PARAM_MESH_PLASTIC_CREEP = 20,
+	HSPH_PARAM_MESH_PLASTIC_MAX = 21,
+	HSPH_PARAM_MESH_STEP_INTERVAL = 22,
+	// hsph_coupling_def (hsph_mesh_set_coupling())
+	HSPH_PARAM_COUPLING_PSEUDO_SPACING = 23, ///< in fluid spacings
+	HSPH_PARAM_COUPLING_REPULSION = 24,      ///< in units of the fluid's stiffness k
+	HSPH_PARAM_COUPLING_ADHESION = 25,       ///< fraction of the repulsion
+	HSPH_PARAM_COUPLING_FRICTION = 26,       ///< multiple of the fluid's viscosity
+	// hsph_emitter_def (hsph_world_add_emitter(); the rate also hsph_emitter_set_rate())
+	HSPH_PARAM_EMITTER_RADIUS = 27,
+	HSPH_PARAM_EMITTER_RATE = 28,
+	HSPH_PARAM_EMITTER_HEART_RATE = 29,
+	HSPH_PARAM_EMITTER_SYSTOLIC_RATIO = 30,
+	HSPH_PARAM_EMITTER_SYSTOLIC_FRACTION = 31,
+	HSPH_PARAM_EMITTER_SPEED = 32,
+	// hsph_outlet_def (hsph_world_add_outlet())
+	HSPH_PARAM_OUTLET_RADIUS = 33,
+	// hsph_suction_def (hsph_world_add_suction())
+	HSPH_PARAM_SUCTION_RADIUS = 34,
+	HSPH_PARAM_SUCTION_INFLUENCE_RADIUS = 35, ///< 0: 2 x radius; else also above radius
+	HSPH_PARAM_SUCTION_MAX_RATE = 36,
+	HSPH_PARAM_SUCTION_DRAW_SPEED = 37,
+	HSPH_PARAM_SUCTION_RELAXATION_TIME = 38,
+	HSPH_PARAM_SUCTION_MOTION_FREQUENCY = 39,
+	// hsph_surface_def (hsph_world_extract_surface())
+	HSPH_PARAM_SURFACE_CELL_FRACTION = 40,   ///< in units of h
+	HSPH_PARAM_SURFACE_ISO = 41,             ///< 0: calibrated per world
+	// hsph_tool_def (hsph_world_add_tool())
+	HSPH_PARAM_TOOL_RADIUS = 42,
+	HSPH_PARAM_TOOL_HALF_LENGTH = 43,
+	HSPH_PARAM_TOOL_HALF_EXTENTS = 44,       ///< each component
+	HSPH_PARAM_TOOL_STIFFNESS = 45,
+	HSPH_PARAM_COUNT = 46
 } hsph_param;
 
-/// Name, unit and accepted closed range of a tunable.
+/// Name, unit and accepted range of a tunable; the bounds are included unless hsph_param_get_flags()
+/// says they are open.
 typedef struct hsph_param_info {
-	const char *name;         ///< field name in hsph_world_def (static string)
+	const char *name;         ///< field name in its definition struct, also its scene key (static string)
 	const char *unit;         ///< SI unit, "1" for dimensionless (static string)
-	double min;               ///< smallest accepted value
-	double max;               ///< largest accepted value
+	double min;               ///< smallest accepted value (or, with HSPH_PARAM_MIN_OPEN, the bound above it)
+	double max;               ///< largest accepted value (or, with HSPH_PARAM_MAX_OPEN, the bound below it)
 } hsph_param_info;
+
+/// Bits of hsph_param_get_flags(). hsph_param_info is a fixed struct (no struct_size), so what it
+/// cannot hold comes through that function.
+#define HSPH_PARAM_MIN_OPEN 1u ///< min itself is not accepted: the range is (min, ...
+#define HSPH_PARAM_MAX_OPEN 2u ///< max itself is not accepted: the range is ..., max)
 
 /// What particles are coloured by in a rendered frame.
 typedef enum hsph_render_color {

@@ -92,10 +92,6 @@
 // Cut points stay this fraction of the edge away from its corners (see the top of the file).
 #define CUT_T_MIN (1.0f / 1024.0f)
 
-// Accepted ranges of hsph_surface_def.
-#define CELL_FRACTION_MIN 0.1f
-#define CELL_FRACTION_MAX 1.0f
-
 typedef struct brick {
 	uint64_t key;
 	int64_t corner[3];        // lattice index of its first corner (8 * brick coordinate)
@@ -901,24 +897,6 @@ static double calibrated_iso(const sph_settings *sph)
 // Public functions
 // ---------------------------------------------------------------------------------------------
 
-void hsph_surface_def_init(hsph_surface_def *def, size_t struct_size)
-{
-	if (def == NULL || struct_size < offsetof(hsph_surface_def, cell_fraction))
-		return;
-	hsph_surface_def d;
-	memset(&d, 0, sizeof d);
-	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
-	d.internal_cookie = HSPH_DEF_COOKIE;
-	// Cells of h / 2 (one lattice spacing at h = 2 dx): the mesh resolves what the particles
-	// resolve, a resting ball is within a few per cent of its volume, and a 30k-particle frame
-	// costs a few milliseconds (docs/surface.md); 0.25 is smoother, with 4 times the triangles at
-	// ~3 times the cost.
-	d.cell_fraction = 0.5f;
-	// 0: calibrated from the kernel per world (calibrated_iso), not one number for all kernels.
-	d.iso = 0.0f;
-	memcpy(def, &d, d.struct_size);
-}
-
 hsph_result hsph_surface_create(hsph_surface **out_surface)
 {
 	if (out_surface == NULL)
@@ -962,15 +940,10 @@ static hsph_result copy_def(hsph_world *w, const hsph_surface_def *in, hsph_surf
 		return hsph__world_def_misuse(w, __func__, "surface", "hsph_surface_def_init");
 	hsph_surface_def_init(out, sizeof *out);
 	memcpy(out, in, in->struct_size < sizeof *out ? in->struct_size : sizeof *out);
-	if (!(out->cell_fraction >= CELL_FRACTION_MIN && out->cell_fraction <= CELL_FRACTION_MAX))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "cell_fraction = %g is outside the accepted range [%g, %g]",
-		                       out->cell_fraction, CELL_FRACTION_MIN, CELL_FRACTION_MAX);
-	if (!(out->iso >= 0.0f && out->iso < 1.0f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
-		                       "iso = %g is outside the accepted range [0, 1) (0: calibrated; the colour field is at "
-		                       "most about 1 inside the fluid)",
-		                       out->iso);
-	return HSPH_OK;
+	hsph_result r = hsph__param_check_world(w, NULL, HSPH_PARAM_SURFACE_CELL_FRACTION, out->cell_fraction);
+	if (r == HSPH_OK)
+		r = hsph__param_check_world(w, NULL, HSPH_PARAM_SURFACE_ISO, out->iso);
+	return r;
 }
 
 // The lattice of axis a: n_a cells of s_a = L_a / n_a, the size closest to cell_fraction h that

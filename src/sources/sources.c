@@ -158,53 +158,6 @@ static hsph_result check_mutable(hsph_world *w, const char *who)
 }
 
 // ---------------------------------------------------------------------------------------------------
-// Definitions
-
-void hsph_emitter_def_init(hsph_emitter_def *def, size_t struct_size)
-{
-	if (def == NULL || struct_size < offsetof(hsph_emitter_def, center))
-		return;
-	hsph_emitter_def d;
-	memset(&d, 0, sizeof d);
-	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
-	d.internal_cookie = HSPH_DEF_COOKIE;
-	d.direction[1] = 1.0f;
-	d.waveform = HSPH_WAVEFORM_FIXED;
-	d.heart_rate = 72.0f;        // a resting adult
-	d.systolic_ratio = 3.0f;     // arterial flow: systolic peak a few times the diastolic flow
-	d.systolic_fraction = 1.0f / 3.0f; // systole is about a third of a beat at rest
-	d.stop_time = HSPH_NEVER;
-	memcpy(def, &d, d.struct_size);
-}
-
-void hsph_outlet_def_init(hsph_outlet_def *def, size_t struct_size)
-{
-	if (def == NULL || struct_size < offsetof(hsph_outlet_def, shape))
-		return;
-	hsph_outlet_def d;
-	memset(&d, 0, sizeof d);
-	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
-	d.internal_cookie = HSPH_DEF_COOKIE;
-	d.shape = HSPH_OUTLET_BOX;
-	memcpy(def, &d, d.struct_size);
-}
-
-void hsph_suction_def_init(hsph_suction_def *def, size_t struct_size)
-{
-	if (def == NULL || struct_size < offsetof(hsph_suction_def, position))
-		return;
-	hsph_suction_def d;
-	memset(&d, 0, sizeof d);
-	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
-	d.internal_cookie = HSPH_DEF_COOKIE;
-	d.max_rate = 5e-6f;          // 5 ml/s: a surgical suction tip in liquid
-	d.draw_speed = 0.1f;         // liquid drawn into a tip at about 10 cm/s
-	d.relaxation_time = 0.005f;  // a few steps of a trainer frame: drawing sets in without a jolt
-	d.active = 1;
-	memcpy(def, &d, d.struct_size);
-}
-
-// ---------------------------------------------------------------------------------------------------
 // Emitters
 
 // Volume a pulsatile emitter has given `tau` seconds into a cycle (integral of the waveform).
@@ -333,25 +286,17 @@ hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, u
 		                       n, (double)d->direction[0], (double)d->direction[1], (double)d->direction[2]);
 	for (int a = 0; a < 3; ++a)
 		e.def.direction[a] /= len;
-	if (!(d->radius > 0.0f && d->radius < 1e6f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: radius = %g m must be in (0, 1e6)", n, (double)d->radius);
-	if (!(d->rate >= 0.0f && d->rate <= 1e6f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: rate = %g m^3/s must be in [0, 1e6]", n, (double)d->rate);
+	if ((r = hsph__param_check_world(w, n, HSPH_PARAM_EMITTER_RADIUS, d->radius)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, n, HSPH_PARAM_EMITTER_RATE, d->rate)) != HSPH_OK)
+		return r;
 	if (d->waveform != HSPH_WAVEFORM_FIXED && d->waveform != HSPH_WAVEFORM_PULSATILE)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: waveform = %d is not a hsph_emitter_waveform", n,
 		                       (int)d->waveform);
-	if (!(d->heart_rate > 0.0f && d->heart_rate <= 1000.0f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: heart_rate = %g beats/min must be in (0, 1000]", n,
-		                       (double)d->heart_rate);
-	if (!(d->systolic_ratio >= 1.0f && d->systolic_ratio <= 1000.0f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: systolic_ratio = %g must be in [1, 1000]", n,
-		                       (double)d->systolic_ratio);
-	if (!(d->systolic_fraction > 0.0f && d->systolic_fraction <= 1.0f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: systolic_fraction = %g must be in (0, 1]", n,
-		                       (double)d->systolic_fraction);
-	if (!(d->speed >= 0.0f && d->speed <= 1e4f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: speed = %g m/s must be in [0, 1e4] (0: from the rate)", n,
-		                       (double)d->speed);
+	if ((r = hsph__param_check_world(w, n, HSPH_PARAM_EMITTER_HEART_RATE, d->heart_rate)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, n, HSPH_PARAM_EMITTER_SYSTOLIC_RATIO, d->systolic_ratio)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, n, HSPH_PARAM_EMITTER_SYSTOLIC_FRACTION, d->systolic_fraction)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, n, HSPH_PARAM_EMITTER_SPEED, d->speed)) != HSPH_OK)
+		return r;
 	if (!(fabs(d->start_time) < HSPH_NEVER))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: start_time = %g s is not a finite time", n, d->start_time);
 	if (!(d->stop_time > d->start_time && d->stop_time <= HSPH_NEVER))
@@ -530,9 +475,8 @@ hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, uin
 		if (!finite3(d->center))
 			return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: center = (%g, %g, %g) m is not finite", o.name,
 			                       (double)d->center[0], (double)d->center[1], (double)d->center[2]);
-		if (!(d->radius > 0.0f && d->radius < 1e6f))
-			return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: radius = %g m must be in (0, 1e6)", o.name,
-			                       (double)d->radius);
+		if ((r = hsph__param_check_world(w, o.name, HSPH_PARAM_OUTLET_RADIUS, d->radius)) != HSPH_OK)
+			return r;
 	} else {
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: shape = %d is not a hsph_outlet_shape", o.name,
 		                       (int)d->shape);
@@ -605,30 +549,25 @@ hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, u
 	if (!finite3(d->velocity))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: velocity = (%g, %g, %g) m/s is not finite", n,
 		                       (double)d->velocity[0], (double)d->velocity[1], (double)d->velocity[2]);
-	if (!(d->radius > 0.0f && d->radius < 1e6f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: radius = %g m must be in (0, 1e6)", n, (double)d->radius);
+	if ((r = hsph__param_check_world(w, n, HSPH_PARAM_SUCTION_RADIUS, d->radius)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, n, HSPH_PARAM_SUCTION_INFLUENCE_RADIUS, d->influence_radius)) != HSPH_OK)
+		return r;
 	if (d->influence_radius == 0.0f)
 		t.def.influence_radius = 2.0f * d->radius;
-	else if (!(d->influence_radius > d->radius && d->influence_radius < 1e6f))
+	else if (!(d->influence_radius > d->radius))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
 		                       "%s: influence_radius = %g m must be above radius = %g m (or 0 for 2 x radius)", n,
 		                       (double)d->influence_radius, (double)d->radius);
-	if (!(d->max_rate >= 0.0f && d->max_rate <= 1e6f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: max_rate = %g m^3/s must be in [0, 1e6]", n,
-		                       (double)d->max_rate);
-	if (!(d->draw_speed >= 0.0f && d->draw_speed <= 1e4f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: draw_speed = %g m/s must be in [0, 1e4]", n,
-		                       (double)d->draw_speed);
-	if (!(d->relaxation_time > 0.0f && d->relaxation_time <= 1e6f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: relaxation_time = %g s must be in (0, 1e6]", n,
-		                       (double)d->relaxation_time);
+	if ((r = hsph__param_check_world(w, n, HSPH_PARAM_SUCTION_MAX_RATE, d->max_rate)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, n, HSPH_PARAM_SUCTION_DRAW_SPEED, d->draw_speed)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, n, HSPH_PARAM_SUCTION_RELAXATION_TIME, d->relaxation_time)) != HSPH_OK)
+		return r;
 	if (!finite3(d->motion_amplitude))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: motion_amplitude = (%g, %g, %g) m is not finite", n,
 		                       (double)d->motion_amplitude[0], (double)d->motion_amplitude[1],
 		                       (double)d->motion_amplitude[2]);
-	if (!(d->motion_frequency >= 0.0f && d->motion_frequency <= 1e4f))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: motion_frequency = %g Hz must be in [0, 1e4]", n,
-		                       (double)d->motion_frequency);
+	if ((r = hsph__param_check_world(w, n, HSPH_PARAM_SUCTION_MOTION_FREQUENCY, d->motion_frequency)) != HSPH_OK)
+		return r;
 	memcpy(t.position, d->position, sizeof t.position);
 	memcpy(t.velocity, d->velocity, sizeof t.velocity);
 	t.active = d->active != 0;
@@ -852,8 +791,9 @@ hsph_result hsph_emitter_set_rate(hsph_world *w, uint32_t id, double rate)
 	if (w->sources == NULL || id >= w->sources->emitter_count)
 		return hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "emitter %u does not exist", id);
 	emitter *e = &w->sources->emitters[id];
-	if (!(rate >= 0.0 && rate <= 1e6))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: rate = %g m^3/s must be in [0, 1e6]", e->name, rate);
+	hsph_result r = hsph__param_check_world(w, e->name, HSPH_PARAM_EMITTER_RATE, rate);
+	if (r != HSPH_OK)
+		return r;
 	// Each step emits the integral of the rate over the step with the parameters of that step, so a
 	// new rate simply applies from the next step on (the pulsatile shape is kept, scaled to the new mean).
 	e->def.rate = (float)rate;

@@ -40,65 +40,28 @@ static double now_ms(void)
 // ---------------------------------------------------------------------------------------------
 // Definitions
 
-void hsph_mesh_def_init(hsph_mesh_def *def, size_t struct_size)
-{
-	if (def == NULL || struct_size < offsetof(hsph_mesh_def, name))
-		return;
-	hsph_mesh_def d;
-	memset(&d, 0, sizeof d);
-	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
-	d.internal_cookie = HSPH_DEF_COOKIE;
-	// Soft tissue spans ~1 kPa (brain, fat) to ~1 MPa (tendon); vessel walls and liver in small strain
-	// are 1e4-1e5 Pa. Nearly incompressible, like all water-rich tissue, but below 0.5 where linear
-	// tetrahedra lock.
-	d.young = 1e5f;
-	d.poisson = 0.45f;
-	d.density = 1060.0f; // soft tissue, about that of blood
-	// alpha = 0.5 1/s damps the slow swinging of a whole organ within a few seconds; beta = 0.01 s
-	// damps modes above ~100 Hz within a few steps (a mode of frequency w loses beta w^2 / 2 per
-	// second), which a trainer's 10 ms step cannot resolve anyway.
-	d.damping_mass = 0.5f;
-	d.damping_stiffness = 0.01f;
-	// Per element: conserves momentum exactly and its system matrix is the exact Jacobian; it costs
-	// less than per vertex (docs/fem.md, "Element or vertex rotations", gives the measurements).
-	d.rotation = HSPH_FEM_ROTATION_ELEMENT;
-	// 1e-4 of the right-hand side: the velocity error is 1e-4 of what the forces do in a step, far
-	// below what a trainer shows; the tests use tighter values.
-	d.cg_tolerance = 1e-4f;
-	d.cg_max_iterations = 200;
-	d.plastic_yield = 0.0f;
-	d.plastic_creep = 0.0f;
-	d.plastic_max = 0.0f;
-	d.step_interval = 0.0f;
-	memcpy(def, &d, d.struct_size);
-}
-
-// A parameter of a mesh with its accepted closed range (docs/scene-format.md lists the same).
-static int check_param(hsph_world *w, const char *who, const char *name, double value, double lo, double hi,
-                       const char *unit)
-{
-	if (value >= lo && value <= hi)
-		return 0;
-	hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: %s = %g%s%s is outside the accepted range [%g, %g]", who,
-	                name, value, *unit ? " " : "", unit, lo, hi);
-	return -1;
-}
-
 // Copies and checks the material and solver settings of def (already widened to the full struct).
 static hsph_result params_from_def(hsph_world *w, const char *who, const hsph_mesh_def *d, fem_params *p)
 {
-	if (check_param(w, who, "young", d->young, 1.0, 1e12, "Pa") ||
-	    check_param(w, who, "poisson", d->poisson, 0.0, 0.49, "") ||
-	    check_param(w, who, "density", d->density, 1.0, 1e5, "kg/m^3") ||
-	    check_param(w, who, "damping_mass", d->damping_mass, 0.0, 1e3, "1/s") ||
-	    check_param(w, who, "damping_stiffness", d->damping_stiffness, 0.0, 1.0, "s") ||
-	    check_param(w, who, "cg_tolerance", d->cg_tolerance, 1e-14, 0.1, "") ||
-	    check_param(w, who, "cg_max_iterations", d->cg_max_iterations, 1.0, 100000.0, "") ||
-	    check_param(w, who, "plastic_yield", d->plastic_yield, 0.0, 10.0, "") ||
-	    check_param(w, who, "plastic_creep", d->plastic_creep, 0.0, 1e3, "1/s") ||
-	    check_param(w, who, "plastic_max", d->plastic_max, 0.0, 10.0, "") ||
-	    check_param(w, who, "step_interval", d->step_interval, 0.0, 1.0, "s"))
-		return HSPH_ERROR_INVALID_ARGUMENT;
+	const struct {
+		hsph_param param;
+		double value;
+	} checks[] = {
+		{ HSPH_PARAM_MESH_YOUNG, d->young },
+		{ HSPH_PARAM_MESH_POISSON, d->poisson },
+		{ HSPH_PARAM_MESH_DENSITY, d->density },
+		{ HSPH_PARAM_MESH_DAMPING_MASS, d->damping_mass },
+		{ HSPH_PARAM_MESH_DAMPING_STIFFNESS, d->damping_stiffness },
+		{ HSPH_PARAM_MESH_CG_TOLERANCE, d->cg_tolerance },
+		{ HSPH_PARAM_MESH_CG_MAX_ITERATIONS, d->cg_max_iterations },
+		{ HSPH_PARAM_MESH_PLASTIC_YIELD, d->plastic_yield },
+		{ HSPH_PARAM_MESH_PLASTIC_CREEP, d->plastic_creep },
+		{ HSPH_PARAM_MESH_PLASTIC_MAX, d->plastic_max },
+		{ HSPH_PARAM_MESH_STEP_INTERVAL, d->step_interval },
+	};
+	for (size_t k = 0; k < sizeof checks / sizeof checks[0]; ++k)
+		if (hsph__param_check_world(w, who, checks[k].param, checks[k].value) != HSPH_OK)
+			return HSPH_ERROR_INVALID_ARGUMENT;
 	if (d->rotation != HSPH_FEM_ROTATION_ELEMENT && d->rotation != HSPH_FEM_ROTATION_VERTEX &&
 	    d->rotation != HSPH_FEM_ROTATION_NONE)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: rotation = %d is not a hsph_fem_rotation", who,

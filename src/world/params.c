@@ -1,8 +1,16 @@
-// Defaults and accepted ranges of every tunable, in one place (Box2D keeps its defaults in types.c).
+// Defaults and accepted ranges of every tunable, in one place (Box2D keeps its defaults in types.c):
+// every *_def_init of the library with a why-comment beside each default, and the one range table
+// (hsph_param) that the validators and the scene parser (src/io/scene_keys.c) read.
+// Not here yet: hsph_tool_def_init and its checks (world/host.c), hsph_coupling_def_init and its checks
+// (boundary/coupling.c); their ranges are in the table already.
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
+#include "hemosph/mesh.h"
+#include "hemosph/sources.h"
+#include "hemosph/surface.h"
 #include "fluid/neighbours.h"
 #include "world/params.h"
 #include "world/host.h"
@@ -92,42 +100,214 @@ void hsph_render_settings_init(hsph_render_settings *settings, size_t struct_siz
 	memcpy(settings, &d, d.struct_size);
 }
 
-static const hsph_param_info param_table[HSPH_PARAM_COUNT] = {
-	[HSPH_PARAM_REST_DENSITY] = { "rest_density", "kg/m^3", 1.0, 1e5 },
-	[HSPH_PARAM_STIFFNESS] = { "stiffness", "m^2/s^2", 1e-3, 1e9 },
-	[HSPH_PARAM_VISCOSITY] = { "viscosity", "Pa s", 0.0, 1e4 },
-	[HSPH_PARAM_SPACING] = { "spacing", "m", 1e-6, 10.0 },
-	[HSPH_PARAM_SUPPORT_RATIO] = { "support / spacing", "1", 1.5, 4.0 },
-	[HSPH_PARAM_CFL] = { "cfl", "1", 0.01, 1.0 },
-	[HSPH_PARAM_MAX_DT] = { "max_dt", "s", 1e-9, 1.0 },
-	[HSPH_PARAM_GRAVITY] = { "gravity", "m/s^2", -1e4, 1e4 },
-	[HSPH_PARAM_DOMAIN] = { "domain", "m", -1e6, 1e6 },
-	[HSPH_PARAM_NUM_THREADS] = { "num_threads", "1", 0.0, 1024.0 },
-	[HSPH_PARAM_SURFACE_TENSION] = { "surface_tension", "N/m", 0.0, 10.0 },
-	[HSPH_PARAM_SURFACE_THRESHOLD] = { "surface_threshold", "1/h", 0.01, 10.0 },
+void hsph_mesh_def_init(hsph_mesh_def *def, size_t struct_size)
+{
+	if (def == NULL || struct_size < offsetof(hsph_mesh_def, name))
+		return;
+	hsph_mesh_def d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = HSPH_DEF_COOKIE;
+	// Soft tissue spans ~1 kPa (brain, fat) to ~1 MPa (tendon); vessel walls and liver in small strain
+	// are 1e4-1e5 Pa. Nearly incompressible, like all water-rich tissue, but below 0.5 where linear
+	// tetrahedra lock.
+	d.young = 1e5f;
+	d.poisson = 0.45f;
+	d.density = 1060.0f; // soft tissue, about that of blood
+	// alpha = 0.5 1/s damps the slow swinging of a whole organ within a few seconds; beta = 0.01 s
+	// damps modes above ~100 Hz within a few steps (a mode of frequency w loses beta w^2 / 2 per
+	// second), which a trainer's 10 ms step cannot resolve anyway.
+	d.damping_mass = 0.5f;
+	d.damping_stiffness = 0.01f;
+	// Per element: conserves momentum exactly and its system matrix is the exact Jacobian; it costs
+	// less than per vertex (docs/fem.md, "Element or vertex rotations", gives the measurements).
+	d.rotation = HSPH_FEM_ROTATION_ELEMENT;
+	// 1e-4 of the right-hand side: the velocity error is 1e-4 of what the forces do in a step, far
+	// below what a trainer shows; the tests use tighter values.
+	d.cg_tolerance = 1e-4f;
+	d.cg_max_iterations = 200;
+	d.plastic_yield = 0.0f;
+	d.plastic_creep = 0.0f;
+	d.plastic_max = 0.0f;
+	d.step_interval = 0.0f;
+	memcpy(def, &d, d.struct_size);
+}
+
+void hsph_emitter_def_init(hsph_emitter_def *def, size_t struct_size)
+{
+	if (def == NULL || struct_size < offsetof(hsph_emitter_def, center))
+		return;
+	hsph_emitter_def d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = HSPH_DEF_COOKIE;
+	d.direction[1] = 1.0f;
+	d.waveform = HSPH_WAVEFORM_FIXED;
+	d.heart_rate = 72.0f;        // a resting adult
+	d.systolic_ratio = 3.0f;     // arterial flow: systolic peak a few times the diastolic flow
+	d.systolic_fraction = 1.0f / 3.0f; // systole is about a third of a beat at rest
+	d.stop_time = HSPH_NEVER;
+	memcpy(def, &d, d.struct_size);
+}
+
+void hsph_outlet_def_init(hsph_outlet_def *def, size_t struct_size)
+{
+	if (def == NULL || struct_size < offsetof(hsph_outlet_def, shape))
+		return;
+	hsph_outlet_def d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = HSPH_DEF_COOKIE;
+	d.shape = HSPH_OUTLET_BOX;
+	memcpy(def, &d, d.struct_size);
+}
+
+void hsph_suction_def_init(hsph_suction_def *def, size_t struct_size)
+{
+	if (def == NULL || struct_size < offsetof(hsph_suction_def, position))
+		return;
+	hsph_suction_def d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = HSPH_DEF_COOKIE;
+	d.max_rate = 5e-6f;          // 5 ml/s: a surgical suction tip in liquid
+	d.draw_speed = 0.1f;         // liquid drawn into a tip at about 10 cm/s
+	d.relaxation_time = 0.005f;  // a few steps of a trainer frame: drawing sets in without a jolt
+	d.active = 1;
+	memcpy(def, &d, d.struct_size);
+}
+
+void hsph_surface_def_init(hsph_surface_def *def, size_t struct_size)
+{
+	if (def == NULL || struct_size < offsetof(hsph_surface_def, cell_fraction))
+		return;
+	hsph_surface_def d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = HSPH_DEF_COOKIE;
+	// Cells of h / 2 (one lattice spacing at h = 2 dx): the mesh resolves what the particles
+	// resolve, a resting ball is within a few per cent of its volume, and a 30k-particle frame
+	// costs a few milliseconds (docs/surface.md); 0.25 is smoother, with 4 times the triangles at
+	// ~3 times the cost.
+	d.cell_fraction = 0.5f;
+	// 0: calibrated from the kernel per world (calibrated_iso), not one number for all kernels.
+	d.iso = 0.0f;
+	memcpy(def, &d, d.struct_size);
+}
+
+// The range of each tunable. `note` is added to the API's message (the scene's names its own key and
+// line instead).
+typedef struct param_entry {
+	hsph_param_info info;
+	uint32_t flags;   // HSPH_PARAM_MIN_OPEN | HSPH_PARAM_MAX_OPEN
+	const char *note; // NULL, or what a special value means
+} param_entry;
+
+#define CLOSED(name, unit, lo, hi) { { name, unit, lo, hi }, 0u, NULL }
+#define OPEN_MIN(name, unit, lo, hi) { { name, unit, lo, hi }, HSPH_PARAM_MIN_OPEN, NULL }
+#define OPEN_MAX(name, unit, lo, hi) { { name, unit, lo, hi }, HSPH_PARAM_MAX_OPEN, NULL }
+#define OPEN(name, unit, lo, hi) { { name, unit, lo, hi }, HSPH_PARAM_MIN_OPEN | HSPH_PARAM_MAX_OPEN, NULL }
+
+static const param_entry param_table[HSPH_PARAM_COUNT] = {
+	[HSPH_PARAM_REST_DENSITY] = CLOSED("rest_density", "kg/m^3", 1.0, 1e5),
+	[HSPH_PARAM_STIFFNESS] = CLOSED("stiffness", "m^2/s^2", 1e-3, 1e9),
+	[HSPH_PARAM_VISCOSITY] = CLOSED("viscosity", "Pa s", 0.0, 1e4),
+	[HSPH_PARAM_SPACING] = CLOSED("spacing", "m", 1e-6, 10.0),
+	[HSPH_PARAM_SUPPORT_RATIO] = CLOSED("support / spacing", "1", 1.5, 4.0),
+	[HSPH_PARAM_CFL] = CLOSED("cfl", "1", 0.01, 1.0),
+	[HSPH_PARAM_MAX_DT] = CLOSED("max_dt", "s", 1e-9, 1.0),
+	[HSPH_PARAM_GRAVITY] = CLOSED("gravity", "m/s^2", -1e4, 1e4),
+	[HSPH_PARAM_DOMAIN] = CLOSED("domain", "m", -1e6, 1e6),
+	[HSPH_PARAM_NUM_THREADS] = CLOSED("num_threads", "1", 0.0, 1024.0),
+	[HSPH_PARAM_SURFACE_TENSION] = CLOSED("surface_tension", "N/m", 0.0, 10.0),
+	[HSPH_PARAM_SURFACE_THRESHOLD] = CLOSED("surface_threshold", "1/h", 0.01, 10.0),
+	[HSPH_PARAM_MESH_YOUNG] = CLOSED("young", "Pa", 1.0, 1e12),
+	// Below 0.5, where linear tetrahedra lock.
+	[HSPH_PARAM_MESH_POISSON] = CLOSED("poisson", "1", 0.0, 0.49),
+	[HSPH_PARAM_MESH_DENSITY] = CLOSED("density", "kg/m^3", 1.0, 1e5),
+	[HSPH_PARAM_MESH_DAMPING_MASS] = CLOSED("damping_mass", "1/s", 0.0, 1e3),
+	[HSPH_PARAM_MESH_DAMPING_STIFFNESS] = CLOSED("damping_stiffness", "s", 0.0, 1.0),
+	[HSPH_PARAM_MESH_CG_TOLERANCE] = CLOSED("cg_tolerance", "1", 1e-14, 0.1),
+	[HSPH_PARAM_MESH_CG_MAX_ITERATIONS] = CLOSED("cg_max_iterations", "1", 1.0, 100000.0),
+	[HSPH_PARAM_MESH_PLASTIC_YIELD] = CLOSED("plastic_yield", "1", 0.0, 10.0),
+	[HSPH_PARAM_MESH_PLASTIC_CREEP] = CLOSED("plastic_creep", "1/s", 0.0, 1e3),
+	[HSPH_PARAM_MESH_PLASTIC_MAX] = CLOSED("plastic_max", "1", 0.0, 10.0),
+	[HSPH_PARAM_MESH_STEP_INTERVAL] = CLOSED("step_interval", "s", 0.0, 1.0),
+	[HSPH_PARAM_COUPLING_PSEUDO_SPACING] = CLOSED("pseudo_spacing", "1", 0.1, 2.0),
+	[HSPH_PARAM_COUPLING_REPULSION] = CLOSED("repulsion", "1", 0.0, 100.0),
+	[HSPH_PARAM_COUPLING_ADHESION] = CLOSED("adhesion", "1", 0.0, 1.0),
+	[HSPH_PARAM_COUPLING_FRICTION] = CLOSED("friction", "1", 0.0, 100.0),
+	[HSPH_PARAM_EMITTER_RADIUS] = OPEN("radius", "m", 0.0, 1e6),
+	[HSPH_PARAM_EMITTER_RATE] = CLOSED("rate", "m^3/s", 0.0, 1e6),
+	[HSPH_PARAM_EMITTER_HEART_RATE] = OPEN_MIN("heart_rate", "beats/min", 0.0, 1000.0),
+	[HSPH_PARAM_EMITTER_SYSTOLIC_RATIO] = CLOSED("systolic_ratio", "1", 1.0, 1000.0),
+	[HSPH_PARAM_EMITTER_SYSTOLIC_FRACTION] = OPEN_MIN("systolic_fraction", "1", 0.0, 1.0),
+	[HSPH_PARAM_EMITTER_SPEED] = { { "speed", "m/s", 0.0, 1e4 }, 0u, "0: from the rate" },
+	[HSPH_PARAM_OUTLET_RADIUS] = OPEN("radius", "m", 0.0, 1e6),
+	[HSPH_PARAM_SUCTION_RADIUS] = OPEN("radius", "m", 0.0, 1e6),
+	[HSPH_PARAM_SUCTION_INFLUENCE_RADIUS] = { { "influence_radius", "m", 0.0, 1e6 }, HSPH_PARAM_MAX_OPEN,
+	                                          "0: 2 x radius" },
+	[HSPH_PARAM_SUCTION_MAX_RATE] = CLOSED("max_rate", "m^3/s", 0.0, 1e6),
+	[HSPH_PARAM_SUCTION_DRAW_SPEED] = CLOSED("draw_speed", "m/s", 0.0, 1e4),
+	[HSPH_PARAM_SUCTION_RELAXATION_TIME] = OPEN_MIN("relaxation_time", "s", 0.0, 1e6),
+	[HSPH_PARAM_SUCTION_MOTION_FREQUENCY] = CLOSED("motion_frequency", "Hz", 0.0, 1e4),
+	// At cell_fraction >= 0.1 a particle spans at most 4 bricks per axis (surface.c, MAX_PARTICLE_BRICKS).
+	[HSPH_PARAM_SURFACE_CELL_FRACTION] = CLOSED("cell_fraction", "h", 0.1, 1.0),
+	[HSPH_PARAM_SURFACE_ISO] = { { "iso", "1", 0.0, 1.0 }, HSPH_PARAM_MAX_OPEN,
+	                             "0: calibrated; the colour field is at most about 1 inside the fluid" },
+	// Any finite size (FLT_MAX: the largest float).
+	[HSPH_PARAM_TOOL_RADIUS] = OPEN_MIN("radius", "m", 0.0, FLT_MAX),
+	[HSPH_PARAM_TOOL_HALF_LENGTH] = CLOSED("half_length", "m", 0.0, FLT_MAX),
+	[HSPH_PARAM_TOOL_HALF_EXTENTS] = OPEN_MIN("half_extents", "m", 0.0, FLT_MAX),
+	[HSPH_PARAM_TOOL_STIFFNESS] = OPEN_MIN("stiffness", "1", 0.0, 1000.0),
 };
 
 hsph_result hsph_param_get_info(hsph_param param, hsph_param_info *info)
 {
 	if (info == NULL || (int)param < 0 || param >= HSPH_PARAM_COUNT)
 		return HSPH_ERROR_INVALID_ARGUMENT;
-	*info = param_table[param];
+	*info = param_table[param].info;
 	return HSPH_OK;
 }
 
-static int check_range(hsph_param p, double value, char *error, size_t size)
+hsph_result hsph_param_get_flags(hsph_param param, uint32_t *out_flags)
 {
-	const hsph_param_info *pi = &param_table[p];
+	if (out_flags == NULL || (int)param < 0 || param >= HSPH_PARAM_COUNT)
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	*out_flags = param_table[param].flags;
+	return HSPH_OK;
+}
+
+int hsph__param_check(hsph_param param, double value, char *error, size_t size)
+{
+	const param_entry *pe = &param_table[param];
+	const hsph_param_info *pi = &pe->info;
 	// Values arrive as floats: a bound such as 1e-9 has no exact float, and 0.0015f / 0.001f is not
-	// exactly 1.5, so allow the bounds a relative float rounding of slack.
+	// exactly 1.5, so allow a closed bound a relative float rounding of slack. An open bound is itself
+	// refused, so it needs none.
 	double slack = 4.0 * 1.1920929e-7;
-	double lo = pi->min - fabs(pi->min) * slack, hi = pi->max + fabs(pi->max) * slack;
-	if (value >= lo && value <= hi) // false for NaN
+	int above = pe->flags & HSPH_PARAM_MIN_OPEN ? value > pi->min : value >= pi->min - fabs(pi->min) * slack;
+	int below = pe->flags & HSPH_PARAM_MAX_OPEN ? value < pi->max : value <= pi->max + fabs(pi->max) * slack;
+	if (above && below) // false for NaN
 		return 0;
-	if (error && size)
-		snprintf(error, size, "%s = %g %s is outside the accepted range [%g, %g]", pi->name, value, pi->unit,
-		         pi->min, pi->max);
+	if (error && size) {
+		int unit = strcmp(pi->unit, "1") != 0;
+		snprintf(error, size, "%s = %g%s%s is outside the accepted range %c%g, %g%c%s%s%s", pi->name, value,
+		         unit ? " " : "", unit ? pi->unit : "", pe->flags & HSPH_PARAM_MIN_OPEN ? '(' : '[', pi->min, pi->max,
+		         pe->flags & HSPH_PARAM_MAX_OPEN ? ')' : ']', pe->note ? " (" : "", pe->note ? pe->note : "",
+		         pe->note ? ")" : "");
+	}
 	return -1;
+}
+
+hsph_result hsph__param_check_world(hsph_world *w, const char *who, hsph_param param, double value)
+{
+	char msg[256];
+	if (hsph__param_check(param, value, msg, sizeof msg) == 0)
+		return HSPH_OK;
+	if (who == NULL)
+		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s", msg);
+	return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: %s", who, msg);
 }
 
 hsph_result hsph__world_def_copy(const hsph_world_def *in, hsph_world_def *out, char *error, size_t size)
@@ -145,20 +325,20 @@ hsph_result hsph__world_def_copy(const hsph_world_def *in, hsph_world_def *out, 
 	if (out->support == 0.0f)
 		out->support = 2.0f * out->spacing;
 
-	int bad = check_range(HSPH_PARAM_REST_DENSITY, out->rest_density, error, size) ||
-	          check_range(HSPH_PARAM_STIFFNESS, out->stiffness, error, size) ||
-	          check_range(HSPH_PARAM_VISCOSITY, out->viscosity, error, size) ||
-	          check_range(HSPH_PARAM_SPACING, out->spacing, error, size) ||
-	          check_range(HSPH_PARAM_SUPPORT_RATIO, (double)out->support / out->spacing, error, size) ||
-	          check_range(HSPH_PARAM_CFL, out->cfl, error, size) ||
-	          check_range(HSPH_PARAM_MAX_DT, out->max_dt, error, size) ||
-	          check_range(HSPH_PARAM_NUM_THREADS, out->num_threads, error, size) ||
-	          check_range(HSPH_PARAM_SURFACE_TENSION, out->surface_tension, error, size) ||
-	          check_range(HSPH_PARAM_SURFACE_THRESHOLD, out->surface_threshold, error, size);
+	int bad = hsph__param_check(HSPH_PARAM_REST_DENSITY, out->rest_density, error, size) ||
+	          hsph__param_check(HSPH_PARAM_STIFFNESS, out->stiffness, error, size) ||
+	          hsph__param_check(HSPH_PARAM_VISCOSITY, out->viscosity, error, size) ||
+	          hsph__param_check(HSPH_PARAM_SPACING, out->spacing, error, size) ||
+	          hsph__param_check(HSPH_PARAM_SUPPORT_RATIO, (double)out->support / out->spacing, error, size) ||
+	          hsph__param_check(HSPH_PARAM_CFL, out->cfl, error, size) ||
+	          hsph__param_check(HSPH_PARAM_MAX_DT, out->max_dt, error, size) ||
+	          hsph__param_check(HSPH_PARAM_NUM_THREADS, out->num_threads, error, size) ||
+	          hsph__param_check(HSPH_PARAM_SURFACE_TENSION, out->surface_tension, error, size) ||
+	          hsph__param_check(HSPH_PARAM_SURFACE_THRESHOLD, out->surface_threshold, error, size);
 	for (int a = 0; a < 3 && !bad; ++a)
-		bad = check_range(HSPH_PARAM_GRAVITY, out->gravity[a], error, size) ||
-		      check_range(HSPH_PARAM_DOMAIN, out->domain_min[a], error, size) ||
-		      check_range(HSPH_PARAM_DOMAIN, out->domain_max[a], error, size);
+		bad = hsph__param_check(HSPH_PARAM_GRAVITY, out->gravity[a], error, size) ||
+		      hsph__param_check(HSPH_PARAM_DOMAIN, out->domain_min[a], error, size) ||
+		      hsph__param_check(HSPH_PARAM_DOMAIN, out->domain_max[a], error, size);
 	if (bad)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (hsph__check_domain(out->domain_min, out->domain_max, out->support * (1.0f + NEIGHBOUR_SKIN_MAX), error, size) != 0)

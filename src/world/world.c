@@ -460,15 +460,13 @@ hsph_result hsph_world_add_phase(hsph_world *w, const hsph_phase_def *def, uint3
 	const char *name = def->name ? def->name : "(unnamed)";
 	if (s->phase_count >= HSPH_MAX_PHASES)
 		return hsph__world_fail(w, HSPH_ERROR_LIMIT, "phase %s: a world holds at most %d phases", name, HSPH_MAX_PHASES);
-	hsph_param_info rho_range, mu_range;
-	hsph_param_get_info(HSPH_PARAM_REST_DENSITY, &rho_range);
-	hsph_param_get_info(HSPH_PARAM_VISCOSITY, &mu_range);
-	if (!(def->rest_density >= rho_range.min && def->rest_density <= rho_range.max))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "phase %s: rest_density = %g kg/m^3 outside [%g, %g]", name,
-		                       def->rest_density, rho_range.min, rho_range.max);
-	if (!(def->viscosity >= mu_range.min && def->viscosity <= mu_range.max))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "phase %s: viscosity = %g Pa s outside [%g, %g]", name,
-		                       def->viscosity, mu_range.min, mu_range.max);
+	char who[256];
+	snprintf(who, sizeof who, "phase %s", name);
+	hsph_result r = hsph__param_check_world(w, who, HSPH_PARAM_REST_DENSITY, def->rest_density);
+	if (r == HSPH_OK)
+		r = hsph__param_check_world(w, who, HSPH_PARAM_VISCOSITY, def->viscosity);
+	if (r != HSPH_OK)
+		return r;
 	uint32_t k = s->phase_count++;
 	s->phase_rho0[k] = def->rest_density;
 	s->phase_mass[k] = def->rest_density * s->volume;
