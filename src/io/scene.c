@@ -325,10 +325,14 @@ static value_range range_of(const key_spec *k)
 		return k->range;
 	value_range r = { 0.0, 0.0, NULL, 0, 0 };
 	hsph_param_info info;
-	if (hsph_param_get_info((hsph_param)k->param, &info) == HSPH_OK) {
+	uint32_t flags = 0;
+	if (hsph_param_get_info((hsph_param)k->param, &info) == HSPH_OK &&
+	    hsph_param_get_flags((hsph_param)k->param, &flags) == HSPH_OK) {
 		r.min = info.min;
 		r.max = info.max;
 		r.unit = info.unit;
+		r.min_open = (flags & HSPH_PARAM_MIN_OPEN) != 0;
+		r.max_open = (flags & HSPH_PARAM_MAX_OPEN) != 0;
 	}
 	return r;
 }
@@ -981,7 +985,7 @@ static int finish_suction(parser *p)
 	if (!kl[SUCTION_RADIUS])
 		return fail_line(p, HSPH_ERROR_INVALID_ARGUMENT, p->section_line, "[%s]: missing `radius` (m, of the tip)",
 		                 p->section_label);
-	if (kl[SUCTION_INFLUENCE_RADIUS] && !(t->def.influence_radius > t->def.radius))
+	if (kl[SUCTION_INFLUENCE_RADIUS] && t->def.influence_radius != 0.0f && !(t->def.influence_radius > t->def.radius))
 		return fail_line(p, HSPH_ERROR_INVALID_ARGUMENT, kl[SUCTION_INFLUENCE_RADIUS],
 		                 "[%s] influence_radius = %g: must be above radius = %g m (line %d)", p->section_label,
 		                 (double)t->def.influence_radius, (double)t->def.radius, kl[SUCTION_RADIUS]);
@@ -1284,8 +1288,15 @@ static const enum_word outlet_shape_words[] = {
 #define PARAM(param) param, { 0.0, 0.0, NULL, 0, 0 }
 #define RANGE(lo, hi, unit, lo_open, hi_open) NO_PARAM, { lo, hi, unit, lo_open, hi_open }
 #define WORDS NO_PARAM, { 0.0, 0.0, NULL, 0, 0 }
+// A position in m: the coordinate range of the domain.
+#define POSITION PARAM(HSPH_PARAM_DOMAIN)
 
+// Keys with a RANGE(...) have no hsph_param: their range is the scene's own (a limit of the syntax or of
+// the field's type, or of a setting only the host reads), said beside each. Every other range is the
+// library's, from hsph_param_get_info(), so that a scene that parses also builds (tests/test_scene.c
+// walks these tables against the library's).
 static const key_spec simulation_keys[] = {
+	// hsph_run_settings are the host's (the CLI's run loop); the library never sees them.
 	{ "end_time", apply_double, RUN(end_time), RANGE(0.0, INFINITY, "s", 1, 1), NULL },
 	{ "dt", apply_dt, RUN(dt), RANGE(0.0, 1.0, "s", 1, 0), NULL },
 	{ "cfl", apply_float, DEF(cfl), PARAM(HSPH_PARAM_CFL), NULL },
@@ -1293,6 +1304,7 @@ static const key_spec simulation_keys[] = {
 	{ "gravity", apply_vec3, DEF(gravity), PARAM(HSPH_PARAM_GRAVITY), NULL },
 	{ "threads", apply_int, DEF(num_threads), PARAM(HSPH_PARAM_NUM_THREADS), NULL },
 	{ "on_instability", apply_enum, DEF(on_instability), WORDS, instability_words },
+	// The range of the uint32_t field.
 	{ "max_particles", apply_uint, DEF(max_particles), RANGE(0.0, 4294967295.0, NULL, 0, 0), NULL },
 	{ "max_memory_mib", apply_uint, DEF(max_memory_mib), RANGE(0.0, 4294967295.0, "MiB", 0, 0), NULL },
 };
@@ -1327,6 +1339,7 @@ static const key_spec block_keys[] = {
 	// A block outside the domain's coordinate range could never lie inside the domain.
 	[BLOCK_MIN] = { "min", apply_vec3, BLOCK(min), PARAM(HSPH_PARAM_DOMAIN), NULL },
 	[BLOCK_MAX] = { "max", apply_vec3, BLOCK(max), PARAM(HSPH_PARAM_DOMAIN), NULL },
+	// Any float (the library checks that it is finite).
 	[BLOCK_VELOCITY] = { "velocity", apply_vec3, BLOCK(velocity), RANGE(-FLT_MAX, FLT_MAX, "m/s", 0, 0), NULL },
 	[BLOCK_PHASE] = { "phase", apply_phase_ref, SCENE_BLOCK(phase), WORDS, NULL },
 };
@@ -1340,17 +1353,19 @@ static const key_spec phase_keys[] = {
 
 static const key_spec emitter_keys[EMITTER_KEY_COUNT] = {
 	[EMITTER_CENTER] = { "center", apply_vec3, EMITTER(def.center), PARAM(HSPH_PARAM_DOMAIN), NULL },
+	// Directions: any vector of floats (the library checks it is finite and not zero, the parser that
+	// it is not 0 0 0).
 	[EMITTER_DIRECTION] = { "direction", apply_vec3, EMITTER(def.direction), RANGE(-1e6, 1e6, NULL, 0, 0), NULL },
-	[EMITTER_RADIUS] = { "radius", apply_float, EMITTER(def.radius), RANGE(0.0, 1e6, "m", 1, 1), NULL },
-	[EMITTER_RATE] = { "rate", apply_float, EMITTER(def.rate), RANGE(0.0, 1e6, "m^3/s", 0, 0), NULL },
+	[EMITTER_RADIUS] = { "radius", apply_float, EMITTER(def.radius), PARAM(HSPH_PARAM_EMITTER_RADIUS), NULL },
+	[EMITTER_RATE] = { "rate", apply_float, EMITTER(def.rate), PARAM(HSPH_PARAM_EMITTER_RATE), NULL },
 	[EMITTER_WAVEFORM] = { "waveform", apply_enum, EMITTER(def.waveform), WORDS, waveform_words },
-	[EMITTER_HEART_RATE] = { "heart_rate", apply_float, EMITTER(def.heart_rate), RANGE(0.0, 1000.0, "beats/min", 1, 0),
-	                         NULL },
-	[EMITTER_SYSTOLIC_RATIO] = { "systolic_ratio", apply_float, EMITTER(def.systolic_ratio), RANGE(1.0, 1000.0, NULL, 0, 0),
-	                             NULL },
+	[EMITTER_HEART_RATE] = { "heart_rate", apply_float, EMITTER(def.heart_rate), PARAM(HSPH_PARAM_EMITTER_HEART_RATE), NULL },
+	[EMITTER_SYSTOLIC_RATIO] = { "systolic_ratio", apply_float, EMITTER(def.systolic_ratio),
+	                             PARAM(HSPH_PARAM_EMITTER_SYSTOLIC_RATIO), NULL },
 	[EMITTER_SYSTOLIC_FRACTION] = { "systolic_fraction", apply_float, EMITTER(def.systolic_fraction),
-	                                RANGE(0.0, 1.0, NULL, 1, 0), NULL },
-	[EMITTER_SPEED] = { "speed", apply_float, EMITTER(def.speed), RANGE(0.0, 1e4, "m/s", 0, 0), NULL },
+	                                PARAM(HSPH_PARAM_EMITTER_SYSTOLIC_FRACTION), NULL },
+	[EMITTER_SPEED] = { "speed", apply_float, EMITTER(def.speed), PARAM(HSPH_PARAM_EMITTER_SPEED), NULL },
+	// A scene's clock starts at 0; the library takes any finite start and a stop after it, up to HSPH_NEVER.
 	[EMITTER_START_TIME] = { "start_time", apply_double, EMITTER(def.start_time), RANGE(0.0, 1e30, "s", 0, 1), NULL },
 	[EMITTER_STOP_TIME] = { "stop_time", apply_double, EMITTER(def.stop_time), RANGE(0.0, 1e30, "s", 1, 0), NULL },
 	[EMITTER_PHASE] = { "phase", apply_phase_ref, EMITTER(phase), WORDS, NULL },
@@ -1358,34 +1373,37 @@ static const key_spec emitter_keys[EMITTER_KEY_COUNT] = {
 
 static const key_spec outlet_keys[OUTLET_KEY_COUNT] = {
 	[OUTLET_SHAPE] = { "shape", apply_enum, OUTLET(def.shape), WORDS, outlet_shape_words },
-	[OUTLET_MIN] = { "min", apply_vec3, OUTLET(def.min), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
-	[OUTLET_MAX] = { "max", apply_vec3, OUTLET(def.max), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
-	[OUTLET_CENTER] = { "center", apply_vec3, OUTLET(def.center), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
-	[OUTLET_RADIUS] = { "radius", apply_float, OUTLET(def.radius), RANGE(0.0, 1e6, "m", 1, 1), NULL },
+	[OUTLET_MIN] = { "min", apply_vec3, OUTLET(def.min), POSITION, NULL },
+	[OUTLET_MAX] = { "max", apply_vec3, OUTLET(def.max), POSITION, NULL },
+	[OUTLET_CENTER] = { "center", apply_vec3, OUTLET(def.center), POSITION, NULL },
+	[OUTLET_RADIUS] = { "radius", apply_float, OUTLET(def.radius), PARAM(HSPH_PARAM_OUTLET_RADIUS), NULL },
 };
 
 static const key_spec suction_keys[SUCTION_KEY_COUNT] = {
-	[SUCTION_POSITION] = { "position", apply_vec3, SUCTION(def.position), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
+	[SUCTION_POSITION] = { "position", apply_vec3, SUCTION(def.position), POSITION, NULL },
+	// Any finite velocity and motion to the library; these bounds keep a scene's numbers sane.
 	[SUCTION_VELOCITY] = { "velocity", apply_vec3, SUCTION(def.velocity), RANGE(-1e4, 1e4, "m/s", 0, 0), NULL },
-	[SUCTION_RADIUS] = { "radius", apply_float, SUCTION(def.radius), RANGE(0.0, 1e6, "m", 1, 1), NULL },
+	[SUCTION_RADIUS] = { "radius", apply_float, SUCTION(def.radius), PARAM(HSPH_PARAM_SUCTION_RADIUS), NULL },
 	[SUCTION_INFLUENCE_RADIUS] = { "influence_radius", apply_float, SUCTION(def.influence_radius),
-	                               RANGE(0.0, 1e6, "m", 1, 1), NULL },
-	[SUCTION_MAX_RATE] = { "max_rate", apply_float, SUCTION(def.max_rate), RANGE(0.0, 1e6, "m^3/s", 0, 0), NULL },
-	[SUCTION_DRAW_SPEED] = { "draw_speed", apply_float, SUCTION(def.draw_speed), RANGE(0.0, 1e4, "m/s", 0, 0), NULL },
+	                               PARAM(HSPH_PARAM_SUCTION_INFLUENCE_RADIUS), NULL },
+	[SUCTION_MAX_RATE] = { "max_rate", apply_float, SUCTION(def.max_rate), PARAM(HSPH_PARAM_SUCTION_MAX_RATE), NULL },
+	[SUCTION_DRAW_SPEED] = { "draw_speed", apply_float, SUCTION(def.draw_speed), PARAM(HSPH_PARAM_SUCTION_DRAW_SPEED), NULL },
 	[SUCTION_RELAXATION_TIME] = { "relaxation_time", apply_float, SUCTION(def.relaxation_time),
-	                              RANGE(0.0, 1e6, "s", 1, 0), NULL },
+	                              PARAM(HSPH_PARAM_SUCTION_RELAXATION_TIME), NULL },
 	[SUCTION_MOTION_AMPLITUDE] = { "motion_amplitude", apply_vec3, SUCTION(def.motion_amplitude),
 	                               RANGE(-1e6, 1e6, "m", 0, 0), NULL },
 	[SUCTION_MOTION_FREQUENCY] = { "motion_frequency", apply_float, SUCTION(def.motion_frequency),
-	                               RANGE(0.0, 1e4, "Hz", 0, 0), NULL },
+	                               PARAM(HSPH_PARAM_SUCTION_MOTION_FREQUENCY), NULL },
 	[SUCTION_ACTIVE] = { "active", apply_enum, SUCTION(def.active), WORDS, bool_words },
 };
 
+// The renderer (src/render/render.c, its own library) checks width, height, fov, ambient and
+// mesh_opacity with the same numbers, the rest for being finite: not in hsph_param yet.
 static const key_spec render_keys[RENDER_KEY_COUNT] = {
 	[RENDER_WIDTH] = { "width", apply_int, RENDER(width), RANGE(16, 8192, "pixels", 0, 0), NULL },
 	[RENDER_HEIGHT] = { "height", apply_int, RENDER(height), RANGE(16, 8192, "pixels", 0, 0), NULL },
-	[RENDER_EYE] = { "eye", apply_vec3, RENDER(eye), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
-	[RENDER_TARGET] = { "target", apply_vec3, RENDER(target), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
+	[RENDER_EYE] = { "eye", apply_vec3, RENDER(eye), POSITION, NULL },
+	[RENDER_TARGET] = { "target", apply_vec3, RENDER(target), POSITION, NULL },
 	[RENDER_UP] = { "up", apply_vec3, RENDER(up), RANGE(-1e6, 1e6, NULL, 0, 0), NULL },
 	[RENDER_FOV] = { "fov", apply_float, RENDER(fov), RANGE(1, 170, "degrees", 1, 1), NULL },
 	[RENDER_BACKGROUND] = { "background", apply_vec3, RENDER(background), RANGE(0, 1, NULL, 0, 0), NULL },
@@ -1407,10 +1425,13 @@ static const key_spec render_keys[RENDER_KEY_COUNT] = {
 static const key_spec mesh_keys[MESH_KEY_COUNT] = {
 	[MESH_FILE] = { "file", apply_mesh_file, MESH(file), WORDS, NULL },
 	[MESH_GENERATOR] = { "generator", apply_enum, MESH(generator), WORDS, generator_words },
-	[MESH_MIN] = { "min", apply_vec3, MESH(box.min), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
-	[MESH_MAX] = { "max", apply_vec3, MESH(box.max), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
+	[MESH_MIN] = { "min", apply_vec3, MESH(box.min), POSITION, NULL },
+	[MESH_MAX] = { "max", apply_vec3, MESH(box.max), POSITION, NULL },
+	// The generators' geometry (hsph_mesh_generate_box/tube(), src/tissue/mesh.c) is not a tunable: the
+	// generators check counts of at least 1 (3 around) and lengths in (0, 1e6) m, the parser also caps
+	// the counts so that a typo does not ask for billions of tetrahedra.
 	[MESH_CELLS] = { "cells", apply_uint3, MESH(box.cells), RANGE(1, 1000, NULL, 0, 0), NULL },
-	[MESH_ORIGIN] = { "origin", apply_vec3, MESH(tube.origin), RANGE(-1e6, 1e6, "m", 0, 0), NULL },
+	[MESH_ORIGIN] = { "origin", apply_vec3, MESH(tube.origin), POSITION, NULL },
 	[MESH_INNER_RADIUS] = { "inner_radius", apply_float, MESH(tube.inner_radius), RANGE(0.0, 1e6, "m", 1, 1), NULL },
 	[MESH_WALL_THICKNESS] = { "wall_thickness", apply_float, MESH(tube.wall_thickness), RANGE(0.0, 1e6, "m", 1, 1),
 	                          NULL },
@@ -1420,29 +1441,27 @@ static const key_spec mesh_keys[MESH_KEY_COUNT] = {
 	[MESH_SEGMENTS_ALONG] = { "segments_along", apply_uint, MESH(tube.segments_along), RANGE(1, 10000, NULL, 0, 0),
 	                          NULL },
 	[MESH_LAYERS] = { "layers", apply_uint, MESH(tube.layers), RANGE(1, 1000, NULL, 0, 0), NULL },
-	[MESH_YOUNG] = { "young", apply_float, MESH(def.young), RANGE(1.0, 1e12, "Pa", 0, 0), NULL },
-	[MESH_POISSON] = { "poisson", apply_float, MESH(def.poisson), RANGE(0.0, 0.49, NULL, 0, 0), NULL },
-	[MESH_DENSITY] = { "density", apply_float, MESH(def.density), RANGE(1.0, 1e5, "kg/m^3", 0, 0), NULL },
-	[MESH_DAMPING_MASS] = { "damping_mass", apply_float, MESH(def.damping_mass), RANGE(0.0, 1e3, "1/s", 0, 0), NULL },
-	[MESH_DAMPING_STIFFNESS] = { "damping_stiffness", apply_float, MESH(def.damping_stiffness),
-	                             RANGE(0.0, 1.0, "s", 0, 0), NULL },
+	[MESH_YOUNG] = { "young", apply_float, MESH(def.young), PARAM(HSPH_PARAM_MESH_YOUNG), NULL },
+	[MESH_POISSON] = { "poisson", apply_float, MESH(def.poisson), PARAM(HSPH_PARAM_MESH_POISSON), NULL },
+	[MESH_DENSITY] = { "density", apply_float, MESH(def.density), PARAM(HSPH_PARAM_MESH_DENSITY), NULL },
+	[MESH_DAMPING_MASS] = { "damping_mass", apply_float, MESH(def.damping_mass), PARAM(HSPH_PARAM_MESH_DAMPING_MASS), NULL },
+	[MESH_DAMPING_STIFFNESS] = { "damping_stiffness", apply_float, MESH(def.damping_stiffness), PARAM(HSPH_PARAM_MESH_DAMPING_STIFFNESS), NULL },
 	[MESH_ROTATION] = { "rotation", apply_enum, MESH(def.rotation), WORDS, rotation_words },
-	[MESH_CG_TOLERANCE] = { "cg_tolerance", apply_float, MESH(def.cg_tolerance), RANGE(1e-14, 0.1, NULL, 0, 0), NULL },
-	[MESH_CG_MAX_ITERATIONS] = { "cg_max_iterations", apply_uint, MESH(def.cg_max_iterations),
-	                             RANGE(1, 100000, NULL, 0, 0), NULL },
-	[MESH_PLASTIC_YIELD] = { "plastic_yield", apply_float, MESH(def.plastic_yield), RANGE(0.0, 10.0, NULL, 0, 0), NULL },
-	[MESH_PLASTIC_CREEP] = { "plastic_creep", apply_float, MESH(def.plastic_creep), RANGE(0.0, 1e3, "1/s", 0, 0),
+	[MESH_CG_TOLERANCE] = { "cg_tolerance", apply_float, MESH(def.cg_tolerance), PARAM(HSPH_PARAM_MESH_CG_TOLERANCE), NULL },
+	[MESH_CG_MAX_ITERATIONS] = { "cg_max_iterations", apply_uint, MESH(def.cg_max_iterations), PARAM(HSPH_PARAM_MESH_CG_MAX_ITERATIONS), NULL },
+	[MESH_PLASTIC_YIELD] = { "plastic_yield", apply_float, MESH(def.plastic_yield), PARAM(HSPH_PARAM_MESH_PLASTIC_YIELD), NULL },
+	[MESH_PLASTIC_CREEP] = { "plastic_creep", apply_float, MESH(def.plastic_creep), PARAM(HSPH_PARAM_MESH_PLASTIC_CREEP),
 	                         NULL },
-	[MESH_PLASTIC_MAX] = { "plastic_max", apply_float, MESH(def.plastic_max), RANGE(0.0, 10.0, NULL, 0, 0), NULL },
-	[MESH_STEP_INTERVAL] = { "step_interval", apply_float, MESH(def.step_interval), RANGE(0.0, 1.0, "s", 0, 0),
+	[MESH_PLASTIC_MAX] = { "plastic_max", apply_float, MESH(def.plastic_max), PARAM(HSPH_PARAM_MESH_PLASTIC_MAX), NULL },
+	[MESH_STEP_INTERVAL] = { "step_interval", apply_float, MESH(def.step_interval), PARAM(HSPH_PARAM_MESH_STEP_INTERVAL),
 	                         NULL },
-	[MESH_FIXED] = { "fixed", apply_fixed_box, TARGET_MESH, 0, RANGE(-1e6, 1e6, "m", 0, 0), NULL },
-	[MESH_WOUND] = { "wound", apply_fixed_box, TARGET_MESH, 0, RANGE(-1e6, 1e6, "m", 0, 0), NULL },
+	[MESH_FIXED] = { "fixed", apply_fixed_box, TARGET_MESH, 0, POSITION, NULL },
+	[MESH_WOUND] = { "wound", apply_fixed_box, TARGET_MESH, 0, POSITION, NULL },
 	[MESH_COUPLING] = { "coupling", apply_enum, MESH(coupling.enabled), WORDS, bool_words },
-	[MESH_ADHESION] = { "adhesion", apply_float, MESH(coupling.adhesion), RANGE(0.0, 1.0, NULL, 0, 0), NULL },
-	[MESH_REPULSION] = { "repulsion", apply_float, MESH(coupling.repulsion), RANGE(0.0, 100.0, NULL, 0, 0), NULL },
-	[MESH_FRICTION] = { "friction", apply_float, MESH(coupling.friction), RANGE(0.0, 100.0, NULL, 0, 0), NULL },
-	[MESH_PSEUDO_SPACING] = { "pseudo_spacing", apply_float, MESH(coupling.pseudo_spacing), RANGE(0.1, 2.0, NULL, 0, 0),
+	[MESH_ADHESION] = { "adhesion", apply_float, MESH(coupling.adhesion), PARAM(HSPH_PARAM_COUPLING_ADHESION), NULL },
+	[MESH_REPULSION] = { "repulsion", apply_float, MESH(coupling.repulsion), PARAM(HSPH_PARAM_COUPLING_REPULSION), NULL },
+	[MESH_FRICTION] = { "friction", apply_float, MESH(coupling.friction), PARAM(HSPH_PARAM_COUPLING_FRICTION), NULL },
+	[MESH_PSEUDO_SPACING] = { "pseudo_spacing", apply_float, MESH(coupling.pseudo_spacing), PARAM(HSPH_PARAM_COUPLING_PSEUDO_SPACING),
 	                          NULL },
 };
 
