@@ -122,7 +122,7 @@ FUZZ_COV_LIB_OBJ := $(LIB_SRC:src/%.c=$(FUZZ_COV_DIR)/obj/src/%.o)
 FUZZ_COV_SUPPORT := $(FUZZ_COV_DIR)/obj/tests/fuzz/replay_main.o $(FUZZ_COV_DIR)/obj/tests/fuzz/fuzz_common.o
 FUZZ_COV_PLUGIN_OBJ := $(FUZZ_COV_DIR)/obj/plugins/windkessel.o $(FUZZ_COV_DIR)/obj/plugins/clotting.o
 FUZZ_COV_BINS := $(FUZZ_HARNESSES:%=$(FUZZ_COV_DIR)/cov_%)
-FUZZ_COV_FILES := src/io/scene.c src/io/mesh_tetgen.c src/io/io_vtk.c src/world/plugin.c
+FUZZ_COV_FILES := $(wildcard src/io/scene_*.c) src/io/mesh_tetgen.c $(wildcard src/io/io_vtk*.c) src/world/plugin.c
 
 $(FUZZ_COV_DIR)/obj/src/%.o: src/%.c | deps
 	@mkdir -p $(dir $@)
