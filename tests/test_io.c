@@ -1,4 +1,4 @@
-// Tests of src/io_vtk.c and src/io_csv.c: round trips through the public API, and a reader that
+// Tests of src/io/io_vtk_write.c, src/io/io_vtk_read.c and src/io/io_csv.c: round trips through the public API, and a reader that
 // survives truncated, corrupted and hostile files.
 #define _POSIX_C_SOURCE 200809L
 

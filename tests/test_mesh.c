@@ -355,7 +355,7 @@ START_TEST(test_tetgen_rejects_nul_bytes)
 END_TEST
 
 // ---------------------------------------------------------------------------------------------
-// VTK output of a mesh (src/io_vtk.c, hsph_vtk_write_mesh)
+// VTK output of a mesh (src/io/io_vtk_write.c, hsph_vtk_write_mesh)
 
 static uint32_t be32(const unsigned char *p)
 {

@@ -1,4 +1,4 @@
-// Helpers shared by the file-format modules (io_vtk.c, io_ply.c). Not used by the simulation modules.
+// Helpers shared by the file-format modules (io_vtk_write.c, io_vtk_read.c, io_ply.c). Not used by the simulation modules.
 #ifndef HSPH_IO_FILE_H
 #define HSPH_IO_FILE_H
 

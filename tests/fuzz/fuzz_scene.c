@@ -1,4 +1,4 @@
-// Scene files (src/scene.c): hsph_scene_parse() on the input as a whole file, every getter on what
+// Scene files (src/io/scene_*.c): hsph_scene_parse() on the input as a whole file, every getter on what
 // it accepted, then hsph_scene_create_world() on it.
 //
 // The cost of a world is capped two ways, both documented in tests/fuzz/README.md:

@@ -1,4 +1,4 @@
-// VTK particle dumps (src/io_vtk.c): the input is written to a file in the scratch directory and read
+// VTK particle dumps (src/io/io_vtk_read.c): the input is written to a file in the scratch directory and read
 // with hsph_vtk_read_particles(). A dump it accepts must have every array (zeros or 0..count-1
 // where the file had none), each readable over `count` elements (ASan sees an overrun). A small
 // dump is then put into a world with hsph_world_add_particles() (which must refuse non-finite or
