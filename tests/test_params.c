@@ -161,6 +161,12 @@ START_TEST(test_just_outside_is_refused_by_both)
 }
 END_TEST
 
+static void expect_refused(hsph_world *w, hsph_result r, const char *needle)
+{
+	ck_assert_int_eq(r, HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_msg(strstr(hsph_world_last_error(w), needle), "%s lacks %s", hsph_world_last_error(w), needle);
+}
+
 // The same refusal through public functions, for a representative set of defs.
 START_TEST(test_api_refuses_with_range)
 {
@@ -173,23 +179,17 @@ START_TEST(test_api_refuses_with_range)
 	e.center[0] = e.center[1] = e.center[2] = 0.05f;
 	e.radius = 0.003f;
 	e.heart_rate = 0.0f;
-	ck_assert_int_eq(hsph_world_add_emitter(w, &e, NULL), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_msg(strstr(hsph_world_last_error(w), "heart_rate = 0 beats/min is outside the accepted range (0, 1000]"),
-	              "%s", hsph_world_last_error(w));
+	expect_refused(w, hsph_world_add_emitter(w, &e, NULL), "heart_rate = 0 beats/min is outside the accepted range (0, 1000]");
 	hsph_suction_def t;
 	hsph_suction_def_init(&t, sizeof t);
 	t.radius = 0.003f;
 	t.draw_speed = 2e4f;
-	ck_assert_int_eq(hsph_world_add_suction(w, &t, NULL), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_msg(strstr(hsph_world_last_error(w), "draw_speed = 20000 m/s is outside the accepted range [0, 10000]"),
-	              "%s", hsph_world_last_error(w));
+	expect_refused(w, hsph_world_add_suction(w, &t, NULL), "draw_speed = 20000 m/s is outside the accepted range [0, 10000]");
 	hsph_phase_def ph;
 	hsph_phase_def_init(&ph, sizeof ph);
 	ph.name = "oil";
 	ph.viscosity = -1.0f;
-	ck_assert_int_eq(hsph_world_add_phase(w, &ph, NULL), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_msg(strstr(hsph_world_last_error(w), "phase oil: viscosity = -1 Pa s is outside the accepted range [0, 10000]"),
-	              "%s", hsph_world_last_error(w));
+	expect_refused(w, hsph_world_add_phase(w, &ph, NULL), "phase oil: viscosity = -1 Pa s is outside the accepted range [0, 10000]");
 	hsph_world_destroy(w);
 	wd.cfl = 2.0f;
 	char error[256];

@@ -1,4 +1,4 @@
-// Scene files (src/scene.c): the built-in scenes, every key and its range, every error path with its
+// Scene files (src/io/scene_*.c): the built-in scenes, every key and its range, every error path with its
 // result code, file, line and key, the line framing in front of inih, and the world built from a scene.
 #define _POSIX_C_SOURCE 200809L // mkstemp, mkdtemp
 
