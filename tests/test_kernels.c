@@ -106,7 +106,19 @@ START_TEST(test_zero_outside_support)
 	}
 	// Spiky keeps a non-vanishing gradient at the centre (the repulsion the paper wants); poly6 does not.
 	ck_assert(spiky_dwdr(&k, 0.0f) < 0.0f);
-	ck_assert(poly6_grad_scale(&k, 0.0f) * 0.0f == 0.0f);
+	// Poly6: grad W = -945 / (32 pi h^9) (h^2 - r^2)^2 r (PHYSICS.md), so the scale at r = 0 is finite,
+	// -945 / (32 pi h^5) (1/m^5): to 1e-5 of it (a few float roundings)...
+	const double h = support, c_grad = 945.0 / (32.0 * M_PI * pow(h, 9));
+	const double scale0 = -c_grad * pow(h, 4);
+	ck_assert_double_eq_tol(poly6_grad_scale(&k, 0.0f), scale0, 1e-5 * fabs(scale0));
+	// ... and the gradient vector |scale| r vanishes linearly at the centre. Its largest size is at
+	// r = h / sqrt(5): c_grad (4 h^2 / 5)^2 h / sqrt(5) (1/m^4); at r = 1e-4 h it is 1e-4 h |scale0| =
+	// 3.49e-4 of that maximum. Bound it by 1e-3 of the maximum (spiky, with its finite gradient at the
+	// centre, gives 5.3 there).
+	const double grad_max = c_grad * pow(0.8 * h * h, 2) * h / sqrt(5.0);
+	const float r_small = (float)(1e-4 * h);
+	double grad_small = fabs((double)poly6_grad_scale(&k, r_small * r_small)) * r_small;
+	ck_assert_msg(grad_small < 1e-3 * grad_max, "|grad W| at 1e-4 h is %g of its maximum", grad_small / grad_max);
 }
 END_TEST
 
