@@ -144,6 +144,28 @@ static double lattice_gradient_ratio(int pressure_form, int corrected)
 	return ratio;
 }
 
+// tr(A) / 3 of an interior particle of the cubic lattice at support h = ratio dx, in double from the
+// kernel of eq. 14 (PHYSICS.md), independently of the code. sph_density.c's moment is
+// A = sum_j V_j (x_j - x_i) (x) grad_i W_ij, so tr(A) = sum_j V_j |dW/dr|(r_ij) r_ij; V_j = m / rho0
+// with the calibrated mass m = rho0 / sum_j W_ij (the sum over the lattice, self included), so
+// tr(A) / 3 = sum_j |dW/dr| r / (3 sum_j W). Dimensionless; dx = 1 without loss of generality.
+static double lattice_moment_third(double ratio)
+{
+	const double h = ratio, cw = 15.0 / (M_PI * pow(h, 6)), cg = 45.0 / (M_PI * pow(h, 6));
+	const int reach = (int)ceil(h);
+	double sum_w = 0.0, sum_moment = 0.0;
+	for (int i = -reach; i <= reach; ++i)
+		for (int j = -reach; j <= reach; ++j)
+			for (int l = -reach; l <= reach; ++l) {
+				double r = sqrt((double)(i * i + j * j + l * l));
+				if (r >= h)
+					continue;
+				sum_w += cw * pow(h - r, 3);
+				sum_moment += cg * pow(h - r, 2) * r;
+			}
+	return sum_moment / (3.0 * sum_w);
+}
+
 START_TEST(test_lattice_pressure_gradient)
 {
 	double symmetric = lattice_gradient_ratio(HSPH_PRESSURE_SYMMETRIC, 1);
@@ -151,8 +173,11 @@ START_TEST(test_lattice_pressure_gradient)
 	double paper = lattice_gradient_ratio(HSPH_PRESSURE_PAPER, 0);
 	// The corrected symmetric form recovers -grad p / rho exactly on a lattice (within 1 %).
 	ck_assert_double_eq_tol(symmetric, 1.0, 0.01);
-	// Uncorrected, the spiky gradient with the calibrated mass sums to tr(A) / 3 < 1 (0.77 at h = 2 dx).
-	ck_assert(uncorrected < 0.85 && uncorrected > 0.7);
+	// Uncorrected, the spiky gradient with the calibrated mass sums to A_yy = tr(A) / 3 < 1 (0.77 at
+	// h = 2 dx): computed below from the lattice, within 1 %.
+	double moment = lattice_moment_third(2.0);
+	ck_assert_msg(fabs(uncorrected - moment) < 0.01 * moment, "uncorrected %.5f, lattice tr(A) / 3 = %.5f",
+	              uncorrected, moment);
 	// Eq. 8 recovers exactly half of what the symmetric form gives (the p_i part sums to zero).
 	ck_assert_double_eq_tol(paper / uncorrected, 0.5, 0.005);
 }
