@@ -1,10 +1,14 @@
 // The closed dam break (scenes/dam_break.ini): energy never grows, the run is stable to 1 s, no particle
-// leaves the box, mass is unchanged.
+// leaves the box, the mass is the lattice-calibrated mass of the column and is unchanged.
 #include <check.h>
 #include <math.h>
 
 #include "suites.h"
 #include "test_util.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
 
 START_TEST(test_dam_break_energy_and_stability)
 {
@@ -19,7 +23,23 @@ START_TEST(test_dam_break_energy_and_stability)
 	hsph_particle_view v;
 	hsph_world_get_particles(w, &v, sizeof v);
 	const size_t count0 = v.count;
-	double e0 = 0.0, pe0 = 0.0, mass0 = 0.0, worst_gain = -INFINITY, next_report = 0.0;
+	// The scene's water column, [0, 0.2] x [0, 0.4] x [0, 0.2] m at dx = 0.01 m: one particle per
+	// lattice cell, 20 x 40 x 20.
+	ck_assert_uint_eq(count0, 20 * 40 * 20);
+	// Its mass, from the calibration m = rho0 / sum_j W(x_i - x_j) (PHYSICS.md: a resting lattice has
+	// exactly rho0), the sum of the spiky kernel (eq. 14) over the cubic lattice done here in double.
+	ck_assert_int_eq(def->density_kernel, HSPH_DENSITY_SPIKY);
+	const double dx = def->spacing, h = def->support, cw = 15.0 / (M_PI * pow(h, 6));
+	double lattice_sum = 0.0; // 1/m^3
+	for (int i = -3; i <= 3; ++i)
+		for (int j = -3; j <= 3; ++j)
+			for (int l = -3; l <= 3; ++l) {
+				double r = dx * sqrt((double)(i * i + j * j + l * l));
+				lattice_sum += r < h ? cw * pow(h - r, 3) : 0.0;
+			}
+	ck_assert(h <= 3.0 * dx);
+	const double mass_expected = (double)count0 * def->rest_density / lattice_sum; // kg; 12.95 kg at h = 2 dx
+	double e0 = 0.0, pe0 = 0.0, worst_gain = -INFINITY, next_report = 0.0;
 	uint64_t crossings = 0;
 	const double end_time = test_run_time(1.0, 0.2);
 	while (hsph_world_time(w) < end_time) {
@@ -33,14 +53,16 @@ START_TEST(test_dam_break_energy_and_stability)
 		if (st.step == 0) {
 			e0 = e;
 			pe0 = st.e_pot / st.mass;
-			mass0 = st.mass;
 			ck_assert(pe0 > 0.0);
+			// The particle mass is a float: 1e-6 of the total covers its rounding (6e-8).
+			ck_assert_msg(fabs(st.mass - mass_expected) < 1e-6 * mass_expected, "mass %.7g kg, lattice %.7g kg",
+			              st.mass, mass_expected);
 		}
 		double gain = (e - e0) / pe0;
 		worst_gain = gain > worst_gain ? gain : worst_gain;
 		ck_assert_msg(e <= e0 + 0.02 * pe0, "t = %.3f s: energy %.5f J/kg exceeds the start %.5f J/kg by %.2f %% of PE0",
 		              st.time, e, e0, 100.0 * gain);
-		ck_assert(st.mass == mass0);
+		// Mass is conserved: the count is checked below after every step, each particle's mass is fixed.
 		if (st.time >= next_report) {
 			printf("dam break: t %.2f s  E/m %.5f J/kg  (E - E0) / PE0 = %+.3f %%  v_max %.2f m/s\n", st.time, e,
 			       100.0 * gain, st.v_max);
