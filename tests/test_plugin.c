@@ -456,7 +456,10 @@ START_TEST(test_windkessel_bleeds_through_emitter)
 	              st.target_volume, lost);
 	ck_assert_msg(fabs(st.emitted_volume - lost) <= st.layer_volume + st.dropped_volume,
 	              "emitted %g m^3, lost %g m^3, one layer %g m^3", st.emitted_volume, lost, st.layer_volume);
-	ck_assert_double_eq_tol(value_of(w, "wk", "blood_volume"), 5e-3 - lost, 1e-15);
+	// The blood left is the default V_0 = 5 l (plugins/windkessel.c) less the analytic bleed, within
+	// the same 1 % of the bleed (m^3).
+	ck_assert_msg(fabs(value_of(w, "wk", "blood_volume") - (5e-3 - lost_expected)) < 0.01 * lost_expected,
+	              "blood volume %.9g m^3, analytic %.9g m^3", value_of(w, "wk", "blood_volume"), 5e-3 - lost_expected);
 	hsph_world_destroy(w);
 }
 END_TEST
@@ -491,7 +494,8 @@ START_TEST(test_windkessel_haemorrhage_lowers_pressure)
 		}
 		load_ok(w, plugin_path("windkessel", path, sizeof path), &c);
 		// Time-weighted means (adaptive steps): sum P dt over each beat.
-		double weight[2] = { 0.0, 0.0 };
+		double weight[2] = { 0.0, 0.0 }, pressure_time = 0.0; // Pa s
+		double p_before = value_of(w, "wk", "pressure");
 		while (hsph_world_time(w) < t_end - 1e-12) {
 			double t0 = hsph_world_time(w);
 			double t_next = t0 < 0.5 * t_end ? 0.5 * t_end : t_end;
@@ -499,14 +503,28 @@ START_TEST(test_windkessel_haemorrhage_lowers_pressure)
 			ck_assert_msg(r == HSPH_OK, "%s", hsph_world_last_error(w));
 			int half = t0 >= 0.5 * t_end - 1e-12;
 			double dt = hsph_world_time(w) - t0;
-			mean[wound][half] += value_of(w, "wk", "pressure") * dt;
+			// The integral of P dt by the trapezoidal rule, for the wound's outflow Q = P / R_wound below.
+			double p_after = value_of(w, "wk", "pressure");
+			pressure_time += 0.5 * (p_before + p_after) * dt;
+			p_before = p_after;
+			mean[wound][half] += p_after * dt;
 			weight[half] += dt;
 		}
 		for (int h = 0; h < 2; ++h)
 			mean[wound][h] /= weight[h];
 		if (wound) {
+			// The model's wound bleeds Q = (P - P_outside) / R_wound (plugins/windkessel.c; P_outside = 0,
+			// R_wound = 1e9 Pa s/m^3 as set above), so what it lost is the integral of P / R_wound over the
+			// run, from the pressures the test saw, and the blood left is V_0 = 5e-5 m^3 less that. The
+			// model holds Q over a step, a relative error of order dt / (R_wound C) = 3e-5 at steps of
+			// 0.3 ms (R_wound C = 10 s); 1e-3 of the bleed (m^3) bounds it.
+			double bled = pressure_time / 1e9;
 			lost_end = value_of(w, "wk", "lost_volume");
-			ck_assert_double_eq_tol(value_of(w, "wk", "blood_volume"), 5e-5 - lost_end, 1e-18);
+			ck_assert_msg(fabs(lost_end - bled) < 1e-3 * bled, "lost %.9g m^3, integral of P / R_wound %.9g m^3",
+			              lost_end, bled);
+			ck_assert_msg(fabs(value_of(w, "wk", "blood_volume") - (5e-5 - bled)) < 1e-3 * bled,
+			              "blood volume %.9g m^3, 5e-5 m^3 - bled %.9g m^3", value_of(w, "wk", "blood_volume"),
+			              5e-5 - bled);
 		}
 		hsph_world_destroy(w);
 	}
