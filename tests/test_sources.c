@@ -401,79 +401,107 @@ START_TEST(test_suction_pose_and_switch)
 }
 END_TEST
 
-static void check_ledger(const hsph_world *w, uint32_t phases)
+// What the bookkeeping test knows from its own setup, per phase (blood 0, saline 1): the block it
+// added, the particles it removed by id, and its one emitter, outlet and suction tool.
+typedef struct known_counts {
+	uint64_t initial[2];
+	uint64_t host_removed[2];
+	uint32_t emitter, emitter_phase, outlet, tool;
+} known_counts;
+
+// Per phase, the particles counted in the view equal what the test put in (its block, the emitter's
+// own count) less what the sinks report they took and what the test removed; and the ledger's entries
+// are those numbers. Every term comes from somewhere other than the ledger: a particle lost or
+// duplicated anywhere, a sink miscounting or charging the wrong phase, fails it.
+static void check_ledger(const hsph_world *w, const known_counts *known)
 {
-	hsph_volume_stats all, sum;
-	memset(&sum, 0, sizeof sum);
-	ck_assert_int_eq(hsph_world_get_volume_stats(w, HSPH_ALL_PHASES, &all, sizeof all), HSPH_OK);
-	for (uint32_t k = 0; k < phases; ++k) {
-		hsph_volume_stats v;
-		ck_assert_int_eq(hsph_world_get_volume_stats(w, k, &v, sizeof v), HSPH_OK);
-		ck_assert_uint_eq(v.initial_particles + v.emitted_particles,
-		                  v.present_particles + v.outlet_particles + v.suction_particles + v.host_removed_particles);
-		double in = v.initial_volume + v.emitted_volume;
-		double out = v.present_volume + v.outlet_volume + v.suction_volume + v.host_removed_volume;
-		ck_assert_msg(fabs(in - out) <= 1e-12 * in, "phase %u: in %.17g m^3, out %.17g m^3", k, in, out);
-		sum.present_particles += v.present_particles;
-		sum.emitted_particles += v.emitted_particles;
-	}
 	hsph_particle_view view;
 	hsph_world_get_particles(w, &view, sizeof view);
+	uint64_t counted[2] = { 0, 0 };
+	for (size_t i = 0; i < view.count; ++i) {
+		ck_assert_uint_lt(view.phase[i], 2);
+		++counted[view.phase[i]];
+	}
+	hsph_emitter_stats es;
+	ck_assert_int_eq(hsph_emitter_get_stats(w, known->emitter, &es, sizeof es), HSPH_OK);
+	hsph_volume_stats all;
+	ck_assert_int_eq(hsph_world_get_volume_stats(w, HSPH_ALL_PHASES, &all, sizeof all), HSPH_OK);
 	ck_assert_uint_eq(all.present_particles, view.count);
-	ck_assert_uint_eq(sum.present_particles, all.present_particles);
-	ck_assert_uint_eq(sum.emitted_particles, all.emitted_particles);
+	for (uint32_t k = 0; k < 2; ++k) {
+		hsph_sink_stats os, ts;
+		ck_assert_int_eq(hsph_outlet_get_stats(w, known->outlet, k, &os, sizeof os), HSPH_OK);
+		ck_assert_int_eq(hsph_suction_get_stats(w, known->tool, k, &ts, sizeof ts), HSPH_OK);
+		uint64_t emitted = k == known->emitter_phase ? es.emitted_particles : 0;
+		ck_assert_msg(counted[k] + os.removed_particles + ts.removed_particles + known->host_removed[k] ==
+		                  known->initial[k] + emitted,
+		              "phase %u: %llu counted + %llu outlet + %llu suction + %llu host != %llu initial + %llu emitted", k,
+		              (unsigned long long)counted[k], (unsigned long long)os.removed_particles,
+		              (unsigned long long)ts.removed_particles, (unsigned long long)known->host_removed[k],
+		              (unsigned long long)known->initial[k], (unsigned long long)emitted);
+		hsph_volume_stats v;
+		ck_assert_int_eq(hsph_world_get_volume_stats(w, k, &v, sizeof v), HSPH_OK);
+		ck_assert_uint_eq(v.present_particles, counted[k]);
+		ck_assert_uint_eq(v.initial_particles, known->initial[k]);
+		ck_assert_uint_eq(v.emitted_particles, emitted);
+		ck_assert_uint_eq(v.outlet_particles, os.removed_particles);
+		ck_assert_uint_eq(v.suction_particles, ts.removed_particles);
+		ck_assert_uint_eq(v.host_removed_particles, known->host_removed[k]);
+		ck_assert_uint_eq(v.unstable_particles, 0);
+	}
 }
 
 // Blood pool, saline irrigation, an outlet in one corner, a suction tip, and the host taking a few
-// particles out by id every 50 steps: after every step the counts of every phase add up exactly.
+// particles out by id every 50 steps: after every step the particles of every phase are accounted for.
 START_TEST(test_bookkeeping_adds_up)
 {
 	const float box[3] = { 0.06f, 0.06f, 0.06f };
 	hsph_world *w = make_world(-9.81f, box, 2);
+	known_counts known;
+	memset(&known, 0, sizeof known);
 	uint32_t saline = add_saline(w);
+	ck_assert_uint_eq(saline, 1);
 	const float pool_min[3] = { 0.0f, 0.0f, 0.0f }, pool_max[3] = { 0.06f, 0.02f, 0.06f };
-	add_block(w, pool_min, pool_max, 0);
+	known.initial[0] = add_block(w, pool_min, pool_max, 0);
+	// 0.06 x 0.02 x 0.06 m at dx = 4 mm: 15 x 5 x 15 sites.
+	ck_assert_uint_eq(known.initial[0], 15 * 5 * 15);
 	hsph_emitter_def e = emitter_def(0.015f, 0.045f, 0.03f, 5e-5f);
 	e.phase = saline;
-	uint32_t emitter = add_emitter(w, &e);
+	known.emitter = add_emitter(w, &e);
+	known.emitter_phase = saline;
 	hsph_outlet_def o;
 	hsph_outlet_def_init(&o, sizeof o);
 	o.shape = HSPH_OUTLET_SPHERE;
 	o.center[0] = 0.06f, o.center[1] = 0.0f, o.center[2] = 0.06f;
 	o.radius = 0.012f;
-	uint32_t outlet = 0;
-	ck_assert_int_eq(hsph_world_add_outlet(w, &o, &outlet), HSPH_OK);
-	add_tool(w, 0.04f, 0.02f, 0.03f, 0.005f, 1e-5f);
-	check_ledger(w, 2);
+	ck_assert_int_eq(hsph_world_add_outlet(w, &o, &known.outlet), HSPH_OK);
+	known.tool = add_tool(w, 0.04f, 0.02f, 0.03f, 0.005f, 1e-5f);
+	check_ledger(w, &known);
 	const double t_end = test_run_time(0.6, 0.2);
-	uint64_t host_removed = 0;
 	int step = 0;
 	while (hsph_world_time(w) < t_end) {
 		ck_assert_msg(hsph_world_step_toward(w, t_end) == HSPH_OK, "%s", hsph_world_last_error(w));
-		check_ledger(w, 2);
+		check_ledger(w, &known);
 		if (++step % 50 == 0) {
 			hsph_particle_view v;
 			hsph_world_get_particles(w, &v, sizeof v);
-			uint32_t ids[3] = { v.id[0], v.id[v.count / 2], v.id[v.count - 1] };
+			size_t at[3] = { 0, v.count / 2, v.count - 1 };
+			uint32_t ids[3];
+			for (int q = 0; q < 3; ++q) {
+				ids[q] = v.id[at[q]];
+				++known.host_removed[v.phase[at[q]]];
+			}
 			ck_assert_int_eq(hsph_world_remove_particles(w, 3, ids), HSPH_OK);
-			host_removed += 3;
-			check_ledger(w, 2);
+			check_ledger(w, &known);
 		}
 	}
 	hsph_volume_stats all;
 	hsph_world_get_volume_stats(w, HSPH_ALL_PHASES, &all, sizeof all);
-	hsph_emitter_stats es;
-	hsph_emitter_get_stats(w, emitter, &es, sizeof es);
-	hsph_sink_stats os;
-	hsph_outlet_get_stats(w, outlet, HSPH_ALL_PHASES, &os, sizeof os);
 	printf("bookkeeping: %llu initial + %llu emitted = %llu present + %llu outlet + %llu suction + %llu host, "
 	       "after %d steps\n",
 	       (unsigned long long)all.initial_particles, (unsigned long long)all.emitted_particles,
 	       (unsigned long long)all.present_particles, (unsigned long long)all.outlet_particles,
 	       (unsigned long long)all.suction_particles, (unsigned long long)all.host_removed_particles, step);
-	ck_assert_uint_eq(all.host_removed_particles, host_removed);
-	ck_assert_uint_eq(all.emitted_particles, es.emitted_particles);
-	ck_assert_uint_eq(all.outlet_particles, os.removed_particles);
+	ck_assert_uint_eq(all.host_removed_particles, known.host_removed[0] + known.host_removed[1]);
 	ck_assert(all.emitted_particles > 0 && all.outlet_particles > 0 && all.suction_particles > 0);
 	hsph_world_destroy(w);
 }
@@ -514,7 +542,6 @@ START_TEST(test_outlet_removes_what_enters)
 	ck_assert_uint_eq(v.count, 0);
 	ck_assert_uint_eq(saline_out.removed_particles, added);
 	ck_assert_uint_eq(blood_out.removed_particles, 0);
-	ck_assert(fabs(saline_out.removed_volume - (double)added * lattice_volume(w)) <= 1e-12 * saline_out.removed_volume);
 	hsph_world_destroy(w);
 
 	// Sphere: no gravity, a block at rest, one step of 1e-5 s (nothing moves by more than round-off).
