@@ -201,6 +201,8 @@ fi
 expect "bench small" 0 bench --sizes 250 --threads 1,2 --steps 3 --warmup 2 --csv "$out/bench.csv"
 check "bench: csv has header + 2 rows" [ "$(lines "$out/bench.csv")" = 3 ]
 check "bench: table has the columns" stdout_has 'ns/p-step'
+# The FEM section times the three rotation modes (it was tests/test_fem.c's rotation_modes case).
+check "bench: FEM table has the none mode" grep -Eq '^ *576 +none ' "$out/stdout"
 
 # --- render (only when the tool was built with OSMesa) --------------------------------------
 run render "$out/none.vtk" -o "$out/x.ppm"

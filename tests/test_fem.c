@@ -396,19 +396,31 @@ START_TEST(test_free_mesh_conserves_momentum)
 			v[1] = 5.0 * (p[0] - 0.05);
 			v[2] = 20.0 * (p[0] - 0.05) * (p[1] - 0.01);
 		}
-		double P0[3], scale, P[3], drift = 0.0;
+		double P0[3], scale, P[3], drift = 0.0, scale_now;
 		momentum(m, P0, &scale);
 		for (int s = 0; s < 100; ++s) {
 			test_step_ok(w, 0.01);
-			momentum(m, P, &scale);
+			momentum(m, P, &scale_now);
 			for (int a = 0; a < 3; ++a)
 				drift = fmax(drift, fabs(P[a] - P0[a]));
 		}
 		double total = sqrt(P0[0] * P0[0] + P0[1] * P0[1] + P0[2] * P0[2]);
-		printf("momentum, %s rotations, 100 steps of 10 ms: largest change %.3e kg m/s of %.3e kg m/s\n",
-		       k == 0 ? "element" : "vertex", drift, total);
-		if (modes[k] == HSPH_FEM_ROTATION_ELEMENT)
+		printf("momentum, %s rotations, 100 steps of 10 ms: largest change %.3e kg m/s of %.3e kg m/s "
+		       "(sum m |v| = %.3e kg m/s)\n",
+		       k == 0 ? "element" : "vertex", drift, total, scale);
+		if (modes[k] == HSPH_FEM_ROTATION_ELEMENT) {
 			ck_assert_msg(drift < 1e-9 * total, "momentum drifted by %g of %g kg m/s", drift, total);
+		} else {
+			// Per-vertex rotations leave ghost forces (PHYSICS.md): the R_i of neighbouring vertices
+			// differ, so the warped forces no longer sum to zero, and the net force is of the order of
+			// the elastic forces times those differences, which no analytic number bounds here. The
+			// bound is a requirement instead: a free piece of tissue must not propel itself, so over
+			// this 1 s run the momentum may change by at most 1e-4 of the test's momentum scale
+			// sum m |v| = 9.6e-3 kg m/s (the centre of mass gains at most 1e-4 of the mean node speed,
+			// 0.23 m/s here: about 20 um/s). Measured: 6.6e-6 of it (6.4e-8 kg m/s, as in docs/fem.md).
+			ck_assert_msg(drift < 1e-4 * scale, "vertex rotations: momentum drifted by %g kg m/s, %g of sum m |v| = %g kg m/s",
+			              drift, drift / scale, scale);
+		}
 		hsph_mesh_data_free(&data);
 		hsph_world_destroy(w);
 	}
@@ -688,35 +700,6 @@ START_TEST(test_meshes_are_deterministic_across_thread_counts)
 }
 END_TEST
 
-START_TEST(test_rotation_modes_cost)
-{
-	// The measurement behind the default rotation mode (docs/fem.md): the vessel tube sagging under
-	// gravity, ms per step and CG iterations for each mode.
-	const char *names[3] = { "element", "vertex", "none" };
-	for (int mode = 0; mode < 3; ++mode) {
-		hsph_world *w = test_world_from_scene("vessel.ini", NULL);
-		hsph_mesh_id id = hsph_world_mesh_at(w, 0);
-		fem_mesh *m = mesh_of(w, id);
-		m->params.rotation = mode;
-		double rot = 0.0, asm_ms = 0.0, cg = 0.0;
-		uint32_t iterations = 0;
-		const int steps = 100;
-		for (int s = 0; s < steps; ++s) {
-			test_step_ok(w, 0.01);
-			rot += m->stats.rotation_ms;
-			asm_ms += m->stats.assembly_ms;
-			cg += m->stats.solve_ms;
-			iterations += m->stats.cg_iterations;
-		}
-		printf("vessel (%u tets), %-7s rotations: %.3f ms rotation + %.3f ms assembly + %.3f ms CG per step, %.1f CG "
-		       "iterations, volume %.4f of rest\n",
-		       m->tet_count, names[mode], rot / steps, asm_ms / steps, cg / steps, (double)iterations / steps,
-		       m->stats.volume / m->stats.rest_volume);
-		hsph_world_destroy(w);
-	}
-}
-END_TEST
-
 // Tip deflection (m) of a clamped beam after being pushed down for 1 s and released for 3 s.
 static double deflection_after_release(float yield, float creep, float max, double *loaded)
 {
@@ -792,7 +775,6 @@ Suite *fem_suite(void)
 	add_case(s, "bad_input", test_add_mesh_refuses_bad_input);
 	add_case(s, "failed_step", test_failed_step_names_mesh_and_element);
 	add_case(s, "threads", test_meshes_are_deterministic_across_thread_counts);
-	add_case(s, "rotation_modes", test_rotation_modes_cost);
 	add_case(s, "plasticity", test_plasticity_keeps_a_permanent_set);
 	return s;
 }

@@ -323,12 +323,12 @@ fail:
 // The tissue FEM (mesh.h) on the vessel of scenes/vessel.ini: a tube of 12 x 8 x 1 cells = 576
 // tetrahedra (the paper's vessel had 560), both ends fixed, sagging under gravity at dt = 10 ms and no
 // fluid. Mean ms per step of each phase (hsph_mesh_stats) and of the whole FEM (hsph_step_stats.fem_ms),
-// the median FEM step, and CG iterations per step.
+// the median FEM step, CG iterations per step, and the volume at the end against the rest volume.
 typedef struct fem_row {
 	size_t tets;
 	int rotation;
 	uint64_t steps;
-	double rotation_ms, assembly_ms, solve_ms, fem_ms, fem_median, iterations;
+	double rotation_ms, assembly_ms, solve_ms, fem_ms, fem_median, iterations, volume_ratio;
 } fem_row;
 
 static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *row)
@@ -400,6 +400,10 @@ static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *r
 		row->fem_ms += st.fem_ms;
 		ms[i - warmup] = st.fem_ms;
 	}
+	hsph_mesh_stats end_stats;
+	memset(&end_stats, 0, sizeof end_stats);
+	hsph_mesh_get_stats(w, id, &end_stats, sizeof end_stats);
+	row->volume_ratio = end_stats.rest_volume > 0.0 ? end_stats.volume / end_stats.rest_volume : 0.0;
 	qsort(ms, steps, sizeof *ms, compare_double);
 	row->fem_median = steps % 2 ? ms[steps / 2] : 0.5 * (ms[steps / 2 - 1] + ms[steps / 2]);
 	double inv = 1.0 / (double)steps;
@@ -794,18 +798,19 @@ int hsph_cli_bench(int argc, char **argv)
 		const uint64_t fem_warmup = 50, fem_steps = 500;
 		printf("\ntissue FEM (mesh.h): the vessel tube of scenes/vessel.ini, ends fixed, under gravity, dt = 10 ms,\n"
 		       "one core, %" PRIu64 " steps after %" PRIu64 " warm-up steps: mean ms per step of each phase, of the\n"
-		       "whole FEM step and its median, and CG iterations per step.\n\n",
+		       "whole FEM step and its median, CG iterations per step, and the volume at the end / rest volume\n"
+		       "(none = plain linear FEM, for comparison: no rotations, ghost forces of its rotated parts).\n\n",
 		       fem_steps, fem_warmup);
-		printf("%5s %8s %9s %9s %9s %9s %9s %8s\n", "tets", "rotation", "rotate", "assemble", "cg", "fem_ms", "median",
-		       "cg_iter");
-		const char *mode_names[2] = { "element", "vertex" };
-		for (int mode = 0; mode < 2; ++mode) {
+		printf("%5s %8s %9s %9s %9s %9s %9s %8s %9s\n", "tets", "rotation", "rotate", "assemble", "cg", "fem_ms", "median",
+		       "cg_iter", "volume");
+		const char *mode_names[3] = { "element", "vertex", "none" };
+		const int modes[3] = { HSPH_FEM_ROTATION_ELEMENT, HSPH_FEM_ROTATION_VERTEX, HSPH_FEM_ROTATION_NONE };
+		for (int mode = 0; mode < 3; ++mode) {
 			fem_row r;
-			if (measure_fem(mode == 0 ? HSPH_FEM_ROTATION_ELEMENT : HSPH_FEM_ROTATION_VERTEX, fem_warmup, fem_steps,
-			                &r) != 0)
+			if (measure_fem(modes[mode], fem_warmup, fem_steps, &r) != 0)
 				goto done;
-			printf("%5zu %8s %9.4f %9.4f %9.4f %9.4f %9.4f %8.1f\n", r.tets, mode_names[mode], r.rotation_ms,
-			       r.assembly_ms, r.solve_ms, r.fem_ms, r.fem_median, r.iterations);
+			printf("%5zu %8s %9.4f %9.4f %9.4f %9.4f %9.4f %8.1f %9.6f\n", r.tets, mode_names[mode], r.rotation_ms,
+			       r.assembly_ms, r.solve_ms, r.fem_ms, r.fem_median, r.iterations, r.volume_ratio);
 			fflush(stdout);
 		}
 	}
