@@ -418,8 +418,9 @@ START_TEST(test_free_mesh_conserves_momentum)
 			// this 1 s run the momentum may change by at most 1e-4 of the test's momentum scale
 			// sum m |v| = 9.6e-3 kg m/s (the centre of mass gains at most 1e-4 of the mean node speed,
 			// 0.23 m/s here: about 20 um/s). Measured: 6.6e-6 of it (6.4e-8 kg m/s, as in docs/fem.md).
-			ck_assert_msg(drift < 1e-4 * scale, "vertex rotations: momentum drifted by %g kg m/s, %g of sum m |v| = %g kg m/s",
-			              drift, drift / scale, scale);
+			ck_assert_msg(drift < 1e-4 * scale,
+			              "vertex rotations: momentum drifted by %g kg m/s, %g of sum m |v| = %g kg m/s", drift,
+			              drift / scale, scale);
 		}
 		hsph_mesh_data_free(&data);
 		hsph_world_destroy(w);

@@ -434,8 +434,8 @@ static void check_ledger(const hsph_world *w, const known_counts *known)
 		uint64_t emitted = k == known->emitter_phase ? es.emitted_particles : 0;
 		ck_assert_msg(counted[k] + os.removed_particles + ts.removed_particles + known->host_removed[k] ==
 		                  known->initial[k] + emitted,
-		              "phase %u: %llu counted + %llu outlet + %llu suction + %llu host != %llu initial + %llu emitted", k,
-		              (unsigned long long)counted[k], (unsigned long long)os.removed_particles,
+		              "phase %u: %llu counted + %llu outlet + %llu suction + %llu host != %llu initial + %llu emitted",
+		              k, (unsigned long long)counted[k], (unsigned long long)os.removed_particles,
 		              (unsigned long long)ts.removed_particles, (unsigned long long)known->host_removed[k],
 		              (unsigned long long)known->initial[k], (unsigned long long)emitted);
 		hsph_volume_stats v;

@@ -178,6 +178,7 @@ START_TEST(test_cube_relaxes_to_sphere)
 	add_shape(w, 0, 0.02f, 0.0f);
 	run_to(w, test_run_time(1.0, 0.5));
 	end = measure_shape(w);
+	printf("tension: sigma = 0: cube spread %.3f -> %.3f of R\n", start.spread, end.spread);
 	ck_assert_msg(end.spread > 0.1, "without tension the spread became %.3f", end.spread);
 	hsph_world_destroy(w);
 }
@@ -209,7 +210,7 @@ START_TEST(test_drop_laplace_pressure)
 	// A ball of radius 2 cm (4169 particles, jittered by 0.2 spacings) relaxes for 0.6 s; then its
 	// interior pressure over 0.4 s against the Laplace jump 2 sigma / R, R from the fluid volume
 	// N dx^3. The free surface is at p = 0 (the clamped equation of state), so the jump is the interior
-	// pressure itself. Measured: +5 %; the tolerance of 15 % covers the surface band of width ~h = R / 10
+	// pressure itself. Measured: +6.1 %; the tolerance of 15 % covers the surface band of width ~h = R / 10
 	// over which CSF smears the jump.
 	hsph_world *w = drop_world(HSPH_TENSION_MORRIS, sigma, 2);
 	size_t n = add_shape(w, 1, 0.02f, 0.2f);
@@ -280,10 +281,12 @@ START_TEST(test_flat_face_feels_no_force)
 			++count;
 		}
 		top /= count;
+		printf("tension: flat face, %s: mean acceleration of the face layer %.3g m/s^2\n",
+		       model == HSPH_TENSION_MORRIS ? "Morris" : "eq. 12", top);
 		if (model == HSPH_TENSION_MORRIS)
 			ck_assert_msg(fabs(top) < 1e-6, "Morris: flat face pulled by %g m/s^2", top);
-		else
-			ck_assert_msg(top < -0.1, "eq. 12 on a flat face: %g m/s^2", top); // measured -0.8 at 1 cm
+		else // measured -20.1 m/s^2 here (dx = 2 mm; -0.8 at 1 cm: it grows as 1 / dx^2)
+			ck_assert_msg(top < -0.1, "eq. 12 on a flat face: %g m/s^2", top);
 		hsph_world_destroy(w);
 	}
 }

@@ -801,8 +801,8 @@ int hsph_cli_bench(int argc, char **argv)
 		       "whole FEM step and its median, CG iterations per step, and the volume at the end / rest volume\n"
 		       "(none = plain linear FEM, for comparison: no rotations, ghost forces of its rotated parts).\n\n",
 		       fem_steps, fem_warmup);
-		printf("%5s %8s %9s %9s %9s %9s %9s %8s %9s\n", "tets", "rotation", "rotate", "assemble", "cg", "fem_ms", "median",
-		       "cg_iter", "volume");
+		printf("%5s %8s %9s %9s %9s %9s %9s %8s %9s\n", "tets", "rotation", "rotate", "assemble", "cg", "fem_ms",
+		       "median", "cg_iter", "volume");
 		const char *mode_names[3] = { "element", "vertex", "none" };
 		const int modes[3] = { HSPH_FEM_ROTATION_ELEMENT, HSPH_FEM_ROTATION_VERTEX, HSPH_FEM_ROTATION_NONE };
 		for (int mode = 0; mode < 3; ++mode) {
