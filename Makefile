@@ -199,7 +199,7 @@ $(ABI_OLD_HOST): tests/abi/old_host.c $(LIB_SO)
 
 # The layers' arrows, from the objects' symbols (tools/check_layers.sh, docs/architecture.md).
 check-layers: $(LIB_OBJ) $(RENDER_OBJ)
-	sh tools/check_layers.sh $(BUILD)
+	@sh tools/check_layers.sh $(BUILD) $(LIB_OBJ) $(RENDER_OBJ)
 
 abi-check: $(LIB_SO) $(ABI_LAYOUT) $(ABI_OLD_HOST)
 	sh tests/abi/check_abi.sh check $(BUILD)/lib/libhemosph.so $(ABI_LAYOUT) tests/abi

@@ -1,7 +1,7 @@
 #!/bin/sh
 # The layer check (docs/architecture.md), run by `make check-layers` and `make check` on the built objects.
 #
-#   sh tools/check_layers.sh BUILD
+#   sh tools/check_layers.sh BUILD OBJECT...   (the library's and the renderer's objects, as make lists them)
 #
 # The build already compiles every file of src/ with only the folders its layer may include on the
 # include path (BUILD/layers/NAME, made by the Makefile from its INCLUDES_* lists: the one place the
@@ -17,7 +17,10 @@
 # It prints each violation and exits 1 if there is any.
 set -u
 BUILD=${1:-build}
+shift
 OBJ=$BUILD/obj/src
+# The objects relative to $OBJ (layer/file.o); stale objects of files that no longer exist are not read.
+objects=$(for o in "$@"; do echo "${o#"$OBJ"/}"; done)
 LAYERS_DIR=$BUILD/layers
 HUB="world/hub.o world/params.o"
 PLUGIN_TABLE="world/plugin.o"
@@ -25,7 +28,10 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fail=0
 
-[ -d "$OBJ" ] && [ -d "$LAYERS_DIR" ] || { echo "check_layers: build $BUILD first (no $OBJ or $LAYERS_DIR)"; exit 1; }
+[ -d "$OBJ" ] && [ -d "$LAYERS_DIR" ] && [ -n "$objects" ] || {
+	echo "check_layers: build first, and name the objects (make check-layers does both)"
+	exit 1
+}
 
 # The include set of an object's layer (src/tissue/fem.c is the tissue's door: tissue_door).
 layer_set() {
@@ -37,9 +43,9 @@ layer_set() {
 allowed() { [ -e "$LAYERS_DIR/$(layer_set "$1")/$2" ]; }
 in_list() { case " $2 " in *" $1 "*) return 0 ;; esac; return 1; }
 
-(cd "$OBJ" && for o in */*.o; do nm --defined-only "$o" | awk -v f="$o" '$2 ~ /^[TDRB]$/ {print $3, f}'; done) |
+(cd "$OBJ" && for o in $objects; do nm --defined-only "$o" | awk -v f="$o" '$2 ~ /^[TDRB]$/ {print $3, f}'; done) |
 	sort > "$tmp/defs"
-(cd "$OBJ" && for o in */*.o; do nm -u "$o" | awk -v f="$o" '{print $NF, f}'; done) | sort > "$tmp/uses"
+(cd "$OBJ" && for o in $objects; do nm -u "$o" | awk -v f="$o" '{print $NF, f}'; done) | sort > "$tmp/uses"
 # symbol, user object, defining object
 join "$tmp/uses" "$tmp/defs" | awk '$2 != $3' > "$tmp/calls"
 
@@ -108,6 +114,6 @@ for d in src/*/; do
 done
 
 if [ $fail = 0 ]; then
-	echo "check_layers: $(wc -l < "$tmp/calls") calls between $(ls "$OBJ"/*/*.o | wc -l) objects follow the arrows; no circles; every folder says what it owns"
+	echo "check_layers: $(wc -l < "$tmp/calls") calls between $(echo "$objects" | wc -l) objects follow the arrows; no circles; every folder says what it owns"
 fi
 exit $fail
