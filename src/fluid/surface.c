@@ -957,9 +957,6 @@ void hsph_surface_destroy(hsph_surface *s)
 
 static hsph_result copy_def(hsph_world *w, const hsph_surface_def *in, hsph_surface_def *out)
 {
-	if (in == NULL || in->internal_cookie != HSPH_DEF_COOKIE ||
-	    in->struct_size < offsetof(hsph_surface_def, cell_fraction))
-		return hsph__world_def_misuse(w, __func__, "surface", "hsph_surface_def_init");
 	hsph_surface_def_init(out, sizeof *out);
 	memcpy(out, in, in->struct_size < sizeof *out ? in->struct_size : sizeof *out);
 	if (!(out->cell_fraction >= CELL_FRACTION_MIN && out->cell_fraction <= CELL_FRACTION_MAX))
@@ -1051,12 +1048,10 @@ static hsph_result extract(hsph_world *w, const hsph_surface_def *def, hsph_surf
 
 hsph_result hsph_world_extract_surface(hsph_world *w, const hsph_surface_def *def, hsph_surface *s)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC)
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->in_step)
-		return hsph__world_fail(w, HSPH_ERROR_STATE, "hsph_world_extract_surface is not allowed during a step");
+	GUARD_OUTSIDE_STEP(w);
 	if (s == NULL || s->magic != SURFACE_MAGIC)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "hsph_world_extract_surface: invalid surface handle");
+	GUARD_DEF(w, def, offsetof(hsph_surface_def, cell_fraction), "surface", "hsph_surface_def_init");
 	hsph_surface_def d;
 	hsph_result r = copy_def(w, def, &d);
 	if (r != HSPH_OK)
@@ -1074,7 +1069,8 @@ hsph_result hsph_world_extract_surface(hsph_world *w, const hsph_surface_def *de
 
 hsph_result hsph_world_get_surface_iso(const hsph_world *w, float *out_iso)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC || out_iso == NULL)
+	GUARD_WORLD(w);
+	if (out_iso == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	*out_iso = (float)calibrated_iso(&w->sph);
 	return HSPH_OK;

@@ -94,11 +94,6 @@ struct source_set {
 // ---------------------------------------------------------------------------------------------------
 // Small helpers
 
-static int world_ok(const hsph_world *w)
-{
-	return w != NULL && w->magic == WORLD_MAGIC;
-}
-
 static int finite3(const float v[3])
 {
 	return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
@@ -145,16 +140,6 @@ static source_set *get_set(hsph_world *w)
 	if (w->sources == NULL)
 		w->sources = hsph__mem_calloc(1, sizeof *w->sources);
 	return w->sources;
-}
-
-// Misuse guard of the functions that change a world.
-static hsph_result check_mutable(hsph_world *w, const char *who)
-{
-	if (!world_ok(w))
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->in_step)
-		return hsph__world_fail(w, HSPH_ERROR_STATE, "%s is not allowed during a step", who);
-	return HSPH_OK;
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -305,11 +290,8 @@ static hsph_result build_sites(hsph_world *w, emitter *e)
 
 hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, uint32_t *out_id)
 {
-	hsph_result r = check_mutable(w, "hsph_world_add_emitter");
-	if (r != HSPH_OK)
-		return r;
-	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_emitter_def, center))
-		return hsph__world_def_misuse(w, __func__, "emitter", "hsph_emitter_def_init");
+	GUARD_MUTABLE(w);
+	GUARD_DEF(w, def, offsetof(hsph_emitter_def, center), "emitter", "hsph_emitter_def_init");
 	source_set *set = get_set(w);
 	if (set == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the sources");
@@ -369,7 +351,7 @@ hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, u
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "%s: out of memory", n);
 	set->emitters = emitters;
 	set->emitter_capacity = (uint32_t)cap;
-	r = build_sites(w, &e);
+	hsph_result r = build_sites(w, &e);
 	if (r != HSPH_OK)
 		return r;
 	if (out_id)
@@ -503,11 +485,8 @@ static void emitter_step(hsph_world *w, source_set *set, emitter *e, double t0, 
 
 hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, uint32_t *out_id)
 {
-	hsph_result r = check_mutable(w, "hsph_world_add_outlet");
-	if (r != HSPH_OK)
-		return r;
-	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_outlet_def, shape))
-		return hsph__world_def_misuse(w, __func__, "outlet", "hsph_outlet_def_init");
+	GUARD_MUTABLE(w);
+	GUARD_DEF(w, def, offsetof(hsph_outlet_def, shape), "outlet", "hsph_outlet_def_init");
 	source_set *set = get_set(w);
 	if (set == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the sources");
@@ -582,11 +561,8 @@ static void outlet_step(hsph_world *w, source_set *set, outlet *o)
 
 hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, uint32_t *out_id)
 {
-	hsph_result r = check_mutable(w, "hsph_world_add_suction");
-	if (r != HSPH_OK)
-		return r;
-	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_suction_def, position))
-		return hsph__world_def_misuse(w, __func__, "suction", "hsph_suction_def_init");
+	GUARD_MUTABLE(w);
+	GUARD_DEF(w, def, offsetof(hsph_suction_def, position), "suction", "hsph_suction_def_init");
 	source_set *set = get_set(w);
 	if (set == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the sources");
@@ -656,9 +632,7 @@ static suction_tool *find_tool(hsph_world *w, uint32_t id, const char *who)
 
 hsph_result hsph_suction_set_pose(hsph_world *w, uint32_t id, const float position[3], const float velocity[3])
 {
-	hsph_result r = check_mutable(w, "hsph_suction_set_pose");
-	if (r != HSPH_OK)
-		return r;
+	GUARD_OUTSIDE_STEP(w);
 	suction_tool *t = find_tool(w, id, "hsph_suction_set_pose");
 	if (t == NULL)
 		return HSPH_ERROR_NOT_FOUND;
@@ -676,9 +650,7 @@ hsph_result hsph_suction_set_pose(hsph_world *w, uint32_t id, const float positi
 
 hsph_result hsph_suction_set_active(hsph_world *w, uint32_t id, int active)
 {
-	hsph_result r = check_mutable(w, "hsph_suction_set_active");
-	if (r != HSPH_OK)
-		return r;
+	GUARD_OUTSIDE_STEP(w);
 	suction_tool *t = find_tool(w, id, "hsph_suction_set_active");
 	if (t == NULL)
 		return HSPH_ERROR_NOT_FOUND;
@@ -845,10 +817,7 @@ void hsph__sources_destroy(hsph_world *w)
 
 hsph_result hsph_emitter_set_rate(hsph_world *w, uint32_t id, double rate)
 {
-	if (!world_ok(w))
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->in_step)
-		return hsph__world_fail(w, HSPH_ERROR_STATE, "hsph_emitter_set_rate is not allowed during a step");
+	GUARD_OUTSIDE_STEP(w);
 	if (w->sources == NULL || id >= w->sources->emitter_count)
 		return hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "emitter %u does not exist", id);
 	emitter *e = &w->sources->emitters[id];
@@ -864,7 +833,8 @@ hsph_result hsph_emitter_set_rate(hsph_world *w, uint32_t id, double rate)
 
 hsph_result hsph_emitter_get_stats(const hsph_world *w, uint32_t id, hsph_emitter_stats *stats, size_t stats_size)
 {
-	if (!world_ok(w) || stats == NULL)
+	GUARD_WORLD(w);
+	if (stats == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (w->sources == NULL || id >= w->sources->emitter_count)
 		return HSPH_ERROR_NOT_FOUND;
@@ -905,7 +875,8 @@ static int phase_ok(const hsph_world *w, uint32_t phase)
 hsph_result hsph_outlet_get_stats(const hsph_world *w, uint32_t id, uint32_t phase, hsph_sink_stats *stats,
                                   size_t stats_size)
 {
-	if (!world_ok(w) || stats == NULL || !phase_ok(w, phase))
+	GUARD_WORLD(w);
+	if (stats == NULL || !phase_ok(w, phase))
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (w->sources == NULL || id >= w->sources->outlet_count)
 		return HSPH_ERROR_NOT_FOUND;
@@ -923,7 +894,8 @@ hsph_result hsph_outlet_get_stats(const hsph_world *w, uint32_t id, uint32_t pha
 hsph_result hsph_suction_get_stats(const hsph_world *w, uint32_t id, uint32_t phase, hsph_sink_stats *stats,
                                    size_t stats_size)
 {
-	if (!world_ok(w) || stats == NULL || !phase_ok(w, phase))
+	GUARD_WORLD(w);
+	if (stats == NULL || !phase_ok(w, phase))
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (w->sources == NULL || id >= w->sources->tool_count)
 		return HSPH_ERROR_NOT_FOUND;
@@ -947,7 +919,8 @@ hsph_result hsph_suction_get_stats(const hsph_world *w, uint32_t id, uint32_t ph
 
 hsph_result hsph_world_get_volume_stats(const hsph_world *w, uint32_t phase, hsph_volume_stats *stats, size_t stats_size)
 {
-	if (!world_ok(w) || stats == NULL || !phase_ok(w, phase))
+	GUARD_WORLD(w);
+	if (stats == NULL || !phase_ok(w, phase))
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	hsph_volume_stats s;
 	memset(&s, 0, sizeof s);

@@ -20,10 +20,9 @@
 
 #include "tissue/fem.h"
 #include "base/alloc.h"
+#include "base/hooks.h"
 #include "tissue/fem_math.h"
 #include "world/params.h"
-#include "world/recovery.h"
-#include "world/host.h"
 
 // Tets are < 2^28 so that 16 blocks per tet fit the uint32 indices of the pattern (fem_solver.c).
 #define FEM_MAX_TETS (1u << 26)
@@ -121,7 +120,7 @@ static hsph_result params_from_def(hsph_world *w, const char *who, const hsph_me
 // The host's def over the defaults, reading only the bytes its struct_size says it has.
 static hsph_result widen_def(hsph_world *w, const char *who, const hsph_mesh_def *def, hsph_mesh_def *out)
 {
-	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_mesh_def, young))
+	if (!DEF_VALID(def, offsetof(hsph_mesh_def, young)))
 		return hsph__world_def_misuse(w, who, "mesh", "hsph_mesh_def_init");
 	hsph_mesh_def_init(out, sizeof *out);
 	memcpy(out, def, def->struct_size < sizeof *out ? def->struct_size : sizeof *out);
@@ -301,10 +300,7 @@ static hsph_result check_geometry(hsph_world *w, const char *name, const hsph_me
 
 hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_mesh_id *out_id)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC)
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->in_step)
-		return hsph__world_fail(w, HSPH_ERROR_STATE, "hsph_world_add_mesh is not allowed during a step");
+	GUARD_MUTABLE(w);
 	if (out_id)
 		memset(out_id, 0, sizeof *out_id);
 	hsph_mesh_def d;
@@ -390,13 +386,15 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 
 size_t hsph_world_mesh_count(const hsph_world *w)
 {
-	return w && w->magic == WORLD_MAGIC ? w->mesh_count : 0;
+	GUARD_WORLD_OR(w, 0);
+	return w->mesh_count;
 }
 
 hsph_mesh_id hsph_world_mesh_at(const hsph_world *w, size_t index)
 {
 	hsph_mesh_id id = { 0, 0 };
-	if (w && w->magic == WORLD_MAGIC && index < w->mesh_count) {
+	GUARD_WORLD_OR(w, id);
+	if (index < w->mesh_count) {
 		id.index = (uint32_t)index + 1;
 		id.generation = w->world_generation;
 	}
@@ -421,18 +419,10 @@ static const fem_mesh *find_mesh_const(const hsph_world *w, hsph_mesh_id id)
 	return w->meshes[id.index - 1];
 }
 
-#define CHECK_WORLD(w)                                                                            \
-	do {                                                                                          \
-		if ((w) == NULL || (w)->magic != WORLD_MAGIC)                                             \
-			return HSPH_ERROR_INVALID_ARGUMENT;                                                   \
-		if ((w)->in_step)                                                                         \
-			return hsph__world_fail((w), HSPH_ERROR_STATE, "%s is not allowed during a step", __func__); \
-	} while (0)
-
 hsph_result hsph_mesh_fix_nodes_in_box(hsph_world *w, hsph_mesh_id id, const float min[3], const float max[3],
                                        int fixed, size_t *out_count)
 {
-	CHECK_WORLD(w);
+	GUARD_OUTSIDE_STEP(w);
 	if (out_count)
 		*out_count = 0;
 	fem_mesh *m = find_mesh(w, id, __func__);
@@ -491,7 +481,7 @@ static hsph_result check_node_list(hsph_world *w, const fem_mesh *m, const char 
 hsph_result hsph_mesh_move_fixed_nodes(hsph_world *w, hsph_mesh_id id, size_t count, const uint32_t *nodes,
                                        const float *positions)
 {
-	CHECK_WORLD(w);
+	GUARD_OUTSIDE_STEP(w);
 	fem_mesh *m = find_mesh(w, id, __func__);
 	if (m == NULL)
 		return HSPH_ERROR_NOT_FOUND;
@@ -507,7 +497,7 @@ hsph_result hsph_mesh_move_fixed_nodes(hsph_world *w, hsph_mesh_id id, size_t co
 hsph_result hsph_mesh_add_node_forces(hsph_world *w, hsph_mesh_id id, size_t count, const uint32_t *nodes,
                                       const float *forces)
 {
-	CHECK_WORLD(w);
+	GUARD_OUTSIDE_STEP(w);
 	fem_mesh *m = find_mesh(w, id, __func__);
 	if (m == NULL)
 		return HSPH_ERROR_NOT_FOUND;
@@ -522,7 +512,7 @@ hsph_result hsph_mesh_add_node_forces(hsph_world *w, hsph_mesh_id id, size_t cou
 
 hsph_result hsph_mesh_set_parameters(hsph_world *w, hsph_mesh_id id, const hsph_mesh_def *def)
 {
-	CHECK_WORLD(w);
+	GUARD_OUTSIDE_STEP(w);
 	fem_mesh *m = find_mesh(w, id, __func__);
 	if (m == NULL)
 		return HSPH_ERROR_NOT_FOUND;
@@ -547,7 +537,8 @@ hsph_result hsph_mesh_set_parameters(hsph_world *w, hsph_mesh_id id, const hsph_
 
 hsph_result hsph_mesh_get_view(const hsph_world *w, hsph_mesh_id id, hsph_mesh_view *view, size_t view_size)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC || view == NULL)
+	GUARD_WORLD(w);
+	if (view == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const fem_mesh *m = find_mesh_const(w, id);
 	if (m == NULL)
@@ -569,7 +560,8 @@ hsph_result hsph_mesh_get_view(const hsph_world *w, hsph_mesh_id id, hsph_mesh_v
 
 hsph_result hsph_mesh_get_stats(const hsph_world *w, hsph_mesh_id id, hsph_mesh_stats *stats, size_t stats_size)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC || stats == NULL)
+	GUARD_WORLD(w);
+	if (stats == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const fem_mesh *m = find_mesh_const(w, id);
 	if (m == NULL)
@@ -601,7 +593,7 @@ static hsph_result hold_mesh(hsph_world *w, fem_mesh *m)
 	w->stats.recovered_meshes++;
 	char msg[WORLD_ERROR_SIZE + 64];
 	snprintf(msg, sizeof msg, "recovered: mesh %s held at its pose, at rest, after: %s", m->name, w->last_error);
-	hsph__host_log(HSPH_LOG_WARNING, msg);
+	hsph__log(HSPH_LOG_WARNING, msg);
 	return HSPH_OK;
 }
 

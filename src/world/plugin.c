@@ -85,7 +85,7 @@ static void plugin_log(hsph_log_level level, const char *message)
 {
 	char line[PLUGIN_ERROR_SIZE];
 	snprintf(line, sizeof line, "plugin: %s", message ? message : "");
-	hsph__host_log(level, line);
+	hsph__log(level, line);
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -265,21 +265,6 @@ uint32_t hsph_plugin_abi_version(void)
 // ---------------------------------------------------------------------------------------------------
 // Loading
 
-static int usable_world(hsph_world *w, const char *function)
-{
-	if (w == NULL || w->magic != WORLD_MAGIC) {
-		hsph__host_misuse(function, "NULL or destroyed world handle");
-		return 0;
-	}
-	return 1;
-}
-
-static hsph_result refuse_busy(hsph_world *w, const char *function)
-{
-	hsph__host_misuse(function, "not allowed during a step or inside a step callback");
-	return hsph__world_fail(w, HSPH_ERROR_STATE, "%s is not allowed during a step or a callback", function);
-}
-
 static int valid_name(const char *s)
 {
 	size_t n = 0;
@@ -422,10 +407,7 @@ static hsph_result set_up(hsph_world *w, hsph_plugin_entry_fn *entry, const char
 hsph_result hsph_world_load_plugin(hsph_world *w, const char *path, const hsph_plugin_config *config,
                                    uint32_t *out_plugin)
 {
-	if (!usable_world(w, __func__))
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->in_step || w->in_callback)
-		return refuse_busy(w, __func__);
+	GUARD_MUTABLE(w);
 	if (path == NULL || *path == '\0')
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "hsph_world_load_plugin: path is NULL or empty");
 	// A name without a '/' would make dlopen search LD_LIBRARY_PATH and the system paths, and a
@@ -469,10 +451,7 @@ hsph_result hsph_world_load_plugin(hsph_world *w, const char *path, const hsph_p
 hsph_result hsph_world_add_plugin(hsph_world *w, hsph_plugin_entry_fn *entry, const hsph_plugin_config *config,
                                   uint32_t *out_plugin)
 {
-	if (!usable_world(w, __func__))
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->in_step || w->in_callback)
-		return refuse_busy(w, __func__);
+	GUARD_MUTABLE(w);
 	if (entry == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "hsph_world_add_plugin: entry is NULL");
 	return set_up(w, entry, NULL, NULL, config, out_plugin);
@@ -480,16 +459,14 @@ hsph_result hsph_world_add_plugin(hsph_world *w, hsph_plugin_entry_fn *entry, co
 
 uint32_t hsph_world_plugin_count(const hsph_world *w)
 {
-	return w && w->magic == WORLD_MAGIC && w->plugins ? w->plugins->count : 0;
+	GUARD_WORLD_OR(w, 0);
+	return w->plugins ? w->plugins->count : 0;
 }
 
 hsph_result hsph_world_plugin_info(const hsph_world *w, uint32_t index, const char **name, const char **version,
                                    uint32_t *abi_version)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC) {
-		hsph__host_misuse(__func__, "NULL or destroyed world handle");
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	}
+	GUARD_WORLD(w);
 	if (w->plugins == NULL || index >= w->plugins->count)
 		return HSPH_ERROR_NOT_FOUND;
 	const plugin_instance *p = &w->plugins->items[index];
@@ -504,8 +481,7 @@ hsph_result hsph_world_plugin_info(const hsph_world *w, uint32_t index, const ch
 
 hsph_result hsph_world_plugin_value(hsph_world *w, const char *plugin, const char *name, double *out_value)
 {
-	if (!usable_world(w, __func__))
-		return HSPH_ERROR_INVALID_ARGUMENT;
+	GUARD_WORLD(w);
 	if (plugin == NULL || name == NULL || out_value == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "hsph_world_plugin_value: plugin, name or out_value is NULL");
 	for (uint32_t i = 0; w->plugins && i < w->plugins->count; ++i) {

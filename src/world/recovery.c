@@ -8,22 +8,13 @@
 #include <string.h>
 
 #include "base/alloc.h"
-#include "world/host.h"
+#include "base/hooks.h"
 #include "world/recovery.h"
 #include "world/world.h"
 
 // Speed a clamped particle keeps: half the sound speed, fast enough to splash, slow enough that the
 // next steps' density errors stay small (PHYSICS.md: c ~ 10 v_max keeps them near 1 %).
 #define CLAMP_MACH 0.5f
-
-void hsph__failure_reset(hsph_failure_info *f)
-{
-	memset(f, 0, sizeof *f);
-	f->particle_id = UINT32_MAX;
-	f->mesh_index = -1;
-	f->element = UINT32_MAX;
-	f->node = UINT32_MAX;
-}
 
 // The force pass's test (world.h: blow_up_reason), plus a non-finite position.
 static int classify(const hsph_world *w, size_t i, float limit2, float *value)
@@ -143,35 +134,13 @@ hsph_result hsph__recover_particles(hsph_world *w, hsph_result result, int attem
 	char msg[WORLD_ERROR_SIZE + 128];
 	snprintf(msg, sizeof msg, "recovered at t = %.6g s: removed %u and slowed %u particles after: %s", w->time,
 	         removed, clamped, w->last_error);
-	hsph__host_log(HSPH_LOG_WARNING, msg);
+	hsph__log(HSPH_LOG_WARNING, msg);
 	return HSPH_OK;
-}
-
-void hsph__failure_record_mesh(hsph_world *w, hsph_result result, int kind, int mesh_index, uint32_t element,
-                              uint32_t node, const double position[3], double value, uint32_t count, int recovered)
-{
-	hsph_failure_info *f = &w->failure;
-	hsph__failure_reset(f);
-	f->result = result;
-	f->kind = kind;
-	f->step = w->step_count;
-	f->time = w->time;
-	f->mesh_index = mesh_index;
-	f->element = element;
-	f->node = node;
-	for (int a = 0; a < 3; ++a)
-		f->position[a] = (float)position[a];
-	f->value = (float)value;
-	f->count = count;
-	f->recovered = recovered;
 }
 
 hsph_result hsph_world_get_failure(const hsph_world *w, hsph_failure_info *info, size_t info_size)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC) {
-		hsph__host_misuse(__func__, "world is NULL or was destroyed");
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	}
+	GUARD_WORLD(w);
 	if (info == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	memcpy(info, &w->failure, info_size < sizeof w->failure ? info_size : sizeof w->failure);

@@ -11,16 +11,10 @@
 // Which pass reported the blow-up: the fluid's force pass, or a coupling / tool / host force.
 enum { RECOVERY_SOURCE_FLUID = 0, RECOVERY_SOURCE_COUPLING = 1 };
 
-void hsph__failure_reset(hsph_failure_info *f);
-
 // After `result` (HSPH_ERROR_UNSTABLE) from a force pass: record the first failing particle (and how
 // many failed) in w->failure; with HSPH_INSTABILITY_RECOVER remove or clamp them and return HSPH_OK so
 // the caller recomputes the forces. Returns `result` when there is nothing to repair on the particles
 // or the policy is to stop; an error after RECOVERY_MAX_ATTEMPTS.
 hsph_result hsph__recover_particles(hsph_world *w, hsph_result result, int attempt, int source);
-
-// A mesh failure (fem.c): what, which element or node, where.
-void hsph__failure_record_mesh(hsph_world *w, hsph_result result, int kind, int mesh_index, uint32_t element,
-                              uint32_t node, const double position[3], double value, uint32_t count, int recovered);
 
 #endif

@@ -9,6 +9,7 @@
 #include <time.h>
 
 #include "boundary/coupling.h"
+#include "boundary/tools.h"
 #include "base/alloc.h"
 #include "world/host.h"
 #include "world/plugin.h"
@@ -21,42 +22,6 @@
 #include "fluid/sph_tension.h"
 #include "world/world.h"
 
-// Misuse guard at the top of every public function taking a world.
-#define CHECK_WORLD(w)                                                                            \
-	do {                                                                                          \
-		if ((w) == NULL || (w)->magic != WORLD_MAGIC) {                                           \
-			hsph__host_misuse(__func__, "NULL or destroyed world handle");                         \
-			return HSPH_ERROR_INVALID_ARGUMENT;                                                   \
-		}                                                                                         \
-	} while (0)
-
-#define CHECK_NOT_IN_STEP(w)                                                                      \
-	do {                                                                                          \
-		if ((w)->in_step || (w)->in_callback) {                                                   \
-			hsph__host_misuse(__func__, "not allowed during a step or inside a step callback");    \
-			return hsph__world_fail((w), HSPH_ERROR_STATE, "%s is not allowed during a step or a callback", \
-			                       __func__);                                                     \
-		}                                                                                         \
-	} while (0)
-
-hsph_result hsph__world_fail(hsph_world *w, hsph_result result, const char *fmt, ...)
-{
-	va_list ap;
-	va_start(ap, fmt);
-	vsnprintf(w->last_error, sizeof w->last_error, fmt, ap);
-	va_end(ap);
-	hsph__host_log(HSPH_LOG_ERROR, w->last_error);
-	return result;
-}
-
-hsph_result hsph__world_def_misuse(hsph_world *w, const char *function, const char *what, const char *init)
-{
-	char msg[160];
-	snprintf(msg, sizeof msg, "%s definition is NULL or was not initialised with %s()", what, init);
-	hsph__host_misuse(function, msg);
-	return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s", msg);
-}
-
 static double now_ms(void)
 {
 	struct timespec ts;
@@ -67,56 +32,6 @@ static double now_ms(void)
 static float density_kernel_at(const kernel_coeffs *k, int density_kernel, float r)
 {
 	return density_kernel_w(k, density_kernel == HSPH_DENSITY_POLY6, r);
-}
-
-float hsph__lattice_mass(const kernel_coeffs *k, int density_kernel, float dx, float rho0)
-{
-	int reach = (int)ceilf(k->h / dx);
-	double sum = 0.0;
-	for (int i = -reach; i <= reach; ++i)
-		for (int j = -reach; j <= reach; ++j)
-			for (int l = -reach; l <= reach; ++l) {
-				float r = dx * sqrtf((float)(i * i + j * j + l * l));
-				sum += density_kernel_at(k, density_kernel, r);
-			}
-	return (float)(rho0 / sum);
-}
-
-float hsph__surface_band_integral(const kernel_coeffs *k, float dx, float volume, float threshold)
-{
-	// A flat face of the lattice, normal +y: particle layer 0 at the face, layer l at depth l dx. The
-	// colour-field gradient of layer l sums poly6 gradients over the sites at or below the face; the
-	// band integral is the sum over the layers the surface force acts on (|n| above the threshold),
-	// each a slab of thickness dx.
-	int reach = (int)ceilf(k->h / dx);
-	double integral = 0.0;
-	for (int layer = 0; layer <= reach; ++layer) {
-		double ny = 0.0;
-		for (int i = -reach; i <= reach; ++i)
-			for (int b = 0; b <= layer + reach; ++b)
-				for (int c = -reach; c <= reach; ++c) {
-					float d[3] = { -dx * (float)i, dx * (float)(b - layer), -dx * (float)c };
-					float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-					ny += (double)volume * poly6_grad_scale(k, r2) * d[1];
-				}
-		if (fabs(ny) > threshold)
-			integral += fabs(ny) * dx;
-	}
-	return (float)integral;
-}
-
-int hsph__lattice_neighbours(float h, float dx)
-{
-	int reach = (int)ceilf(h / dx), count = 0;
-	double q2 = ((double)h / dx) * ((double)h / dx);
-	for (int i = -reach; i <= reach; ++i)
-		for (int j = -reach; j <= reach; ++j)
-			for (int l = -reach; l <= reach; ++l) {
-				int n2 = i * i + j * j + l * l;
-				if (n2 > 0 && n2 < q2)
-					++count;
-			}
-	return count;
 }
 
 static void derive_settings(hsph_world *w)
@@ -210,12 +125,13 @@ void hsph_world_destroy(hsph_world *w)
 		return;
 	if (w->in_step || w->in_callback) {
 		// Freeing the world under the step that is using it would crash the host: refuse.
-		hsph__host_misuse(__func__, "a world cannot be destroyed during its own step or from a step callback");
+		hsph__misuse(__func__, "a world cannot be destroyed during its own step or from a step callback");
 		return;
 	}
 	// Plugins first, while everything they might read is still there.
 	hsph__plugins_destroy(w);
 	hsph__host_destroy(w);
+	hsph__tools_destroy(w);
 	hsph__coupling_destroy(w);
 	hsph__fem_destroy_all(w);
 	hsph__sources_destroy(w);
@@ -235,15 +151,13 @@ void hsph_world_destroy(hsph_world *w)
 
 const char *hsph_world_last_error(const hsph_world *w)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC)
-		return "invalid world handle";
+	GUARD_WORLD_OR(w, "invalid world handle");
 	return w->last_error;
 }
 
 hsph_result hsph_world_set_num_threads(hsph_world *w, int num_threads)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (num_threads < 0 || num_threads > 1024)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "num_threads = %d is outside [0, 1024]", num_threads);
 	w->def.num_threads = num_threads;
@@ -255,8 +169,7 @@ hsph_result hsph_world_set_num_threads(hsph_world *w, int num_threads)
 
 hsph_result hsph_world_set_domain(hsph_world *w, const float min[3], const float max[3])
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (min == NULL || max == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "hsph_world_set_domain: NULL corner");
 	if (hsph__check_domain(min, max, w->sph.h * (1.0f + NEIGHBOUR_SKIN_MAX), w->last_error, sizeof w->last_error) != 0)
@@ -277,122 +190,6 @@ hsph_result hsph_world_set_domain(hsph_world *w, const float min[3], const float
 	return HSPH_OK;
 }
 
-// Bytes of what grows with the fluid besides the neighbour lists: the particle arrays with room for
-// `capacity` particles, the grid's cell starts and the block sums.
-static uint64_t arrays_for(const hsph_world *w, size_t capacity)
-{
-	uint64_t bytes = (uint64_t)capacity * hsph__particles_bytes_per_particle(&w->particles);
-	bytes += (uint64_t)(w->grid.cell_count + 1) * sizeof *w->grid.cell_start;
-	bytes += (uint64_t)w->block_capacity * sizeof *w->blocks;
-	return bytes;
-}
-
-uint64_t hsph__world_list_bytes(const hsph_world *w)
-{
-	uint64_t entries = 0;
-	for (int c = 0; c < w->nbr_buffer_count; ++c)
-		entries += w->nbr_buffers[c].capacity + w->nbr_buffers[c].near_capacity;
-	return entries * sizeof(uint32_t);
-}
-
-// Bytes of what grows with the fluid: the particle arrays, the neighbour lists and the grid. With
-// `capacity` particles the lists are estimated from the lattice neighbours within the list reach
-// (h (1 + skin)) plus the images of the walls, until a build has measured them.
-static uint64_t memory_for(const hsph_world *w, size_t capacity)
-{
-	const uint64_t lists = hsph__world_list_bytes(w);
-	// The lists of the first build (the small skin, no near lists: neighbours.h).
-	float reach = w->sph.h * (1.0f + NEIGHBOUR_SKIN_SMALL);
-	uint64_t estimate = (uint64_t)capacity * sizeof(uint32_t) * (uint64_t)(hsph__lattice_neighbours(reach, w->sph.dx) + 8);
-	return arrays_for(w, capacity) + (lists > estimate ? lists : estimate);
-}
-
-uint64_t hsph__world_memory_bytes(const hsph_world *w)
-{
-	return memory_for(w, w->particles.capacity);
-}
-
-uint64_t hsph__world_list_room(const hsph_world *w)
-{
-	if (w->def.max_memory_mib == 0)
-		return UINT64_MAX;
-	const uint64_t limit = (uint64_t)w->def.max_memory_mib << 20, arrays = arrays_for(w, w->particles.capacity);
-	return limit > arrays ? limit - arrays : 0;
-}
-
-// Room for `extra` more particles, honouring max_particles; grows geometrically.
-static hsph_result reserve_particles(hsph_world *w, size_t extra)
-{
-	particle_store *ps = &w->particles;
-	size_t need = ps->count + extra;
-	if (need < ps->count || need > WALL_MAX_PARTICLES)
-		return hsph__world_fail(w, HSPH_ERROR_LIMIT, "more than %u particles", WALL_MAX_PARTICLES);
-	if (w->def.max_particles && need > w->def.max_particles)
-		return hsph__world_fail(w, HSPH_ERROR_LIMIT, "adding %zu particles to %zu would exceed max_particles = %u",
-		                       extra, ps->count, w->def.max_particles);
-	if (need <= ps->capacity)
-		return HSPH_OK;
-	size_t cap = ps->capacity ? ps->capacity : 1024;
-	while (cap < need)
-		cap *= 2;
-	if (w->def.max_particles && cap > w->def.max_particles)
-		cap = w->def.max_particles;
-	if (w->def.max_memory_mib) {
-		// The arrays grow geometrically; near the limit take just what is needed.
-		const uint64_t limit = (uint64_t)w->def.max_memory_mib << 20;
-		if (memory_for(w, cap) > limit)
-			cap = need;
-		if (memory_for(w, cap) > limit)
-			return hsph__world_fail(w, HSPH_ERROR_LIMIT,
-			                       "adding %zu particles to %zu would take the world to %.1f MiB, above "
-			                       "max_memory_mib = %u",
-			                       extra, ps->count, (double)memory_for(w, cap) / 1048576.0, w->def.max_memory_mib);
-	}
-	if (hsph__particles_reserve(ps, cap) != 0)
-		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %zu particles", cap);
-	size_t blocks = (cap + PARALLEL_BLOCK - 1) / PARALLEL_BLOCK;
-	if (blocks > w->block_capacity) {
-		block_stats *b = hsph__mem_realloc(w->blocks, blocks * sizeof *b);
-		if (b == NULL)
-			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for statistics blocks");
-		w->blocks = b;
-		w->block_capacity = blocks;
-	}
-	return HSPH_OK;
-}
-
-static void append_particle(hsph_world *w, float x, float y, float z, float vx, float vy, float vz, uint32_t phase)
-{
-	particle_store *ps = &w->particles;
-	size_t i = ps->count++;
-	ps->x[i] = x;
-	ps->y[i] = y;
-	ps->z[i] = z;
-	ps->vx[i] = ps->vhx[i] = vx;
-	ps->vy[i] = ps->vhy[i] = vy;
-	ps->vz[i] = ps->vhz[i] = vz;
-	ps->id[i] = w->next_id++;
-	ps->origin[i] = UINT32_MAX;
-	ps->flags[i] = PARTICLE_FRESH;
-	ps->phase[i] = (uint8_t)phase;
-	for (uint32_t a = 0; a < ps->attribute_count; ++a)
-		ps->attribute[a][i] = ps->attribute_initial[a];
-	ps->mu[i] = w->sph.phase_mu[phase];
-	ps->rho[i] = w->sph.phase_rho0[phase];
-	ps->p[i] = 0.0f;
-	w->lists_valid = 0;
-}
-
-hsph_result hsph__world_reserve_particles(hsph_world *w, size_t extra)
-{
-	return reserve_particles(w, extra);
-}
-
-void hsph__world_append_particle(hsph_world *w, float x, float y, float z, float vx, float vy, float vz, uint32_t phase)
-{
-	append_particle(w, x, y, z, vx, vy, vz, phase);
-}
-
 static int inside_domain(const hsph_world *w, float x, float y, float z)
 {
 	const float *lo = w->def.domain_min, *hi = w->def.domain_max;
@@ -401,12 +198,10 @@ static int inside_domain(const hsph_world *w, float x, float y, float z)
 
 hsph_result hsph_world_add_block(hsph_world *w, const hsph_block_def *def, size_t *out_added)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (out_added)
 		*out_added = 0;
-	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_block_def, min))
-		return hsph__world_def_misuse(w, __func__, "block", "hsph_block_def_init");
+	GUARD_DEF(w, def, offsetof(hsph_block_def, min), "block", "hsph_block_def_init");
 	hsph_block_def b;
 	hsph_block_def_init(&b, sizeof b);
 	memcpy(&b, def, def->struct_size < sizeof b ? def->struct_size : sizeof b);
@@ -436,13 +231,13 @@ hsph_result hsph_world_add_block(hsph_world *w, const hsph_block_def *def, size_
 	double total = (double)n[0] * (double)n[1] * (double)n[2];
 	if (total > (double)UINT32_MAX)
 		return hsph__world_fail(w, HSPH_ERROR_LIMIT, "block would hold %.0f particles", total);
-	hsph_result r = reserve_particles(w, (size_t)total);
+	hsph_result r = hsph__world_reserve_particles(w, (size_t)total);
 	if (r != HSPH_OK)
 		return r;
 	for (size_t k = 0; k < n[2]; ++k)
 		for (size_t j = 0; j < n[1]; ++j)
 			for (size_t i = 0; i < n[0]; ++i)
-				append_particle(w, b.min[0] + ((float)i + 0.5f) * dx, b.min[1] + ((float)j + 0.5f) * dx,
+				hsph__world_append_particle(w, b.min[0] + ((float)i + 0.5f) * dx, b.min[1] + ((float)j + 0.5f) * dx,
 				                b.min[2] + ((float)k + 0.5f) * dx, b.velocity[0], b.velocity[1], b.velocity[2], b.phase);
 	w->ledger[b.phase].initial += (uint64_t)total;
 	if (out_added)
@@ -452,10 +247,8 @@ hsph_result hsph_world_add_block(hsph_world *w, const hsph_block_def *def, size_
 
 hsph_result hsph_world_add_phase(hsph_world *w, const hsph_phase_def *def, uint32_t *out_phase)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
-	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_phase_def, viscosity) + sizeof def->viscosity)
-		return hsph__world_def_misuse(w, __func__, "phase", "hsph_phase_def_init");
+	GUARD_MUTABLE(w);
+	GUARD_DEF(w, def, offsetof(hsph_phase_def, viscosity) + sizeof def->viscosity, "phase", "hsph_phase_def_init");
 	sph_settings *s = &w->sph;
 	const char *name = def->name ? def->name : "(unnamed)";
 	if (s->phase_count >= HSPH_MAX_PHASES)
@@ -485,8 +278,7 @@ hsph_result hsph_world_add_phase(hsph_world *w, const hsph_phase_def *def, uint3
 hsph_result hsph_world_add_particles(hsph_world *w, size_t count, const float *positions, const float *velocities,
                                      uint32_t *out_ids)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (count == 0)
 		return HSPH_OK;
 	if (positions == NULL)
@@ -499,7 +291,7 @@ hsph_result hsph_world_add_particles(hsph_world *w, size_t count, const float *p
 		if (velocities && !(isfinite(velocities[3 * i]) && isfinite(velocities[3 * i + 1]) && isfinite(velocities[3 * i + 2])))
 			return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "particle %zu has a non-finite velocity", i);
 	}
-	hsph_result r = reserve_particles(w, count);
+	hsph_result r = hsph__world_reserve_particles(w, count);
 	if (r != HSPH_OK)
 		return r;
 	for (size_t i = 0; i < count; ++i) {
@@ -507,7 +299,7 @@ hsph_result hsph_world_add_particles(hsph_world *w, size_t count, const float *p
 		const float *v = velocities ? velocities + 3 * i : NULL;
 		if (out_ids)
 			out_ids[i] = w->next_id;
-		append_particle(w, p[0], p[1], p[2], v ? v[0] : 0.0f, v ? v[1] : 0.0f, v ? v[2] : 0.0f, 0);
+		hsph__world_append_particle(w, p[0], p[1], p[2], v ? v[0] : 0.0f, v ? v[1] : 0.0f, v ? v[2] : 0.0f, 0);
 	}
 	w->ledger[0].initial += count;
 	return HSPH_OK;
@@ -521,8 +313,7 @@ static int compare_u32(const void *a, const void *b)
 
 hsph_result hsph_world_remove_particles(hsph_world *w, size_t count, const uint32_t *ids)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (count == 0)
 		return HSPH_OK;
 	if (ids == NULL)
@@ -569,7 +360,7 @@ hsph_result hsph_world_remove_particles(hsph_world *w, size_t count, const uint3
 
 hsph_result hsph_world_get_particles(const hsph_world *w, hsph_particle_view *view, size_t view_size)
 {
-	CHECK_WORLD(w);
+	GUARD_WORLD(w);
 	if (view == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const particle_store *ps = &w->particles;
@@ -645,8 +436,8 @@ static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int
 		r = hsph__coupling_prepare(w);
 		tm->coupling_ms += now_ms() - t_prepare; // inside grid_ms too: the bench subtracts it once
 	}
-	if (r == HSPH_OK && w->host != NULL)
-		r = hsph__host_prepare_density(w);
+	if (r == HSPH_OK && w->tools != NULL)
+		r = hsph__tools_prepare_density(w);
 	tm->t_grid = now_ms();
 	if (r == HSPH_OK)
 		r = hsph__density_pass(w);
@@ -660,7 +451,7 @@ static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int
 		r = hsph__coupling_forces(w, a_max);
 		*source = RECOVERY_SOURCE_COUPLING;
 	}
-	if (r == HSPH_OK && w->host != NULL) {
+	if (r == HSPH_OK && (w->host != NULL || w->tools != NULL)) {
 		r = hsph__host_forces(w, a_max);
 		*source = RECOVERY_SOURCE_COUPLING;
 	}
@@ -764,8 +555,7 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 
 hsph_result hsph_world_step(hsph_world *w, double dt)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (!(dt >= 0.0 && dt <= 1.0))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "dt = %g s is outside [0, 1] (0 = adaptive)", dt);
 	return world_step(w, dt, 0.0);
@@ -782,8 +572,7 @@ static hsph_result step_toward(hsph_world *w, double target)
 
 hsph_result hsph_world_step_toward(hsph_world *w, double end_time)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (!(end_time < 1e12)) // also rejects NaN
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "end_time = %g s is not a finite time", end_time);
 	if (w->time >= end_time)
@@ -793,8 +582,7 @@ hsph_result hsph_world_step_toward(hsph_world *w, double end_time)
 
 hsph_result hsph_world_advance(hsph_world *w, double duration, uint32_t max_steps, uint32_t *out_steps)
 {
-	CHECK_WORLD(w);
-	CHECK_NOT_IN_STEP(w);
+	GUARD_MUTABLE(w);
 	if (out_steps)
 		*out_steps = 0;
 	if (!(duration >= 0.0 && duration < 1e9))
@@ -817,12 +605,13 @@ hsph_result hsph_world_advance(hsph_world *w, double duration, uint32_t max_step
 
 double hsph_world_time(const hsph_world *w)
 {
-	return (w && w->magic == WORLD_MAGIC) ? w->time : 0.0;
+	GUARD_WORLD_OR(w, 0.0);
+	return w->time;
 }
 
 hsph_result hsph_world_get_step_stats(const hsph_world *w, hsph_step_stats *stats, size_t stats_size)
 {
-	CHECK_WORLD(w);
+	GUARD_WORLD(w);
 	if (stats == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	memcpy(stats, &w->stats, stats_size < sizeof w->stats ? stats_size : sizeof w->stats);
@@ -831,7 +620,7 @@ hsph_result hsph_world_get_step_stats(const hsph_world *w, hsph_step_stats *stat
 
 hsph_result hsph_world_get_info(const hsph_world *w, hsph_world_info *info, size_t info_size)
 {
-	CHECK_WORLD(w);
+	GUARD_WORLD(w);
 	if (info == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const sph_settings *s = &w->sph;

@@ -1,4 +1,7 @@
-// The world: private definition shared by the simulation modules.
+// The world: private definition shared by the simulation modules, and the hub (hub.c) that every
+// layer below the step driver may call: error recording, the guards of the public entry points,
+// memory accounting, particle reserve and append, mesh failure records. The step driver (world.c),
+// the recovery, the host callbacks and the plugins are above those layers and declare their own.
 #ifndef HSPH_WORLD_H
 #define HSPH_WORLD_H
 
@@ -12,6 +15,7 @@
 #include "base/parallel.h"
 #include "fluid/particles.h"
 #include "fluid/walls.h"
+#include "world/params.h" // HSPH_DEF_COOKIE, for GUARD_DEF
 
 #define WORLD_MAGIC 0x48535048u      // "HSPH": a live world
 #define WORLD_DEAD_MAGIC 0x44454144u // "DEAD": written by destroy, catches use after destroy
@@ -131,7 +135,8 @@ struct hsph_world {
 	block_stats *blocks;
 	size_t block_capacity;
 
-	struct host_state *host;       // callbacks, attributes' names, tools (host.c); NULL until used
+	struct host_state *host;       // callbacks, field, attributes' names (host.c); NULL until used
+	struct tool_set *tools;        // rigid tools (boundary/tools.c); NULL when none
 	struct plugin_set *plugins;    // loaded plugins (plugin.c); NULL when none
 	int in_callback;               // a step callback is running (host.c)
 	struct source_set *sources;    // emitters, outlets, suction tools (sources.c); NULL when none
@@ -199,6 +204,9 @@ static inline void leapfrog_velocity_now(const particle_store *ps, size_t i, flo
 	}
 }
 
+// ---------------------------------------------------------------------------------------------------
+// The hub (hub.c)
+
 // Record a message for hsph_world_last_error() and return `result`.
 hsph_result hsph__world_fail(hsph_world *w, hsph_result result, const char *fmt, ...)
 #if defined(__GNUC__)
@@ -209,6 +217,54 @@ hsph_result hsph__world_fail(hsph_world *w, hsph_result result, const char *fmt,
 // A definition that is NULL or never went through its _init function (no cookie): API misuse, so the
 // host's misuse handler hears of it, and an HSPH_ERROR_INVALID_ARGUMENT naming the function to call.
 hsph_result hsph__world_def_misuse(hsph_world *w, const char *function, const char *what, const char *init);
+
+// 1 when w is a live world; else `function` is reported to the misuse handler and 0 returned.
+int hsph__world_usable(const hsph_world *w, const char *function);
+// A call of `function` refused because a step is running (`callbacks`: or a step callback): reported
+// to the misuse handler, recorded, HSPH_ERROR_STATE.
+hsph_result hsph__world_refuse_busy(hsph_world *w, const char *function, int callbacks);
+
+// The guards of the public entry points (include/hemosph/host.h: misuse), one set for all of them,
+// at the top of the function in this order. Every function that takes a world starts with one:
+// GUARD_WORLD   a NULL or destroyed handle: misuse, HSPH_ERROR_INVALID_ARGUMENT (nothing recorded:
+//               there is no world). Read-only getters take a const world and use only this one.
+// GUARD_WORLD_OR(w, value)  the same for a function that returns `value` instead of a result.
+// GUARD_MUTABLE  GUARD_WORLD, then a call that changes the world's structure (add, remove, step,
+//               settings, callbacks, plugins) refused during a step and inside a step callback:
+//               misuse, HSPH_ERROR_STATE recorded in last_error.
+// GUARD_OUTSIDE_STEP  GUARD_WORLD, then refused only during a step (the step's passes, e.g. from the
+//               acceleration field): the "callback-safe" calls of host.h and the per-step inputs
+//               (poses, node targets, rates) a step callback is there to set.
+// GUARD_DEF     a definition that is NULL, lacks the cookie of its _init function or is shorter
+//               than `min_size` bytes (DEF_VALID): misuse, HSPH_ERROR_INVALID_ARGUMENT naming `init`.
+#define GUARD_WORLD_OR(w, value)                                                                      \
+	do {                                                                                              \
+		if (!hsph__world_usable((w), __func__))                                                       \
+			return (value);                                                                           \
+	} while (0)
+#define GUARD_WORLD(w) GUARD_WORLD_OR((w), HSPH_ERROR_INVALID_ARGUMENT)
+#define GUARD_MUTABLE(w)                                                                              \
+	do {                                                                                              \
+		GUARD_WORLD(w);                                                                               \
+		if ((w)->in_step || (w)->in_callback)                                                         \
+			return hsph__world_refuse_busy((w), __func__, 1);                                         \
+	} while (0)
+#define GUARD_OUTSIDE_STEP(w)                                                                         \
+	do {                                                                                              \
+		GUARD_WORLD(w);                                                                               \
+		if ((w)->in_step)                                                                             \
+			return hsph__world_refuse_busy((w), __func__, 0);                                         \
+	} while (0)
+// Every public def starts with struct_size and internal_cookie (types.h).
+#define DEF_VALID(def, min_size)                                                                      \
+	((def) != NULL && (def)->internal_cookie == HSPH_DEF_COOKIE && (def)->struct_size >= (min_size))
+#define GUARD_DEF(w, def, min_size, what, init)                                                       \
+	do {                                                                                              \
+		if (!DEF_VALID((def), (min_size)))                                                            \
+			return hsph__world_def_misuse((w), __func__, (what), (init));                             \
+	} while (0)
+// An allocation failed in `function`: recorded, HSPH_ERROR_OUT_OF_MEMORY.
+#define WORLD_OUT_OF_MEMORY(w) hsph__world_fail((w), HSPH_ERROR_OUT_OF_MEMORY, "%s: out of memory", __func__)
 
 // Bytes of what grows with the fluid (particle arrays, neighbour lists, grid): what max_memory_mib
 // limits and hsph_world_info.memory_bytes reports.
@@ -224,6 +280,15 @@ hsph_result hsph__world_reserve_particles(hsph_world *w, size_t extra);
 // room must have been reserved. Invalidates the neighbour lists. Counts in no ledger (the caller does).
 void hsph__world_append_particle(hsph_world *w, float x, float y, float z, float vx, float vy, float vz,
                                 uint32_t phase);
+
+// A failure record with nothing in it (no particle, mesh, element or node).
+void hsph__failure_reset(hsph_failure_info *f);
+// A mesh failure (fem.c): what, which element or node, where; for hsph_world_get_failure.
+void hsph__failure_record_mesh(hsph_world *w, hsph_result result, int kind, int mesh_index, uint32_t element,
+                              uint32_t node, const double position[3], double value, uint32_t count, int recovered);
+
+// ---------------------------------------------------------------------------------------------------
+// The lattice (lattice.c)
 
 // Mass that makes a perfect cubic lattice of spacing dx sum to exactly rho0 with the density kernel.
 float hsph__lattice_mass(const kernel_coeffs *k, int density_kernel, float dx, float rho0);

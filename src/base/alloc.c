@@ -1,0 +1,82 @@
+// The allocator hooks (host.h: hsph_set_allocator): recorded here; every allocation of the library
+// goes through hsph__mem_* (alloc.h).
+#include "base/alloc.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "base/hooks.h"
+#include "hemosph/host.h"
+
+static hsph_allocator allocator;
+
+hsph_result hsph_set_allocator(const hsph_allocator *a)
+{
+	if (a == NULL) {
+		memset(&allocator, 0, sizeof allocator);
+		return HSPH_OK;
+	}
+	if (a->alloc == NULL || a->realloc == NULL || a->free == NULL) {
+		hsph__misuse(__func__, "alloc, realloc and free must all be set (or pass NULL)");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	allocator = *a;
+	return HSPH_OK;
+}
+
+void *hsph__mem_alloc(size_t size)
+{
+	if (size == 0)
+		size = 1; // one answer for every allocator: a unique pointer
+	return allocator.alloc ? allocator.alloc(size, allocator.user) : malloc(size);
+}
+
+void *hsph__mem_calloc(size_t count, size_t size)
+{
+	if (size != 0 && count > SIZE_MAX / size)
+		return NULL;
+	size_t bytes = count * size;
+	void *p = hsph__mem_alloc(bytes);
+	if (p != NULL)
+		memset(p, 0, bytes ? bytes : 1);
+	return p;
+}
+
+void *hsph__mem_realloc(void *ptr, size_t size)
+{
+	if (size == 0)
+		size = 1;
+	return allocator.realloc ? allocator.realloc(ptr, size, allocator.user) : realloc(ptr, size);
+}
+
+int hsph__mem_reserve_u32(uint32_t **data, size_t *capacity, size_t needed)
+{
+	return hsph__mem_reserve_u32_within(data, capacity, needed, SIZE_MAX);
+}
+
+int hsph__mem_reserve_u32_within(uint32_t **data, size_t *capacity, size_t needed, size_t most)
+{
+	if (needed <= *capacity)
+		return 1;
+	size_t cap = *capacity ? *capacity : 1024;
+	while (cap < needed)
+		cap *= 2;
+	if (cap > most && needed <= most)
+		cap = most;
+	uint32_t *grown = hsph__mem_realloc(*data, cap * sizeof *grown);
+	if (grown == NULL)
+		return 0;
+	*data = grown;
+	*capacity = cap;
+	return 1;
+}
+
+void hsph__mem_free(void *ptr)
+{
+	if (ptr == NULL)
+		return;
+	if (allocator.free)
+		allocator.free(ptr, allocator.user);
+	else
+		free(ptr);
+}
