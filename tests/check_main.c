@@ -28,6 +28,7 @@ static suite_fn *const all_suites[] = {
 	sources_suite,
 	plugin_suite,
 	recovery_suite,
+	guards_suite,
 };
 
 int main(int argc, char **argv)

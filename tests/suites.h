@@ -23,5 +23,6 @@ Suite *mesh_suite(void);
 Suite *sources_suite(void);
 Suite *plugin_suite(void);
 Suite *recovery_suite(void);
+Suite *guards_suite(void);
 
 #endif

@@ -1,6 +1,6 @@
-// Host hooks (src/host.c, include/hemosph/host.h): callbacks and their rules, the acceleration field,
-// attributes through the sort, viscosities, rigid tools and their feedback, queries, the host task
-// system, misuse and log hooks.
+// Host hooks (src/world/host.c, src/boundary/tools.c, include/hemosph/host.h): callbacks and their
+// rules, the acceleration field, attributes through the sort, viscosities, rigid tools and their
+// feedback, queries, the host task system, misuse and log hooks.
 #define _POSIX_C_SOURCE 200809L
 
 #include <check.h>
@@ -279,7 +279,7 @@ END_TEST
 
 // A sphere tool held still in a pool at rest: the force the fluid exerts on it is the buoyancy
 // rho0 g V (Archimedes), and steady -- the haptic feedback of a submerged instrument. The tool counts
-// in the fluid's density and pushes with the mirrored pressure (host.c: tool_tables); with the penalty
+// in the fluid's density and pushes with the mirrored pressure (boundary/tools.c: tool_tables); with the penalty
 // contact alone the mean was 36 % low, because the layer next to the tool missed its neighbours'
 // density and sat in a pressure-free gap.
 START_TEST(test_tool_buoyancy)

@@ -150,21 +150,21 @@ HSPH_API hsph_mesh_id hsph_world_mesh_at(const hsph_world *world, size_t index);
 /// Constrain (fixed = 1) or free (fixed = 0) every node whose current position is inside the
 /// axis-aligned box [min, max] (bounds included). A node that becomes fixed stays where it is until
 /// moved with hsph_mesh_move_fixed_nodes().
-/// @param out_count nodes whose flag changed (may be NULL).
+/// @param out_count nodes whose flag changed (may be NULL). Callback-safe.
 HSPH_API hsph_result hsph_mesh_fix_nodes_in_box(hsph_world *world, hsph_mesh_id mesh, const float min[3],
                                                 const float max[3], int fixed, size_t *out_count);
 
 /// Move fixed nodes (a host dragging tissue with a tool): positions (3 per node) of `count` nodes.
-/// The nodes must be fixed; their velocity becomes (new - old) / dt of the next step.
+/// The nodes must be fixed; their velocity becomes (new - old) / dt of the next step. Callback-safe.
 HSPH_API hsph_result hsph_mesh_move_fixed_nodes(hsph_world *world, hsph_mesh_id mesh, size_t count,
                                                 const uint32_t *nodes, const float *positions);
 
-/// Add external forces (N, 3 per node) to `count` nodes for the next step only.
+/// Add external forces (N, 3 per node) to `count` nodes for the next step only. Callback-safe.
 HSPH_API hsph_result hsph_mesh_add_node_forces(hsph_world *world, hsph_mesh_id mesh, size_t count,
                                                const uint32_t *nodes, const float *forces);
 
 /// Change parameters of an existing mesh (young, poisson, density, damping, rotation, cg, plasticity;
-/// the geometry fields of `def` are ignored).
+/// the geometry fields of `def` are ignored). Callback-safe.
 HSPH_API hsph_result hsph_mesh_set_parameters(hsph_world *world, hsph_mesh_id mesh, const hsph_mesh_def *def);
 
 /// Read-only view of a mesh. @param view_size sizeof(hsph_mesh_view) as the caller compiled it.

@@ -184,9 +184,11 @@ HSPH_API hsph_result hsph_world_add_outlet(hsph_world *world, const hsph_outlet_
 HSPH_API hsph_result hsph_world_add_suction(hsph_world *world, const hsph_suction_def *def, uint32_t *out_id);
 
 /// Pose of a suction tool at the end of the next step (m, m/s); turns its built-in motion off.
+/// Callback-safe.
 HSPH_API hsph_result hsph_suction_set_pose(hsph_world *world, uint32_t id, const float position[3],
                                            const float velocity[3]);
 /// Switch a suction tool on (nonzero) or off; an inactive tool neither draws nor removes nor earns budget.
+/// Callback-safe.
 HSPH_API hsph_result hsph_suction_set_active(hsph_world *world, uint32_t id, int active);
 
 /// Change an emitter's volume rate (m^3/s; the cycle mean for a pulsatile one) from the next step on.

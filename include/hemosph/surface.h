@@ -46,7 +46,7 @@ HSPH_API void hsph_surface_destroy(hsph_surface *surface);
 /// the last step (a world that has not stepped yet uses the rest density). Deterministic: the same
 /// particles give bitwise the same mesh for any thread count. The walls of the domain act as mirrors
 /// for the colour field, and the surface closes along them exactly at the wall planes, so the mesh
-/// is closed wherever the fluid touches a wall.
+/// is closed wherever the fluid touches a wall. Callback-safe.
 HSPH_API hsph_result hsph_world_extract_surface(hsph_world *world, const hsph_surface_def *def,
                                                 hsph_surface *surface);
 
