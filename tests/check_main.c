@@ -29,6 +29,7 @@ static suite_fn *const all_suites[] = {
 	plugin_suite,
 	recovery_suite,
 	params_suite,
+	guards_suite,
 };
 
 int main(int argc, char **argv)

@@ -24,5 +24,6 @@ Suite *sources_suite(void);
 Suite *plugin_suite(void);
 Suite *recovery_suite(void);
 Suite *params_suite(void);
+Suite *guards_suite(void);
 
 #endif

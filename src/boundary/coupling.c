@@ -6,65 +6,13 @@
 #include "base/alloc.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "world/params.h"
 
 // ---------------------------------------------------------------------------------------------------
 // Settings
-
-void hsph_coupling_def_init(hsph_coupling_def *def, size_t struct_size)
-{
-	if (def == NULL || struct_size < offsetof(hsph_coupling_def, enabled))
-		return;
-	hsph_coupling_def d;
-	memset(&d, 0, sizeof d);
-	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
-	d.internal_cookie = HSPH_DEF_COOKIE;
-	d.enabled = 1;
-	// 0.7 fluid spacings: a fluid particle in the middle of four pseudo-particles on a flat wall is
-	// 0.49 spacings from each, inside the repulsion range r0 = 0.5 spacings.
-	d.pseudo_spacing = 0.7f;
-	d.repulsion = 0.5f;
-	d.adhesion = 0.05f;
-	d.friction = 1.0f;
-	d.wall_density = 1;
-	memcpy(def, &d, d.struct_size);
-}
-
-coupling_state *hsph__coupling_state(hsph_world *w)
-{
-	if (w->coupling == NULL) {
-		coupling_state *c = hsph__mem_calloc(1, sizeof *c);
-		if (c == NULL)
-			return NULL;
-		c->dirty = 1;
-		c->r0 = 0.5f * w->sph.dx;
-		c->r_adhesion = w->sph.dx;
-		c->inv_adhesion_width = 1.0f / (c->r_adhesion - c->r0);
-		w->coupling = c;
-	}
-	coupling_state *c = w->coupling;
-	if (c->mesh_count < w->mesh_count) {
-		if (w->mesh_count > c->mesh_capacity) {
-			uint32_t cap = c->mesh_capacity ? 2 * c->mesh_capacity : 4;
-			while (cap < w->mesh_count)
-				cap *= 2;
-			mesh_coupling *m = hsph__mem_realloc(c->meshes, cap * sizeof *m);
-			if (m == NULL)
-				return NULL;
-			c->meshes = m;
-			c->mesh_capacity = cap;
-		}
-		for (uint32_t k = c->mesh_count; k < w->mesh_count; ++k) {
-			memset(&c->meshes[k], 0, sizeof c->meshes[k]);
-			hsph_coupling_def_init(&c->meshes[k].def, sizeof c->meshes[k].def);
-		}
-		c->mesh_count = w->mesh_count;
-		c->dirty = 1;
-	}
-	return c;
-}
 
 void hsph__coupling_destroy(hsph_world *w)
 {
@@ -139,27 +87,22 @@ static long mesh_index(hsph_world *w, hsph_mesh_id id, const char *who)
 
 hsph_result hsph_mesh_set_coupling(hsph_world *w, hsph_mesh_id id, const hsph_coupling_def *def)
 {
-	CHECK_WORLD(w);
+	GUARD_OUTSIDE_STEP(w);
 	long k = mesh_index(w, id, __func__);
 	if (k < 0)
 		return HSPH_ERROR_NOT_FOUND;
-	if (def == NULL || def->internal_cookie != HSPH_DEF_COOKIE || def->struct_size < offsetof(hsph_coupling_def, enabled))
-		return hsph__world_def_misuse(w, __func__, "coupling", "hsph_coupling_def_init");
+	GUARD_DEF(w, def, offsetof(hsph_coupling_def, enabled), "coupling", "hsph_coupling_def_init");
 	hsph_coupling_def d;
 	hsph_coupling_def_init(&d, sizeof d);
 	memcpy(&d, def, def->struct_size < sizeof d ? def->struct_size : sizeof d);
-	const char *bad = NULL;
-	double value = 0.0;
-	if (!(d.pseudo_spacing >= 0.1f && d.pseudo_spacing <= 2.0f))
-		bad = "pseudo_spacing (fluid spacings, 0.1 to 2)", value = d.pseudo_spacing;
-	else if (!(d.repulsion >= 0.0f && d.repulsion <= 100.0f))
-		bad = "repulsion (units of k, 0 to 100)", value = d.repulsion;
-	else if (!(d.adhesion >= 0.0f && d.adhesion <= 1.0f))
-		bad = "adhesion (fraction of the repulsion, 0 to 1)", value = d.adhesion;
-	else if (!(d.friction >= 0.0f && d.friction <= 100.0f))
-		bad = "friction (multiple of the fluid viscosity, 0 to 100)", value = d.friction;
-	if (bad)
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "coupling of mesh %ld: %s is %g", k + 1, bad, value);
+	char who[48];
+	snprintf(who, sizeof who, "coupling of mesh %ld", k + 1);
+	hsph_result r;
+	if ((r = hsph__param_check_world(w, who, HSPH_PARAM_COUPLING_PSEUDO_SPACING, d.pseudo_spacing)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, who, HSPH_PARAM_COUPLING_REPULSION, d.repulsion)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, who, HSPH_PARAM_COUPLING_ADHESION, d.adhesion)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, who, HSPH_PARAM_COUPLING_FRICTION, d.friction)) != HSPH_OK)
+		return r;
 	coupling_state *c = hsph__coupling_state(w);
 	if (c == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
@@ -169,39 +112,10 @@ hsph_result hsph_mesh_set_coupling(hsph_world *w, hsph_mesh_id id, const hsph_co
 	return HSPH_OK;
 }
 
-static int in_wound(const mesh_coupling *mc, const double p[3])
-{
-	for (size_t k = 0; k < mc->wound_count; ++k) {
-		const float *box = mc->wounds + 6 * k;
-		if (p[0] >= box[0] && p[0] <= box[3] && p[1] >= box[1] && p[1] <= box[4] && p[2] >= box[2] && p[2] <= box[5])
-			return 1;
-	}
-	return 0;
-}
-
-// `active` of the pseudo-particles of surface k from their rest positions (through the weights they
-// move with) and the surface's wounds; c->refs must be current (hsph__coupling_collect_surfaces).
-void hsph__coupling_apply_wounds(coupling_state *c, uint32_t k)
-{
-	const mesh_coupling *mc = c->refs[k].cfg;
-	const double *x0 = c->refs[k].x0;
-	for (uint32_t b = mc->first; b < mc->first + mc->count; ++b) {
-		double rest[3] = { 0.0, 0.0, 0.0 };
-		for (int n = 0; n < 3; ++n) {
-			const double *p = x0 + 3 * (size_t)c->nodes[3 * (size_t)b + (size_t)n];
-			for (int a = 0; a < 3; ++a)
-				rest[a] += (double)c->bary[3 * (size_t)b + (size_t)n] * p[a];
-		}
-		c->active[b] = (uint8_t)(mc->def.enabled && !in_wound(mc, rest));
-	}
-	c->placed = 0;      // the coarse cells hold the active ones only
-	c->cache_valid = 0; // and the cached pairs may reach switched-off ones
-}
-
 hsph_result hsph_mesh_open_wound(hsph_world *w, hsph_mesh_id id, const float min[3], const float max[3],
                                  size_t *out_count)
 {
-	CHECK_WORLD(w);
+	GUARD_OUTSIDE_STEP(w);
 	if (out_count)
 		*out_count = 0;
 	long k = mesh_index(w, id, __func__);
@@ -254,7 +168,8 @@ hsph_result hsph_mesh_open_wound(hsph_world *w, hsph_mesh_id id, const float min
 hsph_result hsph_mesh_get_coupling_stats(const hsph_world *w, hsph_mesh_id id, hsph_coupling_stats *stats,
                                          size_t stats_size)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC || stats == NULL)
+	GUARD_WORLD(w);
+	if (stats == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (id.index == 0 || id.index > w->mesh_count || id.generation != w->world_generation)
 		return HSPH_ERROR_NOT_FOUND;

@@ -164,15 +164,6 @@ typedef struct coupling_state {
 	float wall_spacing;       // the pseudo spacing wall_per_area was calibrated for, in fluid spacings
 } coupling_state;
 
-// The guard of the public entry points that change the coupling (coupling.c, host_surfaces.c).
-#define CHECK_WORLD(w)                                                                                 \
-	do {                                                                                               \
-		if ((w) == NULL || (w)->magic != WORLD_MAGIC)                                                  \
-			return HSPH_ERROR_INVALID_ARGUMENT;                                                        \
-		if ((w)->in_step)                                                                              \
-			return hsph__world_fail((w), HSPH_ERROR_STATE, "%s is not allowed during a step", __func__); \
-	} while (0)
-
 // The capacity an array of `capacity` grows to for `needed` elements: doubled from 1024 or from what
 // it was, so that growing element by element costs amortised O(1).
 static inline size_t grown_capacity(size_t capacity, size_t needed)

@@ -21,9 +21,7 @@ static int finite_array(const float *v, size_t n)
 hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, const float *positions,
                                         size_t triangle_count, const uint32_t *triangles, uint32_t *out_surface)
 {
-	CHECK_WORLD(w);
-	if (w->in_callback)
-		return hsph__world_fail(w, HSPH_ERROR_STATE, "%s is not allowed inside a callback", __func__);
+	GUARD_MUTABLE(w);
 	if (vertex_count == 0 || vertex_count > UINT32_MAX / 3 || triangle_count == 0 || triangle_count > UINT32_MAX / 3 ||
 	    positions == NULL || triangles == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "host surface: %zu vertices and %zu triangles, or NULL arrays",
@@ -79,10 +77,7 @@ hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, cons
 
 hsph_result hsph_host_surface_update(hsph_world *w, uint32_t surface, const float *positions, const float *velocities)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC)
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->in_step)
-		return hsph__world_fail(w, HSPH_ERROR_STATE, "%s is not allowed during a step", __func__);
+	GUARD_OUTSIDE_STEP(w);
 	coupling_state *c = w->coupling;
 	if (c == NULL || surface >= c->host_count)
 		return hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "host surface %u does not exist", surface);
@@ -100,7 +95,8 @@ hsph_result hsph_host_surface_update(hsph_world *w, uint32_t surface, const floa
 
 hsph_result hsph_host_surface_forces(const hsph_world *w, uint32_t surface, const float **forces, size_t *vertex_count)
 {
-	if (w == NULL || w->magic != WORLD_MAGIC || forces == NULL)
+	GUARD_WORLD(w);
+	if (forces == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const coupling_state *c = w->coupling;
 	if (c == NULL || surface >= c->host_count)

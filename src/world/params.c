@@ -8,12 +8,15 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "hemosph/coupling.h"
+#include "hemosph/host.h"
 #include "hemosph/mesh.h"
 #include "hemosph/sources.h"
 #include "hemosph/surface.h"
 #include "fluid/neighbours.h"
 #include "world/params.h"
-#include "world/host.h"
+#include "base/hooks.h"
+#include "world/world.h" // DEF_VALID
 
 void hsph_world_def_init(hsph_world_def *def, size_t struct_size)
 {
@@ -195,6 +198,42 @@ void hsph_surface_def_init(hsph_surface_def *def, size_t struct_size)
 	memcpy(def, &d, d.struct_size);
 }
 
+void hsph_coupling_def_init(hsph_coupling_def *def, size_t struct_size)
+{
+	if (def == NULL || struct_size < offsetof(hsph_coupling_def, enabled))
+		return;
+	hsph_coupling_def d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = HSPH_DEF_COOKIE;
+	d.enabled = 1;
+	// 0.7 fluid spacings: a fluid particle in the middle of four pseudo-particles on a flat wall is
+	// 0.49 spacings from each, inside the repulsion range r0 = 0.5 spacings.
+	d.pseudo_spacing = 0.7f;
+	d.repulsion = 0.5f;
+	d.adhesion = 0.05f;
+	d.friction = 1.0f;
+	d.wall_density = 1;
+	memcpy(def, &d, d.struct_size);
+}
+
+void hsph_tool_def_init(hsph_tool_def *def, size_t struct_size)
+{
+	if (def == NULL || struct_size < offsetof(hsph_tool_def, shape))
+		return;
+	hsph_tool_def d;
+	memset(&d, 0, sizeof d);
+	d.struct_size = (uint32_t)(struct_size < sizeof d ? struct_size : sizeof d);
+	d.internal_cookie = HSPH_DEF_COOKIE;
+	d.shape = HSPH_TOOL_SPHERE;
+	d.radius = 0.002f;
+	d.half_length = 0.005f;
+	d.half_extents[0] = d.half_extents[1] = d.half_extents[2] = 0.002f;
+	d.orientation[3] = 1.0f;
+	d.stiffness = 1.0f;
+	memcpy(def, &d, d.struct_size);
+}
+
 // The range of each tunable. `note` is added to the API's message (the scene's names its own key and
 // line instead).
 typedef struct param_entry {
@@ -312,8 +351,8 @@ hsph_result hsph__param_check_world(hsph_world *w, const char *who, hsph_param p
 
 hsph_result hsph__world_def_copy(const hsph_world_def *in, hsph_world_def *out, char *error, size_t size)
 {
-	if (in == NULL || in->internal_cookie != HSPH_DEF_COOKIE || in->struct_size < offsetof(hsph_world_def, gravity)) {
-		hsph__host_misuse("hsph_world_create", "world definition is NULL or was not initialised with hsph_world_def_init()");
+	if (!DEF_VALID(in, offsetof(hsph_world_def, gravity))) {
+		hsph__misuse("hsph_world_create", "world definition is NULL or was not initialised with hsph_world_def_init()");
 		if (error && size)
 			snprintf(error, size, "world definition is NULL or was not initialised with hsph_world_def_init()");
 		return HSPH_ERROR_INVALID_ARGUMENT;
