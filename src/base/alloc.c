@@ -58,17 +58,35 @@ int hsph__mem_reserve_u32_within(uint32_t **data, size_t *capacity, size_t neede
 {
 	if (needed <= *capacity)
 		return 1;
-	size_t cap = *capacity ? *capacity : 1024;
-	while (cap < needed)
-		cap *= 2;
-	if (cap > most && needed <= most)
-		cap = most;
-	uint32_t *grown = hsph__mem_realloc(*data, cap * sizeof *grown);
+	size_t cap = hsph__grown_capacity(*capacity, needed, 1024, most);
+	uint32_t *grown = cap <= SIZE_MAX / sizeof *grown ? hsph__mem_realloc(*data, cap * sizeof *grown) : NULL;
 	if (grown == NULL)
 		return 0;
 	*data = grown;
 	*capacity = cap;
 	return 1;
+}
+
+size_t hsph__grown_capacity(size_t capacity, size_t needed, size_t initial, size_t most)
+{
+	size_t cap = capacity ? capacity : initial;
+	while (cap < needed)
+		cap = cap > SIZE_MAX / 2 ? needed : 2 * cap;
+	if (cap > most && needed <= most)
+		cap = most;
+	return cap;
+}
+
+void *hsph__array_grow(void *items, size_t *capacity, size_t needed, size_t size, size_t initial)
+{
+	if (needed <= *capacity)
+		return items;
+	size_t cap = hsph__grown_capacity(*capacity, needed, initial, SIZE_MAX);
+	void *grown = cap <= SIZE_MAX / size ? hsph__mem_realloc(items, cap * size) : NULL;
+	if (grown == NULL)
+		return NULL;
+	*capacity = cap;
+	return grown;
 }
 
 void hsph__mem_free(void *ptr)

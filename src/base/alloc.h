@@ -10,6 +10,18 @@ void *hsph__mem_alloc(size_t size);
 void *hsph__mem_calloc(size_t count, size_t size); // zeroed; NULL when count * size overflows
 void *hsph__mem_realloc(void *ptr, size_t size);
 void hsph__mem_free(void *ptr);
+// Growable arrays: the one rule for how an array grows. Its capacity doubles, from `initial` or from
+// what it was, until it holds `needed` elements, so that adding element by element costs amortised
+// O(1); with a limit `most` (SIZE_MAX: none) it doubles no further than `most` while `needed` is within
+// it (the neighbour lists near max_memory_mib). Never less than `needed` (where doubling would overflow,
+// exactly `needed`); the caller checks that its arrays' bytes fit a size_t.
+size_t hsph__grown_capacity(size_t capacity, size_t needed, size_t initial, size_t most);
+// `items` (of *capacity elements of `size` bytes) grown by that rule to hold `needed` (at least 1): the array,
+// moved or not, with *capacity updated; NULL when out of memory or too large (`items` and *capacity
+// then unchanged, the array still valid). Several arrays that share one capacity take
+// hsph__grown_capacity and grow each.
+void *hsph__array_grow(void *items, size_t *capacity, size_t needed, size_t size, size_t initial);
+
 // Grow *data to hold at least `needed` entries (the capacity doubles from 1024): 1, or 0 when out of
 // memory (*data and *capacity then unchanged).
 int hsph__mem_reserve_u32(uint32_t **data, size_t *capacity, size_t needed);

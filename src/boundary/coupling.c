@@ -131,14 +131,10 @@ hsph_result hsph_mesh_open_wound(hsph_world *w, hsph_mesh_id id, const float min
 	if (c == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
 	mesh_coupling *mc = &c->meshes[k];
-	if (mc->wound_count == mc->wound_capacity) {
-		size_t cap = mc->wound_capacity ? 2 * mc->wound_capacity : 4;
-		float *wd = hsph__mem_realloc(mc->wounds, cap * 6 * sizeof *wd);
-		if (wd == NULL)
-			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for a wound");
-		mc->wounds = wd;
-		mc->wound_capacity = cap;
-	}
+	float *wd = hsph__array_grow(mc->wounds, &mc->wound_capacity, mc->wound_count + 1, 6 * sizeof *wd, 4);
+	if (wd == NULL)
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for a wound");
+	mc->wounds = wd;
 	memcpy(mc->wounds + 6 * mc->wound_count, min, 3 * sizeof *min);
 	memcpy(mc->wounds + 6 * mc->wound_count + 3, max, 3 * sizeof *max);
 	mc->wound_count++;

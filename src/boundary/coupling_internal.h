@@ -86,7 +86,8 @@ typedef struct pair_cache {
 
 typedef struct coupling_state {
 	mesh_coupling *meshes;
-	uint32_t mesh_count, mesh_capacity;
+	uint32_t mesh_count;
+	size_t mesh_capacity;
 	host_surface *hosts;
 	uint32_t host_count, host_capacity;
 	surface_ref *refs;        // meshes, then host surfaces: what c->mesh[] indexes (rebuilt with them)
@@ -163,16 +164,6 @@ typedef struct coupling_state {
 	float wall_per_area;      // g of hsph__coupling_wall_density_per_area, 1/m^2 (for the default pseudo spacing)
 	float wall_spacing;       // the pseudo spacing wall_per_area was calibrated for, in fluid spacings
 } coupling_state;
-
-// The capacity an array of `capacity` grows to for `needed` elements: doubled from 1024 or from what
-// it was, so that growing element by element costs amortised O(1).
-static inline size_t grown_capacity(size_t capacity, size_t needed)
-{
-	size_t cap = capacity ? capacity : 1024;
-	while (cap < needed)
-		cap *= 2;
-	return cap;
-}
 
 // coupling.c: the world's coupling state, created on first use and grown to the world's meshes
 // (NULL when memory is short).

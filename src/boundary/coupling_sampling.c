@@ -42,7 +42,7 @@ static int reserve_pseudo(coupling_state *c, size_t n)
 {
 	if (n <= c->capacity)
 		return 1;
-	size_t cap = grown_capacity(c->capacity, n);
+	size_t cap = hsph__grown_capacity(c->capacity, n, 1024, SIZE_MAX);
 	if (cap > SIZE_MAX / (9 * sizeof(double)))
 		return 0;
 #define GROW(p, per)                                                  \
@@ -422,7 +422,7 @@ static int reserve_area(coupling_state *c, surface_build *sb)
 	size_t n = c->count - sb->first;
 	if (n <= sb->area_capacity)
 		return 1;
-	size_t cap = grown_capacity(sb->area_capacity, n);
+	size_t cap = hsph__grown_capacity(sb->area_capacity, n, 1024, SIZE_MAX);
 	double *grown = hsph__mem_realloc(sb->area, cap * sizeof *grown);
 	if (grown == NULL)
 		return 0;
@@ -454,8 +454,8 @@ static int fill_holes(coupling_state *c, surface_build *sb, uint32_t t, uint32_t
 		if (!(smp[SAMPLE_STRIDE * far + 5] > gap2) || f->fill_count == MAX_FILL_POINTS)
 			break;
 		if (sb->fill_count == sb->fill_capacity) {
-			size_t cap = sb->fill_capacity ? 2 * sb->fill_capacity : 256;
-			uint32_t *fp = hsph__mem_realloc(sb->fill_point, cap * sizeof *fp);
+			size_t cap = hsph__grown_capacity(sb->fill_capacity, sb->fill_count + 1, 256, SIZE_MAX);
+			uint32_t *fp = cap <= SIZE_MAX / (3 * sizeof(double)) ? hsph__mem_realloc(sb->fill_point, cap * sizeof *fp) : NULL;
 			if (fp == NULL)
 				return 0;
 			sb->fill_point = fp;

@@ -138,7 +138,7 @@ static int pair_reserve(pair_buffer *pb, size_t needed)
 {
 	if (needed <= pb->capacity)
 		return 1;
-	size_t cap = grown_capacity(pb->capacity, needed);
+	size_t cap = hsph__grown_capacity(pb->capacity, needed, 1024, SIZE_MAX);
 	uint32_t *nb = hsph__mem_realloc(pb->b, cap * sizeof *nb);
 	if (nb == NULL)
 		return 0;
@@ -164,7 +164,7 @@ static int reserve_cache(pair_cache *pc, size_t n, int chunks)
 	}
 	if (n <= pc->capacity)
 		return 1;
-	size_t cap = grown_capacity(pc->capacity, n);
+	size_t cap = hsph__grown_capacity(pc->capacity, n, 1024, SIZE_MAX);
 	uint32_t **u[4] = { &pc->id, &pc->first, &pc->count, &pc->chunk };
 	for (int k = 0; k < 4; ++k) {
 		uint32_t *grown = hsph__mem_realloc(*u[k], cap * sizeof *grown);
@@ -458,7 +458,7 @@ hsph_result hsph__coupling_prepare(hsph_world *w)
 		total += c->chunk_pairs[k].count;
 	}
 	if (total > c->pair_capacity) {
-		size_t cap = grown_capacity(c->pair_capacity, total);
+		size_t cap = hsph__grown_capacity(c->pair_capacity, total, 1024, SIZE_MAX);
 		uint32_t *pb = hsph__mem_realloc(c->pair_b, cap * sizeof *pb);
 		if (pb)
 			c->pair_b = pb;

@@ -21,16 +21,10 @@ coupling_state *hsph__coupling_state(hsph_world *w)
 	}
 	coupling_state *c = w->coupling;
 	if (c->mesh_count < w->mesh_count) {
-		if (w->mesh_count > c->mesh_capacity) {
-			uint32_t cap = c->mesh_capacity ? 2 * c->mesh_capacity : 4;
-			while (cap < w->mesh_count)
-				cap *= 2;
-			mesh_coupling *m = hsph__mem_realloc(c->meshes, cap * sizeof *m);
-			if (m == NULL)
-				return NULL;
-			c->meshes = m;
-			c->mesh_capacity = cap;
-		}
+		mesh_coupling *m = hsph__array_grow(c->meshes, &c->mesh_capacity, w->mesh_count, sizeof *m, 4);
+		if (m == NULL)
+			return NULL;
+		c->meshes = m;
 		for (uint32_t k = c->mesh_count; k < w->mesh_count; ++k) {
 			memset(&c->meshes[k], 0, sizeof c->meshes[k]);
 			hsph_coupling_def_init(&c->meshes[k].def, sizeof c->meshes[k].def);

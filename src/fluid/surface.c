@@ -163,21 +163,15 @@ typedef struct extract_ctx {
 // Buffers
 // ---------------------------------------------------------------------------------------------
 
-// Grow *p to hold `need` elements of `size` bytes (geometrically; never shrinks). 0 or -1.
+// Grow *p to hold `need` elements of `size` bytes (base/alloc.h's rule, from 64; never shrinks). 0 or -1.
 static int grow(void **p, size_t *capacity, size_t need, size_t size)
 {
 	if (need <= *capacity)
 		return 0;
-	size_t cap = *capacity ? *capacity : 64;
-	while (cap < need)
-		cap = cap > SIZE_MAX / 4 ? need : cap * 2;
-	if (cap > SIZE_MAX / size)
-		return -1;
-	void *q = hsph__mem_realloc(*p, cap * size);
+	void *q = hsph__array_grow(*p, capacity, need, size, 64);
 	if (q == NULL)
 		return -1;
 	*p = q;
-	*capacity = cap;
 	return 0;
 }
 

@@ -117,13 +117,11 @@ enum { BLOCK_MIN, BLOCK_MAX, BLOCK_VELOCITY, BLOCK_PHASE };
 static int begin_block(parser *p, const char *name)
 {
 	hsph_scene *s = p->scene;
-	if (s->block_count == s->block_capacity) {
-		size_t cap = s->block_capacity ? 2 * s->block_capacity : 4;
-		scene_block *b = cap < SIZE_MAX / sizeof *b ? hsph__mem_realloc(s->blocks, cap * sizeof *b) : NULL;
-		if (b == NULL)
+	{
+		scene_block *grown = hsph__array_grow(s->blocks, &s->block_capacity, s->block_count + 1, sizeof *grown, 4);
+		if (grown == NULL)
 			return hsph__scene_fail_memory(p);
-		s->blocks = b;
-		s->block_capacity = cap;
+		s->blocks = grown;
 	}
 	scene_block *b = &s->blocks[s->block_count];
 	b->name = hsph__scene_copy_string_n(name, strlen(name));
@@ -410,13 +408,11 @@ enum {
 static int begin_mesh(parser *p, const char *name)
 {
 	hsph_scene *s = p->scene;
-	if (s->mesh_count == s->mesh_capacity) {
-		size_t cap = s->mesh_capacity ? 2 * s->mesh_capacity : 4;
-		scene_mesh *m = cap < SIZE_MAX / sizeof *m ? hsph__mem_realloc(s->meshes, cap * sizeof *m) : NULL;
-		if (m == NULL)
+	{
+		scene_mesh *grown = hsph__array_grow(s->meshes, &s->mesh_capacity, s->mesh_count + 1, sizeof *grown, 4);
+		if (grown == NULL)
 			return hsph__scene_fail_memory(p);
-		s->meshes = m;
-		s->mesh_capacity = cap;
+		s->meshes = grown;
 	}
 	scene_mesh *m = &s->meshes[s->mesh_count];
 	memset(m, 0, sizeof *m);

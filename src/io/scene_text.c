@@ -56,16 +56,12 @@ void hsph__scene_copy_error(char *error, size_t size, const char *msg)
 // recording that memory ran out (the old array is then still valid).
 void *hsph__scene_grow_items(parser *p, void *items, size_t count, size_t *capacity, size_t size)
 {
-	if (count == *capacity) {
-		size_t cap = *capacity ? 2 * *capacity : 4;
-		void *grown = cap < SIZE_MAX / size ? hsph__mem_realloc(items, cap * size) : NULL;
-		if (grown == NULL) {
-			hsph__scene_fail_memory(p);
-			return NULL;
-		}
-		items = grown;
-		*capacity = cap;
+	void *grown = hsph__array_grow(items, capacity, count + 1, size, 4);
+	if (grown == NULL) {
+		hsph__scene_fail_memory(p);
+		return NULL;
 	}
+	items = grown;
 	memset((char *)items + count * size, 0, size);
 	return items;
 }

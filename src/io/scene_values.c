@@ -314,13 +314,11 @@ int hsph__scene_apply_fixed_box(parser *p, const key_spec *k, const char *value)
 		if (!(v[3 + a] >= v[a]))
 			return hsph__scene_fail_key(p, HSPH_ERROR_INVALID_ARGUMENT, "%c: max %g m is below min %g m", "xyz"[a], v[3 + a], v[a]);
 	scene_mesh *m = target_of(p, k);
-	if (m->fixed_count == m->fixed_capacity) {
-		size_t cap = m->fixed_capacity ? 2 * m->fixed_capacity : 4;
-		scene_fixed_box *b = cap < SIZE_MAX / sizeof *b ? hsph__mem_realloc(m->fixed, cap * sizeof *b) : NULL;
-		if (b == NULL)
+	{
+		scene_fixed_box *grown = hsph__array_grow(m->fixed, &m->fixed_capacity, m->fixed_count + 1, sizeof *grown, 4);
+		if (grown == NULL)
 			return hsph__scene_fail_memory(p);
-		m->fixed = b;
-		m->fixed_capacity = cap;
+		m->fixed = grown;
 	}
 	scene_fixed_box *b = &m->fixed[m->fixed_count++];
 	b->wound = strcmp(k->name, "wound") == 0;

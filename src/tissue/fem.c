@@ -285,14 +285,13 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 	if ((r = params_from_def(w, who, &d, &params)) != HSPH_OK || (r = check_geometry(w, name, &d)) != HSPH_OK)
 		return r;
 
-	if (w->mesh_count == w->mesh_capacity) {
-		uint32_t cap = w->mesh_capacity ? 2 * w->mesh_capacity : 4;
-		fem_mesh **grown = cap < (1u << 20) ? hsph__mem_realloc(w->meshes, cap * sizeof *grown) : NULL;
-		if (grown == NULL)
-			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for mesh %s", name);
-		w->meshes = grown;
-		w->mesh_capacity = cap;
-	}
+	// Mesh ids are 32-bit; a million meshes is far beyond any scene.
+	fem_mesh **grown = w->mesh_count < (1u << 20)
+	                       ? hsph__array_grow(w->meshes, &w->mesh_capacity, w->mesh_count + 1, sizeof *grown, 4)
+	                       : NULL;
+	if (grown == NULL)
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for mesh %s", name);
+	w->meshes = grown;
 	fem_mesh *m = hsph__mem_calloc(1, sizeof *m);
 	if (m == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for mesh %s", name);

@@ -82,14 +82,10 @@ hsph_result hsph_world_add_step_callback(hsph_world *w, hsph_step_phase phase, h
 	host_state *h = host_of(w);
 	if (h == NULL)
 		return WORLD_OUT_OF_MEMORY(w);
-	if (h->callback_count == h->callback_capacity) {
-		size_t cap = h->callback_capacity ? 2 * h->callback_capacity : 8;
-		step_callback *c = hsph__mem_realloc(h->callbacks, cap * sizeof *c);
-		if (c == NULL)
-			return WORLD_OUT_OF_MEMORY(w);
-		h->callbacks = c;
-		h->callback_capacity = cap;
-	}
+	step_callback *grown = hsph__array_grow(h->callbacks, &h->callback_capacity, h->callback_count + 1, sizeof *grown, 8);
+	if (grown == NULL)
+		return WORLD_OUT_OF_MEMORY(w);
+	h->callbacks = grown;
 	step_callback *c = &h->callbacks[h->callback_count++];
 	c->phase = phase;
 	c->fn = fn;

@@ -145,7 +145,7 @@ struct hsph_world {
 	struct coupling_state *coupling; // pseudo-particles of the meshes (coupling.c); NULL when no mesh couples
 	struct fem_mesh **meshes;      // tissue meshes (fem.c), stepped after the fluid
 	uint32_t mesh_count;
-	uint32_t mesh_capacity;
+	size_t mesh_capacity;
 	uint32_t world_generation;     // distinguishes mesh ids of different worlds (fem.c)
 
 	uint32_t next_id;
