@@ -282,7 +282,15 @@ typedef enum hsph_param {
 	HSPH_PARAM_TOOL_HALF_LENGTH = 43,
 	HSPH_PARAM_TOOL_HALF_EXTENTS = 44,       ///< each component
 	HSPH_PARAM_TOOL_STIFFNESS = 45,
-	HSPH_PARAM_COUNT = 46
+	// hsph_render_settings (hsph_renderer_create(), libhemosph_render)
+	HSPH_PARAM_RENDER_WIDTH = 46,            ///< pixels
+	HSPH_PARAM_RENDER_HEIGHT = 47,           ///< pixels
+	HSPH_PARAM_RENDER_FOV = 48,              ///< vertical field of view, degrees
+	HSPH_PARAM_RENDER_AMBIENT = 49,
+	HSPH_PARAM_RENDER_MESH_OPACITY = 50,
+	HSPH_PARAM_RENDER_SPEED_MAX = 51,        ///< 0: from each frame
+	HSPH_PARAM_RENDER_PARTICLE_RADIUS = 52,  ///< 0: from the spacing
+	HSPH_PARAM_COUNT = 53
 } hsph_param;
 
 /// Name, unit and accepted range of a tunable; the bounds are included unless hsph_param_get_flags()

@@ -634,23 +634,23 @@ static const key_spec suction_keys[SUCTION_KEY_COUNT] = {
 	[SUCTION_ACTIVE] = { "active", hsph__scene_apply_enum, SUCTION(def.active), WORDS, bool_words },
 };
 
-// The renderer (src/render/render.c, its own library) checks width, height, fov, ambient and
-// mesh_opacity with the same numbers, the rest for being finite: not in hsph_param yet.
+// The renderer (src/render/render.c, its own library) checks the same hsph_param ranges; up, light and
+// background are the scene's own: a direction's components, and a colour's.
 static const key_spec render_keys[RENDER_KEY_COUNT] = {
-	[RENDER_WIDTH] = { "width", hsph__scene_apply_int, RENDER(width), RANGE(16, 8192, "pixels", 0, 0), NULL },
-	[RENDER_HEIGHT] = { "height", hsph__scene_apply_int, RENDER(height), RANGE(16, 8192, "pixels", 0, 0), NULL },
+	[RENDER_WIDTH] = { "width", hsph__scene_apply_int, RENDER(width), PARAM(HSPH_PARAM_RENDER_WIDTH), NULL },
+	[RENDER_HEIGHT] = { "height", hsph__scene_apply_int, RENDER(height), PARAM(HSPH_PARAM_RENDER_HEIGHT), NULL },
 	[RENDER_EYE] = { "eye", hsph__scene_apply_vec3, RENDER(eye), POSITION, NULL },
 	[RENDER_TARGET] = { "target", hsph__scene_apply_vec3, RENDER(target), POSITION, NULL },
 	[RENDER_UP] = { "up", hsph__scene_apply_vec3, RENDER(up), RANGE(-1e6, 1e6, NULL, 0, 0), NULL },
-	[RENDER_FOV] = { "fov", hsph__scene_apply_float, RENDER(fov), RANGE(1, 170, "degrees", 1, 1), NULL },
+	[RENDER_FOV] = { "fov", hsph__scene_apply_float, RENDER(fov), PARAM(HSPH_PARAM_RENDER_FOV), NULL },
 	[RENDER_BACKGROUND] = { "background", hsph__scene_apply_vec3, RENDER(background), RANGE(0, 1, NULL, 0, 0), NULL },
 	[RENDER_LIGHT] = { "light", hsph__scene_apply_vec3, RENDER(light_direction), RANGE(-1e6, 1e6, NULL, 0, 0), NULL },
-	[RENDER_AMBIENT] = { "ambient", hsph__scene_apply_float, RENDER(ambient), RANGE(0, 1, NULL, 0, 0), NULL },
+	[RENDER_AMBIENT] = { "ambient", hsph__scene_apply_float, RENDER(ambient), PARAM(HSPH_PARAM_RENDER_AMBIENT), NULL },
 	[RENDER_COLOR_BY] = { "color_by", hsph__scene_apply_enum, RENDER(color_by), WORDS, color_by_words },
-	[RENDER_SPEED_MAX] = { "speed_max", hsph__scene_apply_float, RENDER(speed_max), RANGE(0, 1e6, "m/s", 0, 0), NULL },
-	[RENDER_PARTICLE_RADIUS] = { "particle_radius", hsph__scene_apply_float, RENDER(particle_radius), RANGE(0, 1e3, "m", 0, 0),
+	[RENDER_SPEED_MAX] = { "speed_max", hsph__scene_apply_float, RENDER(speed_max), PARAM(HSPH_PARAM_RENDER_SPEED_MAX), NULL },
+	[RENDER_PARTICLE_RADIUS] = { "particle_radius", hsph__scene_apply_float, RENDER(particle_radius), PARAM(HSPH_PARAM_RENDER_PARTICLE_RADIUS),
 	                             NULL },
-	[RENDER_MESH_OPACITY] = { "mesh_opacity", hsph__scene_apply_float, RENDER(mesh_opacity), RANGE(0, 1, NULL, 0, 0), NULL },
+	[RENDER_MESH_OPACITY] = { "mesh_opacity", hsph__scene_apply_float, RENDER(mesh_opacity), PARAM(HSPH_PARAM_RENDER_MESH_OPACITY), NULL },
 	[RENDER_PARTICLES] = { "particles", hsph__scene_apply_enum, RENDER(draw_particles), WORDS, bool_words },
 	[RENDER_SURFACE] = { "surface", hsph__scene_apply_enum, RENDER(draw_surface), WORDS, bool_words },
 	[RENDER_MESHES] = { "meshes", hsph__scene_apply_enum, RENDER(draw_meshes), WORDS, bool_words },

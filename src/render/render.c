@@ -18,7 +18,6 @@
 #include "render/render_internal.h"
 
 #define SPHERE_TEXTURE_SIZE 64
-#define MAX_IMAGE_SIDE 8192
 
 static void set_error(char *error, size_t size, const char *fmt, ...) HSPH_RENDER_PRINTF(3, 4);
 static void set_error(char *error, size_t size, const char *fmt, ...)
@@ -42,6 +41,24 @@ static int finite3(const float v[3])
 }
 
 // Checks every field a frame depends on; the message names the field and its value.
+// A value against the library's range table (hsph_param_get_info, the one place the ranges are
+// written): 1 if accepted, else 0 with a message naming the setting, the value and the range.
+static int in_range(hsph_param param, double value, char *error, size_t size)
+{
+	hsph_param_info info;
+	uint32_t flags = 0;
+	if (hsph_param_get_info(param, &info) != HSPH_OK || hsph_param_get_flags(param, &flags) != HSPH_OK)
+		return 1;
+	int low_ok = flags & HSPH_PARAM_MIN_OPEN ? value > info.min : value >= info.min;
+	int high_ok = flags & HSPH_PARAM_MAX_OPEN ? value < info.max : value <= info.max;
+	if (low_ok && high_ok) // false for NaN
+		return 1;
+	set_error(error, size, "render settings: %s = %g %s is outside the accepted range %c%g, %g%c", info.name, value,
+	          info.unit, flags & HSPH_PARAM_MIN_OPEN ? '(' : '[', info.min, info.max,
+	          flags & HSPH_PARAM_MAX_OPEN ? ')' : ']');
+	return 0;
+}
+
 static hsph_result check_settings(const hsph_render_settings *s, char *error, size_t size)
 {
 	if (s == NULL || s->struct_size < offsetof(hsph_render_settings, eye)) {
@@ -49,25 +66,30 @@ static hsph_result check_settings(const hsph_render_settings *s, char *error, si
 		          s ? (unsigned)s->struct_size : 0u);
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	}
+	static const struct {
+		hsph_param param;
+		size_t offset;
+		int is_int;
+	} ranged[] = {
+		{ HSPH_PARAM_RENDER_WIDTH, offsetof(hsph_render_settings, width), 1 },
+		{ HSPH_PARAM_RENDER_HEIGHT, offsetof(hsph_render_settings, height), 1 },
+		{ HSPH_PARAM_RENDER_FOV, offsetof(hsph_render_settings, fov), 0 },
+		{ HSPH_PARAM_RENDER_AMBIENT, offsetof(hsph_render_settings, ambient), 0 },
+		{ HSPH_PARAM_RENDER_MESH_OPACITY, offsetof(hsph_render_settings, mesh_opacity), 0 },
+		{ HSPH_PARAM_RENDER_SPEED_MAX, offsetof(hsph_render_settings, speed_max), 0 },
+		{ HSPH_PARAM_RENDER_PARTICLE_RADIUS, offsetof(hsph_render_settings, particle_radius), 0 },
+	};
+	for (size_t k = 0; k < sizeof ranged / sizeof ranged[0]; ++k) {
+		const char *field = (const char *)s + ranged[k].offset;
+		double value = ranged[k].is_int ? (double)*(const int *)(const void *)field : (double)*(const float *)(const void *)field;
+		if (!in_range(ranged[k].param, value, error, size))
+			return HSPH_ERROR_INVALID_ARGUMENT;
+	}
 	const char *bad = NULL;
 	double value = 0.0;
-	if (s->width < 16 || s->width > MAX_IMAGE_SIDE)
-		bad = "width (pixels, 16 to 8192)", value = s->width;
-	else if (s->height < 16 || s->height > MAX_IMAGE_SIDE)
-		bad = "height (pixels, 16 to 8192)", value = s->height;
-	else if (!(s->fov > 1.0f && s->fov < 170.0f))
-		bad = "fov (degrees, 1 to 170)", value = s->fov;
-	else if (!finite3(s->eye) || !finite3(s->target) || !finite3(s->up) || !finite3(s->background) ||
-	         !finite3(s->light_direction))
+	if (!finite3(s->eye) || !finite3(s->target) || !finite3(s->up) || !finite3(s->background) ||
+	    !finite3(s->light_direction))
 		bad = "eye, target, up, background or light_direction (not finite)", value = NAN;
-	else if (!(s->ambient >= 0.0f && s->ambient <= 1.0f))
-		bad = "ambient (0 to 1)", value = s->ambient;
-	else if (!(s->mesh_opacity >= 0.0f && s->mesh_opacity <= 1.0f))
-		bad = "mesh_opacity (0 to 1)", value = s->mesh_opacity;
-	else if (!(s->speed_max >= 0.0f) || !isfinite(s->speed_max))
-		bad = "speed_max (m/s, >= 0)", value = s->speed_max;
-	else if (!(s->particle_radius >= 0.0f) || !isfinite(s->particle_radius))
-		bad = "particle_radius (m, >= 0)", value = s->particle_radius;
 	else if (s->color_by != HSPH_RENDER_COLOR_SPEED && s->color_by != HSPH_RENDER_COLOR_PHASE)
 		bad = "color_by (0 speed, 1 phase)", value = s->color_by;
 	if (bad) {

@@ -299,6 +299,15 @@ static const param_entry param_table[HSPH_PARAM_COUNT] = {
 	[HSPH_PARAM_TOOL_HALF_LENGTH] = CLOSED("half_length", "m", 0.0, FLT_MAX),
 	[HSPH_PARAM_TOOL_HALF_EXTENTS] = OPEN_MIN("half_extents", "m", 0.0, FLT_MAX),
 	[HSPH_PARAM_TOOL_STIFFNESS] = OPEN_MIN("stiffness", "1", 0.0, 1000.0),
+	// The renderer's (src/render/render.c, its own library, reads them through hsph_param_get_info):
+	// 8192 pixels a side is 256 MiB of RGBA for OSMesa, the most a software renderer should be asked for.
+	[HSPH_PARAM_RENDER_WIDTH] = CLOSED("width", "pixels", 16.0, 8192.0),
+	[HSPH_PARAM_RENDER_HEIGHT] = CLOSED("height", "pixels", 16.0, 8192.0),
+	[HSPH_PARAM_RENDER_FOV] = OPEN("fov", "degrees", 1.0, 170.0),
+	[HSPH_PARAM_RENDER_AMBIENT] = CLOSED("ambient", "1", 0.0, 1.0),
+	[HSPH_PARAM_RENDER_MESH_OPACITY] = CLOSED("mesh_opacity", "1", 0.0, 1.0),
+	[HSPH_PARAM_RENDER_SPEED_MAX] = CLOSED("speed_max", "m/s", 0.0, 1e6),
+	[HSPH_PARAM_RENDER_PARTICLE_RADIUS] = CLOSED("particle_radius", "m", 0.0, 1e3),
 };
 
 hsph_result hsph_param_get_info(hsph_param param, hsph_param_info *info)
