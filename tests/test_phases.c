@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "hemosph/host.h"
 #include "fluid/neighbours.h"
 #include "suites.h"
 #include "test_util.h"
@@ -233,6 +234,54 @@ START_TEST(test_phase_errors)
 }
 END_TEST
 
+
+// The adaptive step's viscous limit dt <= 0.125 h^2 rho0 / mu (explicit viscosity, PHYSICS.md) is the
+// most viscous particle's, not phase 0's: a phase of 500 Pa s (within the accepted range) beside water
+// steps at its own limit (before the fix it took phase 0's 0.4 s step, capped at max_dt, and blew up at
+// step 3), and so does a particle a plugin or the host makes more viscous.
+START_TEST(test_viscous_limit_is_the_most_viscous_particles)
+{
+	const float box[3] = { 0.2f, 0.2f, 0.1f };
+	hsph_world *w = make_world(-9.81f, 1e-3f, box);
+	const float mu = 500.0f, rho0 = 1200.0f;
+	uint32_t thick = add_phase(w, rho0, mu);
+	add_block(w, 0.0f, 0.05f, 0.0f, 0.05f, 0.05f, 0);
+	add_block(w, 0.05f, 0.1f, 0.0f, 0.05f, 0.05f, thick);
+	const double h = 2.0 * 0.01; // support = 2 x spacing by default
+	const double limit = 0.125 * h * h * rho0 / mu;
+	hsph_world_info info;
+	ck_assert_int_eq(hsph_world_get_info(w, &info, sizeof info), HSPH_OK);
+	ck_assert_msg(fabs(info.dt_viscous - limit) <= 1e-6 * limit, "info: dt_viscous %g s, expected %g s", info.dt_viscous,
+	              limit);
+	for (int step = 0; step < 20; ++step) {
+		ck_assert_msg(hsph_world_step(w, HSPH_DT_AUTO) == HSPH_OK, "step %d: %s", step, hsph_world_last_error(w));
+		hsph_step_stats st;
+		ck_assert_int_eq(hsph_world_get_step_stats(w, &st, sizeof st), HSPH_OK);
+		ck_assert_msg(st.dt <= limit * (1.0 + 1e-6), "step %d: dt %g s above the viscous limit %g s", step, st.dt, limit);
+	}
+	hsph_world_destroy(w);
+
+	// One particle of a water world made 100 Pa s through hsph_world_viscosity_values (as the clotting
+	// plugin does): the next step takes its limit.
+	w = make_world(-9.81f, 1e-3f, box);
+	add_block(w, 0.0f, 0.05f, 0.0f, 0.05f, 0.05f, 0);
+	ck_assert_int_eq(hsph_world_step(w, HSPH_DT_AUTO), HSPH_OK);
+	float *values = NULL;
+	size_t count = 0;
+	ck_assert_int_eq(hsph_world_viscosity_values(w, &values, &count), HSPH_OK);
+	ck_assert(count > 10);
+	values[count / 2] = 100.0f;
+	const double one = 0.125 * h * h * 1000.0 / 100.0;
+	for (int step = 0; step < 3; ++step) {
+		ck_assert_msg(hsph_world_step(w, HSPH_DT_AUTO) == HSPH_OK, "%s", hsph_world_last_error(w));
+		hsph_step_stats st;
+		ck_assert_int_eq(hsph_world_get_step_stats(w, &st, sizeof st), HSPH_OK);
+		ck_assert_msg(st.dt <= one * (1.0 + 1e-6), "dt %g s above the one particle's viscous limit %g s", st.dt, one);
+	}
+	hsph_world_destroy(w);
+}
+END_TEST
+
 Suite *phases_suite(void)
 {
 	Suite *s = suite_create("phases");
@@ -242,6 +291,7 @@ Suite *phases_suite(void)
 	tcase_add_test(tc, test_two_phase_momentum);
 	tcase_add_test(tc, test_stratified_column);
 	tcase_add_test(tc, test_phase_errors);
+	tcase_add_test(tc, test_viscous_limit_is_the_most_viscous_particles);
 	suite_add_tcase(s, tc);
 	return s;
 }

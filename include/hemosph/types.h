@@ -140,7 +140,7 @@ typedef enum hsph_dt_limit {
 	HSPH_DT_LIMIT_FIXED = 0,   ///< the caller gave the step
 	HSPH_DT_LIMIT_CFL = 1,     ///< lambda h / (c + v_max)
 	HSPH_DT_LIMIT_FORCE = 2,   ///< 0.25 sqrt(h / a_max)
-	HSPH_DT_LIMIT_VISCOUS = 3, ///< 0.125 h^2 rho0 / mu
+	HSPH_DT_LIMIT_VISCOUS = 3, ///< 0.125 h^2 rho0 / mu of the most viscous particle
 	HSPH_DT_LIMIT_MAX = 4,     ///< the world's max_dt
 	HSPH_DT_LIMIT_TARGET = 5,  ///< shortened so that hsph_world_advance() ends exactly on its target
 	HSPH_DT_LIMIT_CAPILLARY = 6 ///< sqrt(rho0 h^3 / (2 pi sigma)): surface tension waves
@@ -187,7 +187,7 @@ typedef struct hsph_world_info {
 	float sound_speed;        ///< c = sqrt(k), m/s
 	float expected_neighbours;///< lattice neighbours within h, self excluded (26 at h = 2 dx)
 	double dt_cfl_at_rest;    ///< s; cfl h / c
-	double dt_viscous;        ///< s; 0.125 h^2 rho0 / mu
+	double dt_viscous;        ///< s; 0.125 h^2 rho0 / mu of the most viscous phase or particle
 	double max_dt;            ///< s
 	double time;              ///< s; simulated time
 	uint64_t steps;           ///< steps taken

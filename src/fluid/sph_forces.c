@@ -171,6 +171,7 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 
 	res->a_max2 = 0.0f;
 	res->v_max2 = 0.0f;
+	res->nu_max = 0.0f;
 	res->bad_index = SIZE_MAX;
 	for (size_t b = begin / PARALLEL_BLOCK; b * PARALLEL_BLOCK < end; ++b) {
 		block_stats *bs = &w->blocks[b];
@@ -188,6 +189,11 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		const unsigned phase_i = ps->phase[i];
 		const float inv_m_i = s->phase_inv_mass[phase_i];
 		const float mu_i = ps->mu[i];
+		if (mixed_viscosity) {
+			// The viscous limit of the step is the most viscous particle's (world.c, viscous_dt).
+			float nu_i = mu_i / s->phase_rho0[phase_i];
+			res->nu_max = nu_i > res->nu_max ? nu_i : res->nu_max;
+		}
 		uint32_t count, images;
 		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &count, &images);
 		// mu V_i / m_i lap W (eq. 10 / rho_i: V_i / m_i = 1 / rho_i); times V_j and (v_j - v_i) per pair.
@@ -374,7 +380,7 @@ hsph_result hsph__force_pass(hsph_world *w, float *a_max, float *v_max)
 	if (w->sph.surface_tension > 0.0f)
 		hsph__parallel_for(&w->exec, ps->count, tension_range, w);
 	w->near_valid = 0; // the step (or the recovery) moves the particles next
-	float a2 = 0.0f, v2 = 0.0f;
+	float a2 = 0.0f, v2 = 0.0f, nu = 0.0f;
 	for (int c = 0; c < w->nbr_chunks; ++c) {
 		const chunk_result *r = &w->chunk_results[c];
 		if (r->bad_index != SIZE_MAX) {
@@ -391,7 +397,9 @@ hsph_result hsph__force_pass(hsph_world *w, float *a_max, float *v_max)
 		}
 		a2 = r->a_max2 > a2 ? r->a_max2 : a2;
 		v2 = r->v_max2 > v2 ? r->v_max2 : v2;
+		nu = r->nu_max > nu ? r->nu_max : nu;
 	}
+	w->nu_max = nu;
 	*a_max = sqrtf(a2);
 	*v_max = sqrtf(v2);
 	if (w->sph.surface_tension > 0.0f && w->sph.tension_model == HSPH_TENSION_MORRIS)

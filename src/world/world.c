@@ -378,6 +378,28 @@ hsph_result hsph_world_get_particles(const hsph_world *w, hsph_particle_view *vi
 	return HSPH_OK;
 }
 
+// The explicit viscosity's limit dt <= 0.125 h^2 rho0 / mu (PHYSICS.md) of the most viscous particle:
+// with one viscosity for all (every phase's, none changed) that of the lightest phase; else the
+// largest mu_i / rho0_i the last force pass saw, or any phase's before the first step. Infinite
+// without viscosity. A phase, a clotting plugin or a host may make some particles far more viscous
+// than phase 0: a step from phase 0's viscosity alone blew up at step 3 with one phase of 500 Pa s.
+static double viscous_dt(const hsph_world *w)
+{
+	const sph_settings *s = &w->sph;
+	if (s->uniform_viscosity) {
+		float rho0 = s->rho0;
+		for (uint32_t k = 1; k < s->phase_count; ++k)
+			rho0 = s->phase_rho0[k] < rho0 ? s->phase_rho0[k] : rho0;
+		return s->viscosity > 0.0f ? 0.125 * s->h2 * rho0 / s->viscosity : INFINITY;
+	}
+	float nu = w->nu_max;
+	for (uint32_t k = 0; k < s->phase_count; ++k) {
+		float nu_k = s->phase_mu[k] / s->phase_rho0[k];
+		nu = w->step_count == 0 && nu_k > nu ? nu_k : nu;
+	}
+	return nu > 0.0f ? 0.125 * s->h2 / nu : INFINITY;
+}
+
 // Adaptive step (section 3.7 and PHYSICS.md): CFL, force and viscous limits, capped by max_dt.
 static double choose_dt(const hsph_world *w, float a_max, float v_max, int *limit)
 {
@@ -398,12 +420,10 @@ static double choose_dt(const hsph_world *w, float a_max, float v_max, int *limi
 			*limit = HSPH_DT_LIMIT_FORCE;
 		}
 	}
-	if (s->viscosity > 0.0f) {
-		double visc = 0.125 * s->h2 * s->rho0 / s->viscosity;
-		if (visc < dt) {
-			dt = visc;
-			*limit = HSPH_DT_LIMIT_VISCOUS;
-		}
+	double visc = viscous_dt(w);
+	if (visc < dt) {
+		dt = visc;
+		*limit = HSPH_DT_LIMIT_VISCOUS;
 	}
 	if (s->surface_tension > 0.0f) {
 		// Capillary waves of the shortest resolved length (PHYSICS.md).
@@ -631,7 +651,7 @@ hsph_result hsph_world_get_info(const hsph_world *w, hsph_world_info *info, size
 	in.sound_speed = s->sound_speed;
 	in.expected_neighbours = (float)hsph__lattice_neighbours(s->h, s->dx);
 	in.dt_cfl_at_rest = w->def.cfl * s->h / s->sound_speed;
-	in.dt_viscous = s->viscosity > 0.0f ? 0.125 * s->h2 * s->rho0 / s->viscosity : INFINITY;
+	in.dt_viscous = viscous_dt(w);
 	in.max_dt = w->def.max_dt;
 	in.time = w->time;
 	in.steps = w->step_count;

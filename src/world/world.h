@@ -76,6 +76,7 @@ typedef struct neighbour_buffer {
 typedef struct chunk_result {
 	float a_max2;           // largest |a|^2
 	float v_max2;           // largest |v_n|^2 (the leap-frog velocity at this time)
+	float nu_max;           // largest mu_i / rho0_i, m^2/s (with per-particle viscosities only)
 	size_t bad_index;       // first particle that blew up, or SIZE_MAX
 	int bad_reason;         // why (sph_forces.c)
 	char pad[PARALLEL_CACHE_LINE];
@@ -154,6 +155,8 @@ struct hsph_world {
 	double dt_prev;                // the previous step, for the leap-frog half kick
 	int coupling_density;          // the density pass adds ps->wall_delta (coupling.c)
 	float gradient_scale;          // alpha of the gradient correction, 1 when off (sph_density.c)
+	float nu_max;                  // m^2/s: the largest mu_i / rho0_i of the last force pass, with
+	                               // per-particle viscosities (phases, plugins, the host); 0 otherwise
 	float tension_correction[3];   // N/m^2: sph_tension.h, applied by the integrator
 	hsph_step_stats stats;
 	int in_step;
