@@ -1,4 +1,4 @@
-// Tests of src/surface.c (free surface by marching tetrahedra) and src/io_ply.c: the geometry and
+// Tests of src/fluid/surface.c and surface_bricks.c (free surface by marching tetrahedra) and src/io/io_ply.c: the geometry and
 // topology of the extracted mesh checked against the fluid it should bound (closed 2-manifold,
 // Euler characteristic, enclosed volume against the fluid volume N dx^3, outward normals, the flat
 // face at the nominal boundary, walls), determinism across thread counts, misuse, and the PLY file.

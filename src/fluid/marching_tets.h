@@ -1,5 +1,5 @@
 // Case tables of marching tetrahedra on the Kuhn (Freudenthal) split of the lattice cube, for the
-// free surface (surface.c).
+// free surface (surface.c, surface_bricks.c).
 //
 // Why tetrahedra: marching cubes proper has ambiguous faces (two diagonal corners inside, two
 // outside) where the cubes on either side of the face may choose different connections and leave

@@ -1,8 +1,6 @@
 // Defaults and accepted ranges of every tunable, in one place (Box2D keeps its defaults in types.c):
 // every *_def_init of the library with a why-comment beside each default, and the one range table
-// (hsph_param) that the validators and the scene parser (src/io/scene_keys.c) read.
-// Not here yet: hsph_tool_def_init and its checks (world/host.c), hsph_coupling_def_init and its checks
-// (boundary/coupling.c); their ranges are in the table already.
+// (hsph_param) that the validators, the scene parser (src/io/scene_keys.c) and the renderer read.
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
@@ -290,7 +288,7 @@ static const param_entry param_table[HSPH_PARAM_COUNT] = {
 	[HSPH_PARAM_SUCTION_DRAW_SPEED] = CLOSED("draw_speed", "m/s", 0.0, 1e4),
 	[HSPH_PARAM_SUCTION_RELAXATION_TIME] = OPEN_MIN("relaxation_time", "s", 0.0, 1e6),
 	[HSPH_PARAM_SUCTION_MOTION_FREQUENCY] = CLOSED("motion_frequency", "Hz", 0.0, 1e4),
-	// At cell_fraction >= 0.1 a particle spans at most 4 bricks per axis (surface.c, MAX_PARTICLE_BRICKS).
+	// At cell_fraction >= 0.1 a particle spans at most 4 bricks per axis (fluid/surface_bricks.c, MAX_PARTICLE_BRICKS).
 	[HSPH_PARAM_SURFACE_CELL_FRACTION] = CLOSED("cell_fraction", "h", 0.1, 1.0),
 	[HSPH_PARAM_SURFACE_ISO] = { { "iso", "1", 0.0, 1.0 }, HSPH_PARAM_MAX_OPEN,
 	                             "0: calibrated; the colour field is at most about 1 inside the fluid" },
