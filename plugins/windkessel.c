@@ -38,7 +38,7 @@ typedef struct windkessel {
 	int host_memory;          // allocated with api->mem_calloc (else calloc)
 	hsph_world *world;
 	int has_emitter;
-	uint32_t emitter;
+	hsph_emitter_id emitter;
 	double compliance;        // C, m^3/Pa
 	double resistance;        // R, Pa s/m^3
 	double wound_resistance;  // R_wound, Pa s/m^3
@@ -143,7 +143,7 @@ static hsph_result create(const hsph_plugin_api *api, hsph_world *world, const h
 			return r;
 		hsph_emitter_stats stats;
 		if (api->emitter_get_stats(world, k->emitter, &stats, sizeof stats) != HSPH_OK) {
-			api->config_message(config, "emitter", "the world has no emitter with that id", error, error_size);
+			api->config_message(config, "emitter", "the world has no such emitter", error, error_size);
 			return HSPH_ERROR_NOT_FOUND;
 		}
 		k->has_emitter = 1;

@@ -37,7 +37,12 @@ typedef struct fixture {
 	hsph_surface_def surface_def;
 	hsph_coupling_def coupling_def;
 	hsph_surface *surface;
-	uint32_t tool, emitter, outlet, suction, attribute, host_surface, callback;
+	hsph_tool_id tool;
+	hsph_emitter_id emitter;
+	hsph_outlet_id outlet;
+	hsph_suction_id suction;
+	hsph_host_surface_id host_surface;
+	uint32_t attribute, callback;
 	uint32_t particle_id;
 	float lo[3], hi[3], point[3], host_vertices[9];
 	uint32_t host_triangle[3];
@@ -120,6 +125,9 @@ WRAP_VALUE(hsph_world_time, == 0.0, w)
 WRAP_VALUE(hsph_world_mesh_count, == 0, w)
 WRAP_VALUE(hsph_world_mesh_at, .index == 0, w, 0)
 WRAP_VALUE(hsph_world_plugin_count, == 0, w)
+WRAP_VALUE(hsph_world_emitter_at, .index == 0, w, 0)
+WRAP_VALUE(hsph_world_outlet_at, .index == 0, w, 0)
+WRAP_VALUE(hsph_world_suction_at, .index == 0, w, 0)
 
 // host.h
 WRAP(hsph_world_set_task_system, w, NULL, NULL, 0, NULL)
@@ -244,6 +252,9 @@ static const entry guarded[] = {
 	ENTRY(hsph_world_add_mesh, MUTABLE),
 	ENTRY(hsph_world_mesh_count, READ),
 	ENTRY(hsph_world_mesh_at, READ),
+	ENTRY(hsph_world_emitter_at, READ),
+	ENTRY(hsph_world_outlet_at, READ),
+	ENTRY(hsph_world_suction_at, READ),
 	ENTRY(hsph_mesh_fix_nodes_in_box, OUTSIDE_STEP),
 	ENTRY(hsph_mesh_move_fixed_nodes, OUTSIDE_STEP),
 	ENTRY(hsph_mesh_add_node_forces, OUTSIDE_STEP),

@@ -198,6 +198,7 @@ END_TEST
 
 typedef struct feedback_reader {
 	const hsph_world *w;
+	hsph_tool_id tool;
 	volatile int stop;
 	uint64_t reads, bad;
 } feedback_reader;
@@ -208,7 +209,7 @@ static void *read_feedback(void *arg)
 	uint64_t last_step = 0;
 	while (!r->stop) {
 		hsph_tool_feedback f;
-		if (hsph_tool_get_feedback(r->w, 0, &f, sizeof f) != HSPH_OK) {
+		if (hsph_tool_get_feedback(r->w, r->tool, &f, sizeof f) != HSPH_OK) {
 			r->bad++;
 			continue;
 		}
@@ -240,10 +241,10 @@ START_TEST(test_tool_feedback)
 	t.shape = HSPH_TOOL_BOX;
 	t.half_extents[0] = 0.002f, t.half_extents[1] = 0.01f, t.half_extents[2] = 0.01f;
 	t.position[0] = 0.022f, t.position[1] = 0.021f, t.position[2] = 0.018f; // centre above the blob's: torque about z
-	uint32_t tool;
+	hsph_tool_id tool;
 	ck_assert_int_eq(hsph_world_add_tool(w, &t, &tool), HSPH_OK);
-	ck_assert_uint_eq(tool, 0);
-	feedback_reader reader = { w, 0, 0, 0 };
+	ck_assert_uint_eq(tool.index, 1);
+	feedback_reader reader = { w, tool, 0, 0, 0 };
 	pthread_t thread;
 	ck_assert_int_eq(pthread_create(&thread, NULL, read_feedback, &reader), 0);
 	test_step_ok(w, 1e-4);
@@ -319,7 +320,7 @@ START_TEST(test_tool_buoyancy)
 	t.shape = HSPH_TOOL_SPHERE;
 	t.radius = R;
 	memcpy(t.position, centre, sizeof centre);
-	uint32_t tool;
+	hsph_tool_id tool;
 	ck_assert_int_eq(hsph_world_add_tool(w, &t, &tool), HSPH_OK);
 	const double rho0 = def.rest_density, volume = 4.0 / 3.0 * M_PI * R * R * R;
 	const double buoyancy = rho0 * 9.81 * volume;
@@ -484,7 +485,7 @@ START_TEST(test_host_surface_carries_weight)
 	floor_at(floor_y, pos);
 	// Counter-clockwise seen from above: the normal points up, into the fluid.
 	const uint32_t tris[6] = { 0, 2, 1, 0, 3, 2 };
-	uint32_t surface = 0;
+	hsph_host_surface_id surface = { 0, 0 };
 	ck_assert_int_eq(hsph_world_add_host_surface(w, 4, pos, 2, tris, &surface), HSPH_OK);
 	hsph_block_def b;
 	hsph_block_def_init(&b, sizeof b);

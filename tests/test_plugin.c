@@ -399,7 +399,7 @@ static void advance_to(hsph_world *w, double t)
 	}
 }
 
-static uint32_t add_wound_emitter(hsph_world *w, const char *name, float x)
+static hsph_emitter_id add_wound_emitter(hsph_world *w, const char *name, float x)
 {
 	hsph_emitter_def e;
 	hsph_emitter_def_init(&e, sizeof e);
@@ -408,7 +408,7 @@ static uint32_t add_wound_emitter(hsph_world *w, const char *name, float x)
 	e.direction[0] = 0.0f, e.direction[1] = -1.0f, e.direction[2] = 0.0f;
 	e.radius = 2.5f * DX;
 	e.rate = 1e-6f;
-	uint32_t id = UINT32_MAX;
+	hsph_emitter_id id = { 0, 0 };
 	ck_assert_msg(hsph_world_add_emitter(w, &e, &id) == HSPH_OK, "%s", hsph_world_last_error(w));
 	// The blood falls into an outlet below: the test is about volumes, not about a pool on the floor.
 	hsph_outlet_def o;
@@ -428,14 +428,17 @@ static uint32_t add_wound_emitter(hsph_world *w, const char *name, float x)
 START_TEST(test_windkessel_bleeds_through_emitter)
 {
 	hsph_world *w = make_world(-9.81f);
-	uint32_t id = add_wound_emitter(w, "wound", 0.05f);
+	const hsph_plugin_object wound_emitter = { "wound", add_wound_emitter(w, "wound", 0.05f) };
+	const hsph_emitter_id id = wound_emitter.id;
 	char path[1024];
 	const double R = 1e9, Rw = 1e9, C = 1e-9, P0 = 1e4; // tau = 0.5 s; initial bleed 1e-5 m^3/s
 	const hsph_plugin_setting settings[] = {
-		{ "emitter", "0", 0 }, { "resistance", "1e9", 0 }, { "wound_resistance", "1e9", 0 },
+		{ "emitter", "wound", 0 }, { "resistance", "1e9", 0 }, { "wound_resistance", "1e9", 0 },
 		{ "compliance", "1e-9", 0 }, { "initial_pressure", "1e4", 0 }, { "heart_rate", "0", 0 },
 	};
 	hsph_plugin_config c = config_of("wk", settings, sizeof settings / sizeof settings[0]);
+	c.emitters = &wound_emitter;
+	c.emitter_count = 1;
 	load_ok(w, plugin_path("windkessel", path, sizeof path), &c);
 	const double t_end = test_run_time(1.0, 0.3);
 	advance_to(w, t_end);
@@ -477,14 +480,16 @@ START_TEST(test_windkessel_haemorrhage_lowers_pressure)
 	double lost_end = 0.0;
 	for (int wound = 0; wound < 2; ++wound) {
 		hsph_world *w = make_world(-9.81f);
-		add_wound_emitter(w, "wound", 0.05f);
+		const hsph_plugin_object wound_emitter = { "wound", add_wound_emitter(w, "wound", 0.05f) };
 		char path[1024];
 		const hsph_plugin_setting settings[] = {
-			{ "emitter", "0", 0 },           { "resistance", "1e8", 0 },      { "compliance", "1e-8", 0 },
+			{ "emitter", "wound", 0 },          { "resistance", "1e8", 0 },      { "compliance", "1e-8", 0 },
 			{ "heart_rate", "60", 0 },        { "stroke_volume", "1e-4", 0 },  { "initial_pressure", "6893", 0 },
 			{ "wound_resistance", "1e9", 0 }, { "blood_volume", "5e-5", 0 },
 		};
 		hsph_plugin_config c = config_of("wk", settings, sizeof settings / sizeof settings[0]);
+		c.emitters = &wound_emitter;
+		c.emitter_count = 1;
 		if (!wound) { // the same model without a wound: no emitter, full volume
 			static const hsph_plugin_setting dry[] = {
 				{ "resistance", "1e8", 0 }, { "compliance", "1e-8", 0 }, { "heart_rate", "60", 0 },
@@ -688,8 +693,8 @@ START_TEST(test_scene_plugin_section)
 	ck_assert_uint_eq(hsph_world_plugin_count(w), 1);
 	test_step_ok(w, 1e-3);
 	hsph_emitter_stats spare, wound;
-	ck_assert_int_eq(hsph_emitter_get_stats(w, 0, &spare, sizeof spare), HSPH_OK);
-	ck_assert_int_eq(hsph_emitter_get_stats(w, 1, &wound, sizeof wound), HSPH_OK);
+	ck_assert_int_eq(hsph_emitter_get_stats(w, hsph_world_emitter_at(w, 0), &spare, sizeof spare), HSPH_OK);
+	ck_assert_int_eq(hsph_emitter_get_stats(w, hsph_world_emitter_at(w, 1), &wound, sizeof wound), HSPH_OK);
 	// The first step bleeds at P0 / R_w = 5e-6 m^3/s; the spare emitter keeps its own 2e-6 m^3/s.
 	ck_assert_double_eq_tol(wound.target_volume, 5e-6 * 1e-3, 1e-15);
 	ck_assert_double_eq_tol(spare.target_volume, 2e-6 * 1e-3, 1e-15);

@@ -1173,20 +1173,20 @@ START_TEST(test_source_sections)
 	ck_assert_uint_eq(v.initial_particles, 15 * 5 * 15);
 	ck_assert_int_eq(hsph_world_get_volume_stats(w, 2, &v, sizeof v), HSPH_ERROR_INVALID_ARGUMENT); // two phases
 	hsph_emitter_stats es;
-	ck_assert_int_eq(hsph_emitter_get_stats(w, 0, &es, sizeof es), HSPH_OK);
+	ck_assert_int_eq(hsph_emitter_get_stats(w, hsph_world_emitter_at(w, 0), &es, sizeof es), HSPH_OK);
 	ck_assert_uint_eq(es.layer_sites, 21); // radius 2.5 spacings
-	ck_assert_int_eq(hsph_emitter_get_stats(w, 1, &es, sizeof es), HSPH_ERROR_NOT_FOUND);
+	ck_assert_int_eq(hsph_emitter_get_stats(w, hsph_world_emitter_at(w, 1), &es, sizeof es), HSPH_ERROR_NOT_FOUND);
 	hsph_sink_stats ss;
-	ck_assert_int_eq(hsph_outlet_get_stats(w, 1, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
-	ck_assert_int_eq(hsph_outlet_get_stats(w, 2, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
-	ck_assert_int_eq(hsph_suction_get_stats(w, 0, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
+	ck_assert_int_eq(hsph_outlet_get_stats(w, hsph_world_outlet_at(w, 1), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
+	ck_assert_int_eq(hsph_outlet_get_stats(w, hsph_world_outlet_at(w, 2), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
+	ck_assert_int_eq(hsph_suction_get_stats(w, hsph_world_suction_at(w, 0), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
 	ck_assert_near(ss.position[0], 0.03);
 	ck_assert_near(ss.velocity[0], 0.1);
-	ck_assert_int_eq(hsph_suction_get_stats(w, 1, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
+	ck_assert_int_eq(hsph_suction_get_stats(w, hsph_world_suction_at(w, 1), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
 	// The emitter gives saline at 0.5 m/s, straight down (the direction is normalised).
 	for (int k = 0; k < 200; ++k)
 		test_step_ok(w, 2e-4);
-	ck_assert_int_eq(hsph_emitter_get_stats(w, 0, &es, sizeof es), HSPH_OK);
+	ck_assert_int_eq(hsph_emitter_get_stats(w, hsph_world_emitter_at(w, 0), &es, sizeof es), HSPH_OK);
 	ck_assert(es.emitted_particles > 0);
 	ck_assert_near(es.speed, 0.5);
 	hsph_particle_view view;

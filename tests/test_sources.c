@@ -65,14 +65,14 @@ static hsph_emitter_def emitter_def(float x, float y, float z, float rate)
 	return e;
 }
 
-static uint32_t add_emitter(hsph_world *w, const hsph_emitter_def *e)
+static hsph_emitter_id add_emitter(hsph_world *w, const hsph_emitter_def *e)
 {
-	uint32_t id = UINT32_MAX;
+	hsph_emitter_id id = { 0, 0 };
 	ck_assert_msg(hsph_world_add_emitter(w, e, &id) == HSPH_OK, "%s", hsph_world_last_error(w));
 	return id;
 }
 
-static uint32_t add_floor_outlet(hsph_world *w, float top)
+static hsph_outlet_id add_floor_outlet(hsph_world *w, float top)
 {
 	hsph_outlet_def o;
 	hsph_outlet_def_init(&o, sizeof o);
@@ -80,7 +80,7 @@ static uint32_t add_floor_outlet(hsph_world *w, float top)
 	o.min[0] = o.min[1] = o.min[2] = -1.0f;
 	o.max[0] = o.max[2] = 1.0f;
 	o.max[1] = top;
-	uint32_t id = UINT32_MAX;
+	hsph_outlet_id id = { 0, 0 };
 	ck_assert_msg(hsph_world_add_outlet(w, &o, &id) == HSPH_OK, "%s", hsph_world_last_error(w));
 	return id;
 }
@@ -102,7 +102,7 @@ static void advance_to(hsph_world *w, double t)
 
 // Particles that entered through emitters so far, counted independently of the emitter's counter:
 // the particles present plus those the outlets took, less the blocks the test added.
-static uint64_t entered(const hsph_world *w, uint32_t outlet, size_t initial)
+static uint64_t entered(const hsph_world *w, hsph_outlet_id outlet, size_t initial)
 {
 	hsph_particle_view view;
 	hsph_world_get_particles(w, &view, sizeof view);
@@ -120,8 +120,8 @@ START_TEST(test_emitter_fixed_rate)
 	const float rate = 1e-4f; // m^3/s = 100 ml/s
 	hsph_emitter_def e = emitter_def(0.03f, 0.1f, 0.03f, rate);
 	e.start_time = 0.1;
-	uint32_t id = add_emitter(w, &e);
-	uint32_t out = add_floor_outlet(w, 0.02f);
+	hsph_emitter_id id = add_emitter(w, &e);
+	hsph_outlet_id out = add_floor_outlet(w, 0.02f);
 	const double t_end = test_run_time(1.1, 0.5);
 	advance_to(w, t_end);
 	double expected = rate * (t_end - e.start_time);
@@ -153,8 +153,8 @@ START_TEST(test_emitter_pulsatile_rate)
 	e.waveform = HSPH_WAVEFORM_PULSATILE;
 	e.heart_rate = 120.0f; // a cycle of 0.5 s
 	e.systolic_ratio = 3.0f;
-	uint32_t id = add_emitter(w, &e);
-	uint32_t out = add_floor_outlet(w, 0.02f);
+	hsph_emitter_id id = add_emitter(w, &e);
+	hsph_outlet_id out = add_floor_outlet(w, 0.02f);
 	const double period = 0.5, cycles = test_run_time(2.0, 1.0);
 	double peak = 0.0, base = INFINITY;
 	while (hsph_world_time(w) < cycles * period) {
@@ -187,8 +187,8 @@ START_TEST(test_emitter_start_stop)
 	hsph_emitter_def e = emitter_def(0.03f, 0.1f, 0.03f, rate);
 	e.start_time = 0.05;
 	e.stop_time = 0.3;
-	uint32_t id = add_emitter(w, &e);
-	uint32_t out = add_floor_outlet(w, 0.02f);
+	hsph_emitter_id id = add_emitter(w, &e);
+	hsph_outlet_id out = add_floor_outlet(w, 0.02f);
 	advance_to(w, 0.05);
 	ck_assert_uint_eq(entered(w, out, 0), 0);
 	advance_to(w, 0.3);
@@ -223,7 +223,7 @@ START_TEST(test_emitter_at_particle_limit)
 	char error[512];
 	ck_assert_msg(hsph_world_create(&def, &w, error, sizeof error) == HSPH_OK, "%s", error);
 	hsph_emitter_def e = emitter_def(0.03f, 0.1f, 0.03f, 1e-4f);
-	uint32_t id = add_emitter(w, &e);
+	hsph_emitter_id id = add_emitter(w, &e);
 	advance_to(w, 0.12); // 11 layers due
 	hsph_particle_view v;
 	hsph_world_get_particles(w, &v, sizeof v);
@@ -291,7 +291,7 @@ START_TEST(test_emitted_spacing)
 }
 END_TEST
 
-static uint32_t add_tool(hsph_world *w, float x, float y, float z, float radius, float max_rate)
+static hsph_suction_id add_tool(hsph_world *w, float x, float y, float z, float radius, float max_rate)
 {
 	hsph_suction_def s;
 	hsph_suction_def_init(&s, sizeof s);
@@ -299,7 +299,7 @@ static uint32_t add_tool(hsph_world *w, float x, float y, float z, float radius,
 	s.position[0] = x, s.position[1] = y, s.position[2] = z;
 	s.radius = radius;
 	s.max_rate = max_rate;
-	uint32_t id = UINT32_MAX;
+	hsph_suction_id id = { 0, 0 };
 	ck_assert_msg(hsph_world_add_suction(w, &s, &id) == HSPH_OK, "%s", hsph_world_last_error(w));
 	return id;
 }
@@ -314,7 +314,7 @@ START_TEST(test_suction_rate_limit)
 	const float pool_min[3] = { 0.0f, 0.0f, 0.0f }, pool_max[3] = { 0.06f, 0.024f, 0.06f };
 	add_block(w, pool_min, pool_max, 0);
 	const float max_rate = 2e-5f; // m^3/s: about 380 particles per second at V0 = 5.2e-8 m^3
-	uint32_t id = add_tool(w, 0.03f, 0.022f, 0.03f, 0.006f, max_rate);
+	hsph_suction_id id = add_tool(w, 0.03f, 0.022f, 0.03f, 0.006f, max_rate);
 	const double v0 = lattice_volume(w), t_end = test_run_time(1.0, 0.3);
 	double worst_step = 0.0, force_y = 0.0;
 	uint64_t total = 0;
@@ -366,7 +366,7 @@ START_TEST(test_suction_pose_and_switch)
 	s.max_rate = 2e-5f;
 	s.motion_amplitude[0] = 0.01f;
 	s.motion_frequency = 2.0f;
-	uint32_t id = 0;
+	hsph_suction_id id = { 0, 0 };
 	ck_assert_int_eq(hsph_world_add_suction(w, &s, &id), HSPH_OK);
 	hsph_sink_stats st;
 	for (int k = 0; k < 20; ++k)
@@ -406,7 +406,10 @@ END_TEST
 typedef struct known_counts {
 	uint64_t initial[2];
 	uint64_t host_removed[2];
-	uint32_t emitter, emitter_phase, outlet, tool;
+	hsph_emitter_id emitter;
+	uint32_t emitter_phase;
+	hsph_outlet_id outlet;
+	hsph_suction_id tool;
 } known_counts;
 
 // Per phase, the particles counted in the view equal what the test put in (its block, the emitter's
@@ -527,7 +530,7 @@ START_TEST(test_outlet_removes_what_enters)
 	hsph_outlet_def_init(&o, sizeof o);
 	o.min[0] = 0.07f, o.max[0] = 0.1f;
 	o.max[1] = o.max[2] = 0.04f;
-	uint32_t id = 0;
+	hsph_outlet_id id = { 0, 0 };
 	ck_assert_int_eq(hsph_world_add_outlet(w, &o, &id), HSPH_OK);
 	// The back of the block reaches x = 0.07 m after 0.14 s at 0.5 m/s; the pressure of its free
 	// faces spreads it a little, so allow it twice that.
@@ -584,7 +587,7 @@ START_TEST(test_second_phase_stays_stable)
 	const float rate = 5e-5f;
 	hsph_emitter_def e = emitter_def(0.03f, 0.05f, 0.03f, rate);
 	e.phase = saline;
-	uint32_t id = add_emitter(w, &e);
+	hsph_emitter_id id = add_emitter(w, &e);
 	const double t_end = test_run_time(0.6, 0.2);
 	float v_max = 0.0f, rho_max = 0.0f;
 	while (hsph_world_time(w) < t_end) {
@@ -625,121 +628,131 @@ START_TEST(test_error_paths)
 {
 	const float box[3] = { 0.06f, 0.06f, 0.06f };
 	hsph_world *w = make_world(-9.81f, box, 1);
-	uint32_t id = 7;
+	hsph_emitter_id eid = { 7, 7 };
+	hsph_outlet_id oid = { 7, 7 };
+	hsph_suction_id sid = { 7, 7 };
 
 	// Emitters.
-	expect_error(w, hsph_world_add_emitter(w, NULL, &id), HSPH_ERROR_INVALID_ARGUMENT, "hsph_emitter_def_init");
+	expect_error(w, hsph_world_add_emitter(w, NULL, &eid), HSPH_ERROR_INVALID_ARGUMENT, "hsph_emitter_def_init");
 	hsph_emitter_def e;
 	memset(&e, 0, sizeof e);
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "not initialised");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "not initialised");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.name = "bleed";
 	e.radius = 0.0f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "emitter bleed: radius = 0");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "emitter bleed: radius = 0");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.center[1] = NAN;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "center");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "center");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.center[0] = 0.5f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "outside the domain");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "outside the domain");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.direction[1] = 0.0f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "direction");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "direction");
 	e = emitter_def(0.03f, 0.03f, 0.03f, -1e-5f);
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "rate = -1e-05");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "rate = -1e-05");
 	e = emitter_def(0.03f, 0.03f, 0.03f, INFINITY);
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "rate = inf");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "rate = inf");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.phase = 1;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "phase 1 does not exist");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "phase 1 does not exist");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.stop_time = -1.0;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "stop_time = -1");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "stop_time = -1");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.start_time = NAN;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "start_time");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "start_time");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.waveform = 5;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "waveform = 5");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "waveform = 5");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.heart_rate = 0.0f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "heart_rate = 0");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "heart_rate = 0");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.systolic_ratio = 0.5f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "systolic_ratio = 0.5");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "systolic_ratio = 0.5");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.systolic_fraction = 1.5f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "systolic_fraction = 1.5");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "systolic_fraction = 1.5");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.speed = -1.0f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "speed = -1");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "speed = -1");
 	e = emitter_def(0.03f, 0.03f, 0.03f, 1e-5f);
 	e.radius = 100.0f;
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_LIMIT, "lattice sites");
-	ck_assert_uint_eq(id, 7); // untouched by every failure
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_LIMIT, "lattice sites");
+	ck_assert_uint_eq(eid.index, 7); // untouched by every failure
+	ck_assert_uint_eq(eid.generation, 7);
 
 	// Outlets.
 	hsph_outlet_def o;
 	memset(&o, 0, sizeof o);
-	expect_error(w, hsph_world_add_outlet(w, &o, &id), HSPH_ERROR_INVALID_ARGUMENT, "hsph_outlet_def_init");
+	expect_error(w, hsph_world_add_outlet(w, &o, &oid), HSPH_ERROR_INVALID_ARGUMENT, "hsph_outlet_def_init");
 	hsph_outlet_def_init(&o, sizeof o);
 	o.name = "drain";
 	o.max[0] = -1.0f;
-	expect_error(w, hsph_world_add_outlet(w, &o, &id), HSPH_ERROR_INVALID_ARGUMENT, "outlet drain: max[0] = -1");
+	expect_error(w, hsph_world_add_outlet(w, &o, &oid), HSPH_ERROR_INVALID_ARGUMENT, "outlet drain: max[0] = -1");
 	hsph_outlet_def_init(&o, sizeof o);
 	o.shape = HSPH_OUTLET_SPHERE;
-	expect_error(w, hsph_world_add_outlet(w, &o, &id), HSPH_ERROR_INVALID_ARGUMENT, "radius = 0");
+	expect_error(w, hsph_world_add_outlet(w, &o, &oid), HSPH_ERROR_INVALID_ARGUMENT, "radius = 0");
 	o.shape = 9;
-	expect_error(w, hsph_world_add_outlet(w, &o, &id), HSPH_ERROR_INVALID_ARGUMENT, "shape = 9");
+	expect_error(w, hsph_world_add_outlet(w, &o, &oid), HSPH_ERROR_INVALID_ARGUMENT, "shape = 9");
 
 	// Suction tools.
 	hsph_suction_def s;
 	memset(&s, 0, sizeof s);
-	expect_error(w, hsph_world_add_suction(w, &s, &id), HSPH_ERROR_INVALID_ARGUMENT, "hsph_suction_def_init");
+	expect_error(w, hsph_world_add_suction(w, &s, &sid), HSPH_ERROR_INVALID_ARGUMENT, "hsph_suction_def_init");
 	hsph_suction_def_init(&s, sizeof s);
 	s.name = "tip";
-	expect_error(w, hsph_world_add_suction(w, &s, &id), HSPH_ERROR_INVALID_ARGUMENT, "suction tip: radius = 0");
+	expect_error(w, hsph_world_add_suction(w, &s, &sid), HSPH_ERROR_INVALID_ARGUMENT, "suction tip: radius = 0");
 	s.radius = 0.005f;
 	s.influence_radius = 0.004f;
-	expect_error(w, hsph_world_add_suction(w, &s, &id), HSPH_ERROR_INVALID_ARGUMENT, "influence_radius = 0.004");
+	expect_error(w, hsph_world_add_suction(w, &s, &sid), HSPH_ERROR_INVALID_ARGUMENT, "influence_radius = 0.004");
 	s.influence_radius = 0.0f;
 	s.max_rate = NAN;
-	expect_error(w, hsph_world_add_suction(w, &s, &id), HSPH_ERROR_INVALID_ARGUMENT, "max_rate = nan");
+	expect_error(w, hsph_world_add_suction(w, &s, &sid), HSPH_ERROR_INVALID_ARGUMENT, "max_rate = nan");
 	s.max_rate = 1e-6f;
 	s.relaxation_time = 0.0f;
-	expect_error(w, hsph_world_add_suction(w, &s, &id), HSPH_ERROR_INVALID_ARGUMENT, "relaxation_time = 0");
+	expect_error(w, hsph_world_add_suction(w, &s, &sid), HSPH_ERROR_INVALID_ARGUMENT, "relaxation_time = 0");
 	s.relaxation_time = 0.01f;
 	s.position[2] = INFINITY;
-	expect_error(w, hsph_world_add_suction(w, &s, &id), HSPH_ERROR_INVALID_ARGUMENT, "position");
+	expect_error(w, hsph_world_add_suction(w, &s, &sid), HSPH_ERROR_INVALID_ARGUMENT, "position");
 	s.position[2] = 0.0f;
-	ck_assert_int_eq(hsph_world_add_suction(w, &s, &id), HSPH_OK);
-	ck_assert_uint_eq(id, 0);
+	ck_assert_int_eq(hsph_world_add_suction(w, &s, &sid), HSPH_OK);
+	ck_assert_uint_eq(sid.index, 1);
+	ck_assert_uint_eq(hsph_world_suction_at(w, 0).index, 1);
+	ck_assert_uint_eq(hsph_world_suction_at(w, 0).generation, sid.generation);
+	ck_assert_uint_eq(hsph_world_suction_at(w, 1).index, 0);
 	const float p[3] = { 0.01f, 0.01f, 0.01f }, bad[3] = { 0.0f, NAN, 0.0f };
-	expect_error(w, hsph_suction_set_pose(w, 1, p, NULL), HSPH_ERROR_NOT_FOUND, "no suction tool with id 1");
-	expect_error(w, hsph_suction_set_pose(w, 0, NULL, NULL), HSPH_ERROR_INVALID_ARGUMENT, "position is NULL");
-	expect_error(w, hsph_suction_set_pose(w, 0, p, bad), HSPH_ERROR_INVALID_ARGUMENT, "velocity is not finite");
-	ck_assert_int_eq(hsph_suction_set_pose(w, 0, p, NULL), HSPH_OK);
-	expect_error(w, hsph_suction_set_active(w, 3, 0), HSPH_ERROR_NOT_FOUND, "id 3");
+	const hsph_suction_id second = { 2, sid.generation }, third = { 3, sid.generation };
+	expect_error(w, hsph_suction_set_pose(w, second, p, NULL), HSPH_ERROR_NOT_FOUND,
+	             "hsph_suction_set_pose: suction tool id (2, ");
+	expect_error(w, hsph_suction_set_pose(w, sid, NULL, NULL), HSPH_ERROR_INVALID_ARGUMENT, "position is NULL");
+	expect_error(w, hsph_suction_set_pose(w, sid, p, bad), HSPH_ERROR_INVALID_ARGUMENT, "velocity is not finite");
+	ck_assert_int_eq(hsph_suction_set_pose(w, sid, p, NULL), HSPH_OK);
+	expect_error(w, hsph_suction_set_active(w, third, 0), HSPH_ERROR_NOT_FOUND, "is not a suction tool of this world");
 
 	// Getters.
 	hsph_sink_stats ss;
 	hsph_emitter_stats es;
 	hsph_volume_stats vs;
-	ck_assert_int_eq(hsph_suction_get_stats(w, 0, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
-	ck_assert_int_eq(hsph_suction_get_stats(w, 0, 1, &ss, sizeof ss), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_int_eq(hsph_suction_get_stats(w, 0, 0, NULL, sizeof ss), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_int_eq(hsph_outlet_get_stats(w, 0, 0, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
-	ck_assert_int_eq(hsph_emitter_get_stats(w, 0, &es, sizeof es), HSPH_ERROR_NOT_FOUND);
+	const hsph_outlet_id no_outlet = { 1, sid.generation }; // the world has no outlet
+	const hsph_emitter_id no_emitter = { 1, sid.generation };
+	ck_assert_int_eq(hsph_suction_get_stats(w, sid, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
+	ck_assert_int_eq(hsph_suction_get_stats(w, sid, 1, &ss, sizeof ss), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_suction_get_stats(w, sid, 0, NULL, sizeof ss), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_outlet_get_stats(w, no_outlet, 0, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
+	ck_assert_int_eq(hsph_emitter_get_stats(w, no_emitter, &es, sizeof es), HSPH_ERROR_NOT_FOUND);
 	ck_assert_int_eq(hsph_world_get_volume_stats(w, 2, &vs, sizeof vs), HSPH_ERROR_INVALID_ARGUMENT);
 	ck_assert_int_eq(hsph_world_get_volume_stats(NULL, 0, &vs, sizeof vs), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_int_eq(hsph_world_add_emitter(NULL, &e, &id), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_int_eq(hsph_world_add_outlet(NULL, &o, &id), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_int_eq(hsph_world_add_suction(NULL, &s, &id), HSPH_ERROR_INVALID_ARGUMENT);
-	ck_assert_int_eq(hsph_suction_set_pose(NULL, 0, p, NULL), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_world_add_emitter(NULL, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_world_add_outlet(NULL, &o, &oid), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_world_add_suction(NULL, &s, &sid), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_suction_set_pose(NULL, sid, p, NULL), HSPH_ERROR_INVALID_ARGUMENT);
 	// A short, older struct reads only its own bytes (the name pointer) and keeps defaults elsewhere,
 	// so the radius is still 0: refused, not read out of bounds.
 	hsph_emitter_def_init(&e, offsetof(hsph_emitter_def, center));
-	expect_error(w, hsph_world_add_emitter(w, &e, &id), HSPH_ERROR_INVALID_ARGUMENT, "radius = 0");
+	expect_error(w, hsph_world_add_emitter(w, &e, &eid), HSPH_ERROR_INVALID_ARGUMENT, "radius = 0");
 	// Defaults of the inits.
 	hsph_emitter_def_init(&e, sizeof e);
 	ck_assert(e.direction[1] == 1.0f && e.heart_rate == 72.0f && e.systolic_ratio == 3.0f && e.stop_time == HSPH_NEVER);
@@ -789,8 +802,8 @@ START_TEST(test_deterministic_across_threads)
 	hsph_world_get_particles(a, &va, sizeof va);
 	hsph_world_get_particles(b, &vb, sizeof vb);
 	hsph_sink_stats sa, sb;
-	hsph_suction_get_stats(a, 0, HSPH_ALL_PHASES, &sa, sizeof sa);
-	hsph_suction_get_stats(b, 0, HSPH_ALL_PHASES, &sb, sizeof sb);
+	hsph_suction_get_stats(a, hsph_world_suction_at(a, 0), HSPH_ALL_PHASES, &sa, sizeof sa);
+	hsph_suction_get_stats(b, hsph_world_suction_at(b, 0), HSPH_ALL_PHASES, &sb, sizeof sb);
 	printf("determinism: %zu particles after %.2f s, %llu taken by suction, on 1 and 2 threads\n", va.count, t_end,
 	       (unsigned long long)sa.removed_particles);
 	ck_assert_uint_eq(va.count, vb.count);

@@ -151,14 +151,14 @@ typedef struct hsph_tool_feedback {
 } hsph_tool_feedback;
 
 HSPH_API void hsph_tool_def_init(hsph_tool_def *def, size_t struct_size);
-HSPH_API hsph_result hsph_world_add_tool(hsph_world *world, const hsph_tool_def *def, uint32_t *out_tool);
+HSPH_API hsph_result hsph_world_add_tool(hsph_world *world, const hsph_tool_def *def, hsph_tool_id *out_tool);
 /// Set the pose and velocity the tool has during the next step. Callback-safe.
-HSPH_API hsph_result hsph_tool_set_pose(hsph_world *world, uint32_t tool, const float position[3],
+HSPH_API hsph_result hsph_tool_set_pose(hsph_world *world, hsph_tool_id tool, const float position[3],
                                         const float orientation[4], const float velocity[3],
                                         const float angular_velocity[3]);
 /// The latest feedback of a tool. Safe to call from any thread at any time, also while the world
 /// steps on another thread: it never blocks and never sees a half-written value (sequence lock).
-HSPH_API hsph_result hsph_tool_get_feedback(const hsph_world *world, uint32_t tool, hsph_tool_feedback *feedback,
+HSPH_API hsph_result hsph_tool_get_feedback(const hsph_world *world, hsph_tool_id tool, hsph_tool_feedback *feedback,
                                             size_t feedback_size);
 /// @}
 
@@ -171,12 +171,12 @@ HSPH_API hsph_result hsph_tool_get_feedback(const hsph_world *world, uint32_t to
 /// each vertex. `positions` are the rest (initial) positions, copied.
 HSPH_API hsph_result hsph_world_add_host_surface(hsph_world *world, size_t vertex_count, const float *positions,
                                                  size_t triangle_count, const uint32_t *triangles,
-                                                 uint32_t *out_surface);
+                                                 hsph_host_surface_id *out_surface);
 /// New vertex positions (and velocities, may be NULL = at rest) for the next step. Callback-safe.
-HSPH_API hsph_result hsph_host_surface_update(hsph_world *world, uint32_t surface, const float *positions,
+HSPH_API hsph_result hsph_host_surface_update(hsph_world *world, hsph_host_surface_id surface, const float *positions,
                                               const float *velocities);
 /// The coupling force (N, 3 per vertex) the fluid exerted on each vertex in the last step.
-HSPH_API hsph_result hsph_host_surface_forces(const hsph_world *world, uint32_t surface, const float **forces,
+HSPH_API hsph_result hsph_host_surface_forces(const hsph_world *world, hsph_host_surface_id surface, const float **forces,
                                               size_t *vertex_count);
 /// @}
 

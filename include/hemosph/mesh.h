@@ -9,15 +9,10 @@
 #define HEMOSPH_MESH_H
 
 #include "base.h"
+#include "id.h"
 #include "types.h"
 
 HSPH_C_BEGIN
-
-/// Identity of a mesh in a world. index is 1-based so that a zeroed id is "no mesh".
-typedef struct hsph_mesh_id {
-	uint32_t index;           ///< 1-based; 0 = none
-	uint32_t generation;      ///< detects an id that belongs to another world or a removed mesh
-} hsph_mesh_id;
 
 /// How element rotations are removed from the linear stiffness.
 typedef enum hsph_fem_rotation {

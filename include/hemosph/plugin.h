@@ -44,6 +44,9 @@
 /// - Removing or changing anything raises HSPH_PLUGIN_ABI_MAJOR. The loader refuses a plugin whose
 ///   major version differs from the library's (HSPH_ERROR_UNSUPPORTED, the message names the file and
 ///   both versions), and a plugin whose descriptor is shorter than the version-1.0 descriptor.
+/// - History: 1.0 the first table; 1.1 appended mem_alloc, mem_calloc, mem_free; 2.0 (library 0.2.0)
+///   typed the emitter ids (hsph_emitter_id of id.h: world_add_emitter, emitter_set_rate,
+///   emitter_get_stats, config_find_emitter, hsph_plugin_object.id), so 1.x plugins are refused.
 /// - A plugin's create/destroy/get_value and every callback it registers run on the thread that
 ///   called the load or step function; the rules of host.h for callbacks apply to them.
 ///
@@ -67,8 +70,8 @@ HSPH_C_BEGIN
 /// @{
 
 /// ABI version of the plugin interface: a plugin is accepted when its major equals the library's.
-#define HSPH_PLUGIN_ABI_MAJOR 1
-#define HSPH_PLUGIN_ABI_MINOR 1
+#define HSPH_PLUGIN_ABI_MAJOR 2
+#define HSPH_PLUGIN_ABI_MINOR 0
 /// (major << 16) | minor, as stored in `abi_version`.
 #define HSPH_PLUGIN_ABI_VERSION ((uint32_t)((HSPH_PLUGIN_ABI_MAJOR << 16) | HSPH_PLUGIN_ABI_MINOR))
 #define HSPH_PLUGIN_ABI_MAJOR_OF(version) ((uint32_t)(version) >> 16)
@@ -102,7 +105,7 @@ typedef struct hsph_plugin_setting {
 /// A name the plugin may refer to, resolved by whoever loads it (the scene: its `[emitter NAME]`s).
 typedef struct hsph_plugin_object {
 	const char *name;
-	uint32_t id;              ///< e.g. the emitter id of hsph_world_add_emitter()
+	hsph_emitter_id id;       ///< the emitter's id of hsph_world_add_emitter()
 } hsph_plugin_object;
 
 /// What a plugin is configured with. Everything is owned by the caller of the load function and is
@@ -125,7 +128,7 @@ typedef struct hsph_plugin_api {
 	uint32_t struct_size;     ///< sizeof(hsph_plugin_api) of the library: how many members it filled
 	uint32_t abi_version;     ///< HSPH_PLUGIN_ABI_VERSION of the library
 
-	// --- ABI 1.0 -------------------------------------------------------------------------------
+	// --- ABI 2.0 (1.0 and 1.1's members, with the typed ids of id.h) --------------------------------
 	const char *(*result_string)(hsph_result result);
 	const char *(*world_last_error)(const hsph_world *world);
 	/// Through the host's log sink (hsph_set_log); the message is prefixed with "plugin: ".
@@ -152,9 +155,9 @@ typedef struct hsph_plugin_api {
 	hsph_result (*world_remove_particles)(hsph_world *world, size_t count, const uint32_t *ids);
 
 	void (*emitter_def_init)(hsph_emitter_def *def, size_t struct_size);
-	hsph_result (*world_add_emitter)(hsph_world *world, const hsph_emitter_def *def, uint32_t *out_id);
-	hsph_result (*emitter_set_rate)(hsph_world *world, uint32_t id, double rate);
-	hsph_result (*emitter_get_stats)(const hsph_world *world, uint32_t id, hsph_emitter_stats *stats,
+	hsph_result (*world_add_emitter)(hsph_world *world, const hsph_emitter_def *def, hsph_emitter_id *out_id);
+	hsph_result (*emitter_set_rate)(hsph_world *world, hsph_emitter_id id, double rate);
+	hsph_result (*emitter_get_stats)(const hsph_world *world, hsph_emitter_id id, hsph_emitter_stats *stats,
 	                                 size_t stats_size);
 	hsph_result (*world_get_volume_stats)(const hsph_world *world, uint32_t phase, hsph_volume_stats *stats,
 	                                      size_t stats_size);
@@ -171,15 +174,16 @@ typedef struct hsph_plugin_api {
 	/// HSPH_ERROR_PARSE naming the first setting that is not one of `known` (and listing them).
 	hsph_result (*config_check_keys)(const hsph_plugin_config *config, const char *const *known, size_t known_count,
 	                                 char *error, size_t error_size);
-	/// The id of the emitter the setting `key` names (through config->emitters; a plain number is
-	/// taken as the id); HSPH_ERROR_NOT_FOUND with a message when absent or unknown.
-	hsph_result (*config_find_emitter)(const hsph_plugin_config *config, const char *key, uint32_t *out_id,
+	/// The id of the emitter the setting `key` names (through config->emitters: the NAME of its
+	/// `[emitter NAME]`); HSPH_ERROR_NOT_FOUND with a message when absent or unknown. (Up to ABI 1.1 a
+	/// plain number was taken as the id; a typed id carries the world's generation, which only
+	/// config->emitters knows.)
+	hsph_result (*config_find_emitter)(const hsph_plugin_config *config, const char *key, hsph_emitter_id *out_id,
 	                                   char *error, size_t error_size);
 	/// Writes "FILE:LINE: [plugin NAME] KEY = VALUE: message" (or as much of it as is known) to `error`.
 	void (*config_message)(const hsph_plugin_config *config, const char *key, const char *message, char *error,
 	                       size_t error_size);
 
-	// --- ABI 1.1 -------------------------------------------------------------------------------
 	/// The library's allocator (the host's hook, hsph_set_allocator): a plugin's memory is the host's
 	/// to account for like the library's own. mem_calloc returns NULL when count * size overflows.
 	void *(*mem_alloc)(size_t size);
@@ -204,7 +208,7 @@ typedef hsph_result hsph_plugin_value_fn(void *user, const char *name, double *o
 typedef struct hsph_plugin_descriptor {
 	uint32_t struct_size;     ///< sizeof(hsph_plugin_descriptor) as the plugin compiled it
 	uint32_t abi_version;     ///< HSPH_PLUGIN_ABI_VERSION the plugin was built against
-	// --- ABI 1.0 -------------------------------------------------------------------------------
+	// --- ABI 1.0 (unchanged in 2.0) -------------------------------------------------------------
 	const char *name;         ///< e.g. "windkessel"; letters, digits, '_' and '-'
 	const char *version;      ///< the plugin's own version, e.g. "1.0.0"
 	hsph_plugin_create_fn *create;   ///< required
@@ -229,19 +233,22 @@ typedef const hsph_plugin_descriptor *hsph_plugin_entry_fn(const hsph_plugin_api
 /// shared object), HSPH_ERROR_NOT_FOUND (no entry symbol), HSPH_ERROR_UNSUPPORTED (ABI major mismatch,
 /// the plugin refused the library, or a malformed descriptor; the message names both versions), or the
 /// error the plugin's create returned (with its message). Not callback-safe.
-/// @param out_plugin index of the plugin in the world (may be NULL).
+/// @param out_plugin id of the plugin in the world (may be NULL); its index - 1 is the plugin's position for
+/// hsph_world_plugin_info().
 HSPH_API hsph_result hsph_world_load_plugin(hsph_world *world, const char *path, const hsph_plugin_config *config,
-                                            uint32_t *out_plugin);
+                                            hsph_plugin_id *out_plugin);
 
 /// A plugin compiled into the host: the same descriptor and checks as a loaded one, without a file.
 HSPH_API hsph_result hsph_world_add_plugin(hsph_world *world, hsph_plugin_entry_fn *entry,
-                                           const hsph_plugin_config *config, uint32_t *out_plugin);
+                                           const hsph_plugin_config *config, hsph_plugin_id *out_plugin);
 
 /// Number of plugins set up on the world.
 HSPH_API uint32_t hsph_world_plugin_count(const hsph_world *world);
 
-/// Name (the instance name), version and ABI version of plugin `index`. Outputs may be NULL; strings
-/// are owned by the world.
+/// Name (the instance name), version and ABI version of plugin `index`, a position in the world's list
+/// (0 to hsph_world_plugin_count() - 1, in the order they were set up; hsph_plugin_id.index - 1), kept as
+/// a plain index because it enumerates the list, as hsph_world_mesh_at() does. Outputs may be NULL;
+/// strings are owned by the world.
 HSPH_API hsph_result hsph_world_plugin_info(const hsph_world *world, uint32_t index, const char **name,
                                             const char **version, uint32_t *abi_version);
 

@@ -7,10 +7,11 @@
 /// remove and draw, then emitters emit. It runs serially, so the particles stay bitwise identical for
 /// any thread count. docs/sources.md gives the models and what the tests measured.
 ///
-/// Objects are identified by a `uint32_t` id per kind (0, 1, 2, ... in the order they were added to
-/// the world); they live as long as the world. Every function returns HSPH_ERROR_INVALID_ARGUMENT
+/// Objects are identified by a typed id per kind (hsph_emitter_id, hsph_outlet_id, hsph_suction_id of
+/// id.h: index 1, 2, 3, ... in the order they were added to the world, and the world's generation);
+/// they live as long as the world. Every function returns HSPH_ERROR_INVALID_ARGUMENT
 /// for a NULL or destroyed world, an uninitialised definition or a bad value (the message of
-/// hsph_world_last_error() names the object and the value), HSPH_ERROR_NOT_FOUND for an unknown id,
+/// hsph_world_last_error() names the object and the value), HSPH_ERROR_NOT_FOUND for a zeroed id, one past the count or one of another world,
 /// and HSPH_ERROR_STATE when called from inside a step.
 ///
 /// A particle's volume is the lattice volume V0 of the world (hsph_world_info.particle_mass /
@@ -177,32 +178,40 @@ HSPH_API void hsph_outlet_def_init(hsph_outlet_def *def, size_t struct_size);
 HSPH_API void hsph_suction_def_init(hsph_suction_def *def, size_t struct_size);
 
 /// Add an emitter (copied). @param out_id its id (may be NULL).
-HSPH_API hsph_result hsph_world_add_emitter(hsph_world *world, const hsph_emitter_def *def, uint32_t *out_id);
+HSPH_API hsph_result hsph_world_add_emitter(hsph_world *world, const hsph_emitter_def *def, hsph_emitter_id *out_id);
 /// Add an outlet (copied). @param out_id its id (may be NULL).
-HSPH_API hsph_result hsph_world_add_outlet(hsph_world *world, const hsph_outlet_def *def, uint32_t *out_id);
+HSPH_API hsph_result hsph_world_add_outlet(hsph_world *world, const hsph_outlet_def *def, hsph_outlet_id *out_id);
 /// Add a suction tool (copied). @param out_id its id (may be NULL).
-HSPH_API hsph_result hsph_world_add_suction(hsph_world *world, const hsph_suction_def *def, uint32_t *out_id);
+HSPH_API hsph_result hsph_world_add_suction(hsph_world *world, const hsph_suction_def *def, hsph_suction_id *out_id);
+
+/// The id of the emitter, outlet or suction tool at position `index` (0-based, in the order they were
+/// added: a scene's in file order), or a zeroed id when `index` is past the last one or the world is
+/// NULL: how a host finds the objects of a world it did not build itself (hsph_scene_create_world()),
+/// as hsph_world_mesh_at() does for meshes. Callback-safe.
+HSPH_API hsph_emitter_id hsph_world_emitter_at(const hsph_world *world, size_t index);
+HSPH_API hsph_outlet_id hsph_world_outlet_at(const hsph_world *world, size_t index);
+HSPH_API hsph_suction_id hsph_world_suction_at(const hsph_world *world, size_t index);
 
 /// Pose of a suction tool at the end of the next step (m, m/s); turns its built-in motion off.
 /// Callback-safe.
-HSPH_API hsph_result hsph_suction_set_pose(hsph_world *world, uint32_t id, const float position[3],
+HSPH_API hsph_result hsph_suction_set_pose(hsph_world *world, hsph_suction_id id, const float position[3],
                                            const float velocity[3]);
 /// Switch a suction tool on (nonzero) or off; an inactive tool neither draws nor removes nor earns budget.
 /// Callback-safe.
-HSPH_API hsph_result hsph_suction_set_active(hsph_world *world, uint32_t id, int active);
+HSPH_API hsph_result hsph_suction_set_active(hsph_world *world, hsph_suction_id id, int active);
 
 /// Change an emitter's volume rate (m^3/s; the cycle mean for a pulsatile one) from the next step on.
 /// Callback-safe (a plugin's Windkessel model drives a wound's bleeding rate with it).
-HSPH_API hsph_result hsph_emitter_set_rate(hsph_world *world, uint32_t id, double rate);
+HSPH_API hsph_result hsph_emitter_set_rate(hsph_world *world, hsph_emitter_id id, double rate);
 
 /// Counters of an emitter. @param stats_size sizeof(hsph_emitter_stats) as the caller compiled it.
-HSPH_API hsph_result hsph_emitter_get_stats(const hsph_world *world, uint32_t id, hsph_emitter_stats *stats,
+HSPH_API hsph_result hsph_emitter_get_stats(const hsph_world *world, hsph_emitter_id id, hsph_emitter_stats *stats,
                                             size_t stats_size);
 /// Counters of an outlet, for one phase or HSPH_ALL_PHASES.
-HSPH_API hsph_result hsph_outlet_get_stats(const hsph_world *world, uint32_t id, uint32_t phase,
+HSPH_API hsph_result hsph_outlet_get_stats(const hsph_world *world, hsph_outlet_id id, uint32_t phase,
                                            hsph_sink_stats *stats, size_t stats_size);
 /// Counters of a suction tool, for one phase or HSPH_ALL_PHASES.
-HSPH_API hsph_result hsph_suction_get_stats(const hsph_world *world, uint32_t id, uint32_t phase,
+HSPH_API hsph_result hsph_suction_get_stats(const hsph_world *world, hsph_suction_id id, uint32_t phase,
                                             hsph_sink_stats *stats, size_t stats_size);
 
 /// Volume bookkeeping of one phase, or of all of them (HSPH_ALL_PHASES).

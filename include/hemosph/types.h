@@ -9,6 +9,7 @@
 #define HEMOSPH_TYPES_H
 
 #include "base.h"
+#include "id.h"
 
 HSPH_C_BEGIN
 

@@ -77,12 +77,7 @@ void hsph__coupling_destroy(hsph_world *w)
 // The mesh index of an id, or -1 after recording why.
 static long mesh_index(hsph_world *w, hsph_mesh_id id, const char *who)
 {
-	if (id.index == 0 || id.index > w->mesh_count || id.generation != w->world_generation) {
-		hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "%s: mesh id (%u, %u) is not a mesh of this world", who, id.index,
-		                id.generation);
-		return -1;
-	}
-	return (long)id.index - 1;
+	return WORLD_FIND_ID(w, id, w->mesh_count, who, "mesh");
 }
 
 hsph_result hsph_mesh_set_coupling(hsph_world *w, hsph_mesh_id id, const hsph_coupling_def *def)
@@ -171,13 +166,14 @@ hsph_result hsph_mesh_get_coupling_stats(const hsph_world *w, hsph_mesh_id id, h
 	GUARD_WORLD(w);
 	if (stats == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (id.index == 0 || id.index > w->mesh_count || id.generation != w->world_generation)
+	long k = WORLD_ID_SLOT(w, id, w->mesh_count);
+	if (k < 0)
 		return HSPH_ERROR_NOT_FOUND;
 	hsph_coupling_stats s;
 	memset(&s, 0, sizeof s);
 	const coupling_state *c = w->coupling;
-	if (c && id.index <= c->mesh_count)
-		s = c->meshes[id.index - 1].stats;
+	if (c && (uint32_t)k < c->mesh_count)
+		s = c->meshes[k].stats;
 	memcpy(stats, &s, stats_size < sizeof s ? stats_size : sizeof s);
 	return HSPH_OK;
 }

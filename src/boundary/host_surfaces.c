@@ -19,7 +19,8 @@ static int finite_array(const float *v, size_t n)
 }
 
 hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, const float *positions,
-                                        size_t triangle_count, const uint32_t *triangles, uint32_t *out_surface)
+                                        size_t triangle_count, const uint32_t *triangles,
+                                        hsph_host_surface_id *out_surface)
 {
 	GUARD_MUTABLE(w);
 	if (vertex_count == 0 || vertex_count > UINT32_MAX / 3 || triangle_count == 0 || triangle_count > UINT32_MAX / 3 ||
@@ -69,22 +70,24 @@ hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, cons
 	hsph_coupling_def_init(&hs->cfg.def, sizeof hs->cfg.def);
 	snprintf(hs->name, sizeof hs->name, "host surface %u", c->host_count);
 	if (out_surface)
-		*out_surface = c->host_count;
+		*out_surface = WORLD_ID(hsph_host_surface_id, w, c->host_count);
 	c->host_count++;
 	c->dirty = 1;
 	return HSPH_OK;
 }
 
-hsph_result hsph_host_surface_update(hsph_world *w, uint32_t surface, const float *positions, const float *velocities)
+hsph_result hsph_host_surface_update(hsph_world *w, hsph_host_surface_id surface, const float *positions,
+                                     const float *velocities)
 {
 	GUARD_OUTSIDE_STEP(w);
 	coupling_state *c = w->coupling;
-	if (c == NULL || surface >= c->host_count)
-		return hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "host surface %u does not exist", surface);
-	host_surface *hs = &c->hosts[surface];
+	long k = WORLD_FIND_ID(w, surface, c ? c->host_count : 0u, __func__, "host surface");
+	if (k < 0)
+		return HSPH_ERROR_NOT_FOUND;
+	host_surface *hs = &c->hosts[k];
 	size_t n3 = 3 * (size_t)hs->vertex_count;
 	if (positions == NULL || !finite_array(positions, n3) || (velocities && !finite_array(velocities, n3)))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "host surface %u: positions missing or not finite", surface);
+		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: positions missing or not finite", hs->name);
 	for (size_t q = 0; q < n3; ++q) {
 		hs->x[q] = positions[q];
 		hs->v[q] = velocities ? velocities[q] : 0.0;
@@ -93,16 +96,18 @@ hsph_result hsph_host_surface_update(hsph_world *w, uint32_t surface, const floa
 	return HSPH_OK;
 }
 
-hsph_result hsph_host_surface_forces(const hsph_world *w, uint32_t surface, const float **forces, size_t *vertex_count)
+hsph_result hsph_host_surface_forces(const hsph_world *w, hsph_host_surface_id surface, const float **forces,
+                                     size_t *vertex_count)
 {
 	GUARD_WORLD(w);
 	if (forces == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const coupling_state *c = w->coupling;
-	if (c == NULL || surface >= c->host_count)
+	long k = WORLD_ID_SLOT(w, surface, c ? c->host_count : 0u);
+	if (k < 0)
 		return HSPH_ERROR_NOT_FOUND;
-	*forces = c->hosts[surface].force_out;
+	*forces = c->hosts[k].force_out;
 	if (vertex_count)
-		*vertex_count = c->hosts[surface].vertex_count;
+		*vertex_count = c->hosts[k].vertex_count;
 	return HSPH_OK;
 }

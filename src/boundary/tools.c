@@ -93,7 +93,7 @@ static void normalize_quaternion(float q[4])
 		q[0] = q[1] = q[2] = 0.0f, q[3] = 1.0f;
 }
 
-hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, uint32_t *out_tool)
+hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, hsph_tool_id *out_tool)
 {
 	GUARD_MUTABLE(w);
 	GUARD_DEF(w, def, offsetof(hsph_tool_def, shape), "tool", "hsph_tool_def_init");
@@ -129,22 +129,24 @@ hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, uint32_
 	t->def = d;
 	tool_tables(w, t);
 	if (out_tool)
-		*out_tool = ts->tool_count;
+		*out_tool = WORLD_ID(hsph_tool_id, w, ts->tool_count);
 	ts->tool_count++;
 	return HSPH_OK;
 }
 
-hsph_result hsph_tool_set_pose(hsph_world *w, uint32_t tool, const float position[3], const float orientation[4],
+hsph_result hsph_tool_set_pose(hsph_world *w, hsph_tool_id tool, const float position[3], const float orientation[4],
                                const float velocity[3], const float angular_velocity[3])
 {
 	GUARD_OUTSIDE_STEP(w);
 	tool_set *ts = w->tools;
-	if (ts == NULL || tool >= ts->tool_count)
-		return hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "tool %u does not exist", tool);
+	long k = WORLD_FIND_ID(w, tool, ts ? ts->tool_count : 0u, __func__, "tool");
+	if (k < 0)
+		return HSPH_ERROR_NOT_FOUND;
 	if (position == NULL || !finite_n(position, 3) || (orientation && !finite_n(orientation, 4)) ||
 	    (velocity && !finite_n(velocity, 3)) || (angular_velocity && !finite_n(angular_velocity, 3)))
-		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "tool %u: position missing or a value not finite", tool);
-	rigid_tool *t = &ts->tools[tool];
+		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "tool %u: position missing or a value not finite",
+		                        tool.index);
+	rigid_tool *t = &ts->tools[k];
 	memcpy(t->def.position, position, sizeof t->def.position);
 	if (orientation) {
 		memcpy(t->def.orientation, orientation, sizeof t->def.orientation);
@@ -157,15 +159,17 @@ hsph_result hsph_tool_set_pose(hsph_world *w, uint32_t tool, const float positio
 	return HSPH_OK;
 }
 
-hsph_result hsph_tool_get_feedback(const hsph_world *w, uint32_t tool, hsph_tool_feedback *feedback, size_t feedback_size)
+hsph_result hsph_tool_get_feedback(const hsph_world *w, hsph_tool_id tool, hsph_tool_feedback *feedback,
+                                   size_t feedback_size)
 {
 	GUARD_WORLD(w);
 	if (feedback == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const tool_set *ts = w->tools;
-	if (ts == NULL || tool >= ts->tool_count)
+	long slot = WORLD_ID_SLOT(w, tool, ts ? ts->tool_count : 0u);
+	if (slot < 0)
 		return HSPH_ERROR_NOT_FOUND;
-	const rigid_tool *t = &ts->tools[tool];
+	const rigid_tool *t = &ts->tools[slot];
 	uint64_t words[FEEDBACK_WORDS];
 	for (;;) {
 		uint64_t s0 = __atomic_load_n(&t->seq, __ATOMIC_ACQUIRE);

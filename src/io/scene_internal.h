@@ -263,6 +263,7 @@ int hsph__scene_finish_plugin(parser *p);
 apply_fn hsph__scene_apply_plugin_path;
 // Any other key of a [plugin NAME] section: kept as a string for the plugin, which validates it.
 int hsph__scene_apply_plugin_setting(parser *p, const char *name, const char *value);
-hsph_result hsph__scene_add_scene_plugins(const hsph_scene *scene, hsph_world *world, char *error, size_t error_size);
+hsph_result hsph__scene_add_scene_plugins(const hsph_scene *scene, hsph_world *world, const hsph_emitter_id *emitter_ids,
+                                          char *error, size_t error_size);
 
 #endif

@@ -81,9 +81,10 @@ int hsph__scene_finish_plugin(parser *p)
 }
 
 // The [plugin NAME]s, last (a plugin may refer to anything above: an emitter, an attribute), in file
-// order. A plugin may name the scene's emitters: add_scene_sources() added them in file order to this
-// new world, whose emitter ids count from 0 (hsph_world_add_emitter()), so emitter i has id i.
-hsph_result hsph__scene_add_scene_plugins(const hsph_scene *scene, hsph_world *world, char *error, size_t error_size)
+// order. A plugin may name the scene's emitters: emitter_ids[i] is the id hsph_world_add_emitter() gave
+// the scene's emitter i (scene_world.c).
+hsph_result hsph__scene_add_scene_plugins(const hsph_scene *scene, hsph_world *world, const hsph_emitter_id *emitter_ids,
+                                          char *error, size_t error_size)
 {
 	if (scene->plugin_count == 0)
 		return HSPH_OK;
@@ -94,7 +95,7 @@ hsph_result hsph__scene_add_scene_plugins(const hsph_scene *scene, hsph_world *w
 	}
 	for (size_t i = 0; i < scene->emitter_count; ++i) {
 		emitters[i].name = scene->emitters[i].name;
-		emitters[i].id = (uint32_t)i;
+		emitters[i].id = emitter_ids[i];
 	}
 	hsph_result r = HSPH_OK;
 	for (size_t i = 0; i < scene->plugin_count && r == HSPH_OK; ++i) {

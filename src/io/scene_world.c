@@ -101,7 +101,9 @@ static hsph_result add_scene_phases(const hsph_scene *scene, hsph_world *world, 
 }
 
 // Emitters, outlets and suction tools (sources.h), after the fluid and the meshes, each in file order.
-static hsph_result add_scene_sources(const hsph_scene *scene, hsph_world *world, char *error, size_t error_size)
+// The emitters' ids go to `emitter_ids` (scene->emitter_count of them), for the plugins to name.
+static hsph_result add_scene_sources(const hsph_scene *scene, hsph_world *world, hsph_emitter_id *emitter_ids,
+                                     char *error, size_t error_size)
 {
 	hsph_result r = HSPH_OK;
 	const char *kind = NULL, *name = NULL;
@@ -109,7 +111,7 @@ static hsph_result add_scene_sources(const hsph_scene *scene, hsph_world *world,
 	for (size_t i = 0; i < scene->emitter_count && r == HSPH_OK; ++i) {
 		hsph_emitter_def def = scene->emitters[i].def;
 		def.name = scene->emitters[i].name;
-		r = hsph_world_add_emitter(world, &def, NULL);
+		r = hsph_world_add_emitter(world, &def, &emitter_ids[i]);
 		kind = "emitter", name = def.name, line = scene->emitters[i].line;
 	}
 	for (size_t i = 0; i < scene->outlet_count && r == HSPH_OK; ++i) {
@@ -212,18 +214,27 @@ hsph_result hsph_scene_create_world_limited(const hsph_scene *scene, const hsph_
 			return r;
 		}
 	}
-	r = add_scene_sources(scene, world, error, error_size);
+	hsph_emitter_id *emitter_ids = hsph__mem_calloc(scene->emitter_count ? scene->emitter_count : 1, sizeof *emitter_ids);
+	if (emitter_ids == NULL) {
+		hsph__message(error, error_size, "%s: out of memory", scene->file);
+		hsph_world_destroy(world);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	r = add_scene_sources(scene, world, emitter_ids, error, error_size);
 	if (r != HSPH_OK) {
+		hsph__mem_free(emitter_ids);
 		hsph_world_destroy(world);
 		return r;
 	}
 	if (scene->plugin_count > 0 && !limits.allow_plugins) {
 		hsph__message(error, error_size, "%s:%d: [plugin %s]: the host does not allow this scene to load plugins",
 		             scene->file, scene->plugins[0].line, scene->plugins[0].name);
+		hsph__mem_free(emitter_ids);
 		hsph_world_destroy(world);
 		return HSPH_ERROR_LIMIT;
 	}
-	r = hsph__scene_add_scene_plugins(scene, world, error, error_size);
+	r = hsph__scene_add_scene_plugins(scene, world, emitter_ids, error, error_size);
+	hsph__mem_free(emitter_ids);
 	if (r != HSPH_OK) {
 		hsph_world_destroy(world);
 		return r;

@@ -99,12 +99,13 @@ static int finite3(const float v[3])
 	return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
 }
 
-static void copy_name(char out[NAME_SIZE], const char *name, const char *kind, uint32_t id)
+// `index`: the 1-based index of the object's id (id.h).
+static void copy_name(char out[NAME_SIZE], const char *name, const char *kind, uint32_t index)
 {
 	if (name && *name)
 		snprintf(out, NAME_SIZE, "%s %s", kind, name);
 	else
-		snprintf(out, NAME_SIZE, "%s #%u", kind, id);
+		snprintf(out, NAME_SIZE, "%s #%u", kind, index);
 }
 
 static int inside_domain(const hsph_world *w, const float p[3])
@@ -241,7 +242,7 @@ static hsph_result build_sites(hsph_world *w, emitter *e)
 	return HSPH_OK;
 }
 
-hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, uint32_t *out_id)
+hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, hsph_emitter_id *out_id)
 {
 	GUARD_MUTABLE(w);
 	GUARD_DEF(w, def, offsetof(hsph_emitter_def, center), "emitter", "hsph_emitter_def_init");
@@ -254,7 +255,7 @@ hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, u
 	hsph_emitter_def_init(&e.def, sizeof e.def);
 	memcpy(&e.def, def, def->struct_size < sizeof e.def ? def->struct_size : sizeof e.def);
 	e.def.struct_size = sizeof e.def;
-	copy_name(e.name, def->name, "emitter", set->emitter_count);
+	copy_name(e.name, def->name, "emitter", set->emitter_count + 1);
 	e.def.name = NULL; // the host's string may not outlive this call
 	const hsph_emitter_def *d = &e.def;
 	const char *n = e.name;
@@ -301,7 +302,7 @@ hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, u
 	if (r != HSPH_OK)
 		return r;
 	if (out_id)
-		*out_id = set->emitter_count;
+		*out_id = WORLD_ID(hsph_emitter_id, w, set->emitter_count);
 	set->emitters[set->emitter_count++] = e;
 	return HSPH_OK;
 }
@@ -429,7 +430,7 @@ static void emitter_step(hsph_world *w, source_set *set, emitter *e, double t0, 
 // ---------------------------------------------------------------------------------------------------
 // Outlets
 
-hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, uint32_t *out_id)
+hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, hsph_outlet_id *out_id)
 {
 	GUARD_MUTABLE(w);
 	GUARD_DEF(w, def, offsetof(hsph_outlet_def, shape), "outlet", "hsph_outlet_def_init");
@@ -442,7 +443,7 @@ hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, uin
 	hsph_outlet_def_init(&o.def, sizeof o.def);
 	memcpy(&o.def, def, def->struct_size < sizeof o.def ? def->struct_size : sizeof o.def);
 	o.def.struct_size = sizeof o.def;
-	copy_name(o.name, def->name, "outlet", set->outlet_count);
+	copy_name(o.name, def->name, "outlet", set->outlet_count + 1);
 	o.def.name = NULL;
 	const hsph_outlet_def *d = &o.def;
 	if (d->shape == HSPH_OUTLET_BOX) {
@@ -469,7 +470,7 @@ hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, uin
 	set->outlets = outlets;
 	set->outlet_capacity = (uint32_t)cap;
 	if (out_id)
-		*out_id = set->outlet_count;
+		*out_id = WORLD_ID(hsph_outlet_id, w, set->outlet_count);
 	set->outlets[set->outlet_count++] = o;
 	return HSPH_OK;
 }
@@ -505,7 +506,7 @@ static void outlet_step(hsph_world *w, source_set *set, outlet *o)
 // ---------------------------------------------------------------------------------------------------
 // Suction tools
 
-hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, uint32_t *out_id)
+hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, hsph_suction_id *out_id)
 {
 	GUARD_MUTABLE(w);
 	GUARD_DEF(w, def, offsetof(hsph_suction_def, position), "suction", "hsph_suction_def_init");
@@ -518,7 +519,7 @@ hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, u
 	hsph_suction_def_init(&t.def, sizeof t.def);
 	memcpy(&t.def, def, def->struct_size < sizeof t.def ? def->struct_size : sizeof t.def);
 	t.def.struct_size = sizeof t.def;
-	copy_name(t.name, def->name, "suction", set->tool_count);
+	copy_name(t.name, def->name, "suction", set->tool_count + 1);
 	t.def.name = NULL;
 	const hsph_suction_def *d = &t.def;
 	const char *n = t.name;
@@ -557,22 +558,18 @@ hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, u
 	set->tools = tools;
 	set->tool_capacity = (uint32_t)cap;
 	if (out_id)
-		*out_id = set->tool_count;
+		*out_id = WORLD_ID(hsph_suction_id, w, set->tool_count);
 	set->tools[set->tool_count++] = t;
 	return HSPH_OK;
 }
 
-static suction_tool *find_tool(hsph_world *w, uint32_t id, const char *who)
+static suction_tool *find_tool(hsph_world *w, hsph_suction_id id, const char *who)
 {
-	if (w->sources == NULL || id >= w->sources->tool_count) {
-		hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "%s: no suction tool with id %u (the world has %u)", who, id,
-		                w->sources ? w->sources->tool_count : 0u);
-		return NULL;
-	}
-	return &w->sources->tools[id];
+	long k = WORLD_FIND_ID(w, id, w->sources ? w->sources->tool_count : 0u, who, "suction tool");
+	return k < 0 ? NULL : &w->sources->tools[k];
 }
 
-hsph_result hsph_suction_set_pose(hsph_world *w, uint32_t id, const float position[3], const float velocity[3])
+hsph_result hsph_suction_set_pose(hsph_world *w, hsph_suction_id id, const float position[3], const float velocity[3])
 {
 	GUARD_OUTSIDE_STEP(w);
 	suction_tool *t = find_tool(w, id, "hsph_suction_set_pose");
@@ -590,7 +587,7 @@ hsph_result hsph_suction_set_pose(hsph_world *w, uint32_t id, const float positi
 	return HSPH_OK;
 }
 
-hsph_result hsph_suction_set_active(hsph_world *w, uint32_t id, int active)
+hsph_result hsph_suction_set_active(hsph_world *w, hsph_suction_id id, int active)
 {
 	GUARD_OUTSIDE_STEP(w);
 	suction_tool *t = find_tool(w, id, "hsph_suction_set_active");
@@ -757,12 +754,40 @@ void hsph__sources_destroy(hsph_world *w)
 // ---------------------------------------------------------------------------------------------------
 // Getters
 
-hsph_result hsph_emitter_set_rate(hsph_world *w, uint32_t id, double rate)
+hsph_emitter_id hsph_world_emitter_at(const hsph_world *w, size_t index)
+{
+	hsph_emitter_id id = { 0, 0 };
+	GUARD_WORLD_OR(w, id);
+	if (w->sources && index < w->sources->emitter_count)
+		id = WORLD_ID(hsph_emitter_id, w, index);
+	return id;
+}
+
+hsph_outlet_id hsph_world_outlet_at(const hsph_world *w, size_t index)
+{
+	hsph_outlet_id id = { 0, 0 };
+	GUARD_WORLD_OR(w, id);
+	if (w->sources && index < w->sources->outlet_count)
+		id = WORLD_ID(hsph_outlet_id, w, index);
+	return id;
+}
+
+hsph_suction_id hsph_world_suction_at(const hsph_world *w, size_t index)
+{
+	hsph_suction_id id = { 0, 0 };
+	GUARD_WORLD_OR(w, id);
+	if (w->sources && index < w->sources->tool_count)
+		id = WORLD_ID(hsph_suction_id, w, index);
+	return id;
+}
+
+hsph_result hsph_emitter_set_rate(hsph_world *w, hsph_emitter_id id, double rate)
 {
 	GUARD_OUTSIDE_STEP(w);
-	if (w->sources == NULL || id >= w->sources->emitter_count)
-		return hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "emitter %u does not exist", id);
-	emitter *e = &w->sources->emitters[id];
+	long k = WORLD_FIND_ID(w, id, w->sources ? w->sources->emitter_count : 0u, __func__, "emitter");
+	if (k < 0)
+		return HSPH_ERROR_NOT_FOUND;
+	emitter *e = &w->sources->emitters[k];
 	hsph_result r = hsph__param_check_world(w, e->name, HSPH_PARAM_EMITTER_RATE, rate);
 	if (r != HSPH_OK)
 		return r;
@@ -774,14 +799,16 @@ hsph_result hsph_emitter_set_rate(hsph_world *w, uint32_t id, double rate)
 	return HSPH_OK;
 }
 
-hsph_result hsph_emitter_get_stats(const hsph_world *w, uint32_t id, hsph_emitter_stats *stats, size_t stats_size)
+hsph_result hsph_emitter_get_stats(const hsph_world *w, hsph_emitter_id id, hsph_emitter_stats *stats,
+                                   size_t stats_size)
 {
 	GUARD_WORLD(w);
 	if (stats == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->sources == NULL || id >= w->sources->emitter_count)
+	long k = WORLD_ID_SLOT(w, id, w->sources ? w->sources->emitter_count : 0u);
+	if (k < 0)
 		return HSPH_ERROR_NOT_FOUND;
-	const emitter *e = &w->sources->emitters[id];
+	const emitter *e = &w->sources->emitters[k];
 	hsph_emitter_stats s;
 	memset(&s, 0, sizeof s);
 	s.emitted_particles = e->emitted;
@@ -815,15 +842,16 @@ static int phase_ok(const hsph_world *w, uint32_t phase)
 	return phase == HSPH_ALL_PHASES || phase < w->sph.phase_count;
 }
 
-hsph_result hsph_outlet_get_stats(const hsph_world *w, uint32_t id, uint32_t phase, hsph_sink_stats *stats,
+hsph_result hsph_outlet_get_stats(const hsph_world *w, hsph_outlet_id id, uint32_t phase, hsph_sink_stats *stats,
                                   size_t stats_size)
 {
 	GUARD_WORLD(w);
 	if (stats == NULL || !phase_ok(w, phase))
 		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->sources == NULL || id >= w->sources->outlet_count)
+	long k = WORLD_ID_SLOT(w, id, w->sources ? w->sources->outlet_count : 0u);
+	if (k < 0)
 		return HSPH_ERROR_NOT_FOUND;
-	const outlet *o = &w->sources->outlets[id];
+	const outlet *o = &w->sources->outlets[k];
 	hsph_sink_stats s;
 	memset(&s, 0, sizeof s);
 	s.removed_particles = phase_count(o->removed, phase);
@@ -834,15 +862,16 @@ hsph_result hsph_outlet_get_stats(const hsph_world *w, uint32_t id, uint32_t pha
 	return HSPH_OK;
 }
 
-hsph_result hsph_suction_get_stats(const hsph_world *w, uint32_t id, uint32_t phase, hsph_sink_stats *stats,
+hsph_result hsph_suction_get_stats(const hsph_world *w, hsph_suction_id id, uint32_t phase, hsph_sink_stats *stats,
                                    size_t stats_size)
 {
 	GUARD_WORLD(w);
 	if (stats == NULL || !phase_ok(w, phase))
 		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (w->sources == NULL || id >= w->sources->tool_count)
+	long k = WORLD_ID_SLOT(w, id, w->sources ? w->sources->tool_count : 0u);
+	if (k < 0)
 		return HSPH_ERROR_NOT_FOUND;
-	const suction_tool *t = &w->sources->tools[id];
+	const suction_tool *t = &w->sources->tools[k];
 	hsph_sink_stats s;
 	memset(&s, 0, sizeof s);
 	s.removed_particles = phase_count(t->removed, phase);

@@ -336,14 +336,9 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 	update_view(m);
 	m->stats.volume = m->stats.rest_volume = m->rest_volume;
 
-	// Different worlds hand out different generations, so an id of one is refused by another.
-	if (w->world_generation == 0)
-		w->world_generation = (uint32_t)(((uintptr_t)w >> 4) * 2654435761u) | 1u;
 	w->meshes[w->mesh_count++] = m;
-	if (out_id) {
-		out_id->index = w->mesh_count;
-		out_id->generation = w->world_generation;
-	}
+	if (out_id)
+		*out_id = WORLD_ID(hsph_mesh_id, w, w->mesh_count - 1);
 	return HSPH_OK;
 }
 
@@ -357,29 +352,22 @@ hsph_mesh_id hsph_world_mesh_at(const hsph_world *w, size_t index)
 {
 	hsph_mesh_id id = { 0, 0 };
 	GUARD_WORLD_OR(w, id);
-	if (index < w->mesh_count) {
-		id.index = (uint32_t)index + 1;
-		id.generation = w->world_generation;
-	}
+	if (index < w->mesh_count)
+		id = WORLD_ID(hsph_mesh_id, w, index);
 	return id;
 }
 
 // The mesh of an id, or NULL after recording why.
 static fem_mesh *find_mesh(hsph_world *w, hsph_mesh_id id, const char *who)
 {
-	if (id.index == 0 || id.index > w->mesh_count || id.generation != w->world_generation) {
-		hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "%s: mesh id (%u, %u) is not a mesh of this world", who, id.index,
-		                id.generation);
-		return NULL;
-	}
-	return w->meshes[id.index - 1];
+	long k = WORLD_FIND_ID(w, id, w->mesh_count, who, "mesh");
+	return k < 0 ? NULL : w->meshes[k];
 }
 
 static const fem_mesh *find_mesh_const(const hsph_world *w, hsph_mesh_id id)
 {
-	if (id.index == 0 || id.index > w->mesh_count || id.generation != w->world_generation)
-		return NULL;
-	return w->meshes[id.index - 1];
+	long k = WORLD_ID_SLOT(w, id, w->mesh_count);
+	return k < 0 ? NULL : w->meshes[k];
 }
 
 hsph_result hsph_mesh_fix_nodes_in_box(hsph_world *w, hsph_mesh_id id, const float min[3], const float max[3],

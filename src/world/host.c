@@ -328,13 +328,14 @@ hsph_result hsph_mesh_wetted_area(const hsph_world *w, hsph_mesh_id mesh, float 
 	GUARD_WORLD(w);
 	if (out_area == NULL)
 		return HSPH_ERROR_INVALID_ARGUMENT;
-	if (mesh.index == 0 || mesh.index > w->mesh_count || mesh.generation != w->world_generation)
+	long slot = WORLD_ID_SLOT(w, mesh, w->mesh_count);
+	if (slot < 0)
 		return HSPH_ERROR_NOT_FOUND;
 	if (!(reach >= 0.0f) || !isfinite(reach))
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	if (reach == 0.0f)
 		reach = 0.5f * w->sph.h;
-	const fem_mesh *m = w->meshes[mesh.index - 1];
+	const fem_mesh *m = w->meshes[slot];
 	double wet = 0.0, total = 0.0;
 	for (uint32_t t = 0; t < m->triangle_count; ++t) {
 		const uint32_t *tri = m->triangles + 3 * (size_t)t;

@@ -51,6 +51,26 @@ hsph_result hsph__world_refuse_busy(hsph_world *w, const char *function, int cal
 }
 
 // ---------------------------------------------------------------------------------------------------
+// Object ids
+
+long hsph__world_id_slot(const hsph_world *w, uint32_t index, uint32_t generation, uint32_t count)
+{
+	if (index == 0 || index > count || generation != w->world_generation)
+		return -1;
+	return (long)index - 1;
+}
+
+long hsph__world_find_id(hsph_world *w, uint32_t index, uint32_t generation, uint32_t count, const char *who,
+                         const char *kind)
+{
+	long slot = hsph__world_id_slot(w, index, generation, count);
+	if (slot < 0)
+		hsph__world_fail(w, HSPH_ERROR_NOT_FOUND, "%s: %s id (%u, %u) is not a %s of this world", who, kind, index,
+		                 generation, kind);
+	return slot;
+}
+
+// ---------------------------------------------------------------------------------------------------
 // Memory and particles
 
 // Bytes of what grows with the fluid besides the neighbour lists: the particle arrays with room for

@@ -22,7 +22,7 @@
 
 #define PLUGIN_NAME_SIZE 64
 #define PLUGIN_ERROR_SIZE 1024
-// Descriptor fields every ABI-1 plugin fills (the 1.0 layout, which later minors only extend).
+// Descriptor fields every plugin fills (the layout of ABI 1.0, kept by 2.0; later minors only extend it).
 #define DESCRIPTOR_V1_SIZE (offsetof(hsph_plugin_descriptor, get_value) + sizeof(hsph_plugin_value_fn *))
 
 typedef struct plugin_instance {
@@ -196,8 +196,8 @@ static hsph_result config_check_keys(const hsph_plugin_config *c, const char *co
 	return HSPH_OK;
 }
 
-static hsph_result config_find_emitter(const hsph_plugin_config *c, const char *key, uint32_t *out_id, char *error,
-                                       size_t error_size)
+static hsph_result config_find_emitter(const hsph_plugin_config *c, const char *key, hsph_emitter_id *out_id,
+                                       char *error, size_t error_size)
 {
 	const char *v = config_get(c, key);
 	if (v == NULL) {
@@ -210,12 +210,8 @@ static hsph_result config_find_emitter(const hsph_plugin_config *c, const char *
 				*out_id = c->emitters[i].id;
 				return HSPH_OK;
 			}
-	char *end = NULL;
-	unsigned long id = strtoul(v, &end, 10);
-	if (*v >= '0' && *v <= '9' && *end == '\0' && id <= UINT32_MAX) {
-		*out_id = (uint32_t)id;
-		return HSPH_OK;
-	}
+	// A plain number is no longer taken as the id (plugin ABI 2): an id carries the world's generation,
+	// which only the config's objects know.
 	config_message(c, key, "no emitter of that name", error, error_size);
 	return HSPH_ERROR_NOT_FOUND;
 }
@@ -296,7 +292,7 @@ static void undo_registrations(hsph_world *w, plugin_instance *p)
 // Everything after the shared object is open: descriptor checks, create, registration. `label` names
 // the plugin in messages (its path, or "compiled-in plugin"); `handle` is closed on failure.
 static hsph_result set_up(hsph_world *w, hsph_plugin_entry_fn *entry, const char *path, void *handle,
-                          const hsph_plugin_config *config, uint32_t *out_plugin)
+                          const hsph_plugin_config *config, hsph_plugin_id *out_plugin)
 {
 	const char *label = path ? path : "compiled-in plugin";
 	const uint32_t lib = HSPH_PLUGIN_ABI_VERSION;
@@ -399,13 +395,13 @@ static hsph_result set_up(hsph_world *w, hsph_plugin_entry_fn *entry, const char
 	p->callback_count = p->callback_capacity = 0;
 	p->user = user;
 	if (out_plugin)
-		*out_plugin = set->count;
+		*out_plugin = WORLD_ID(hsph_plugin_id, w, set->count);
 	set->count++;
 	return HSPH_OK;
 }
 
 hsph_result hsph_world_load_plugin(hsph_world *w, const char *path, const hsph_plugin_config *config,
-                                   uint32_t *out_plugin)
+                                   hsph_plugin_id *out_plugin)
 {
 	GUARD_MUTABLE(w);
 	if (path == NULL || *path == '\0')
@@ -449,7 +445,7 @@ hsph_result hsph_world_load_plugin(hsph_world *w, const char *path, const hsph_p
 }
 
 hsph_result hsph_world_add_plugin(hsph_world *w, hsph_plugin_entry_fn *entry, const hsph_plugin_config *config,
-                                  uint32_t *out_plugin)
+                                  hsph_plugin_id *out_plugin)
 {
 	GUARD_MUTABLE(w);
 	if (entry == NULL)

@@ -114,6 +114,9 @@ hsph_result hsph_world_create(const hsph_world_def *def, hsph_world **out_world,
 	}
 	w->gradient_scale = 1.0f;
 	hsph__failure_reset(&w->failure);
+	// The generation of every object id the world hands out (id.h, world.h: hsph__world_id_slot).
+	// Different live worlds lie at different addresses, so an id of one is refused by another.
+	w->world_generation = (uint32_t)(((uintptr_t)w >> 4) * 2654435761u) | 1u;
 	w->magic = WORLD_MAGIC;
 	*out_world = w;
 	return HSPH_OK;

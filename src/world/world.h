@@ -146,7 +146,7 @@ struct hsph_world {
 	struct fem_mesh **meshes;      // tissue meshes (fem.c), stepped after the fluid
 	uint32_t mesh_count;
 	uint32_t mesh_capacity;
-	uint32_t world_generation;     // distinguishes mesh ids of different worlds (fem.c)
+	uint32_t world_generation;     // in every object id this world hands out (id.h; set by hsph_world_create)
 
 	uint32_t next_id;
 	uint64_t step_count;
@@ -214,6 +214,22 @@ hsph_result hsph__world_fail(hsph_world *w, hsph_result result, const char *fmt,
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
+
+// Object ids (include/hemosph/id.h), the one rule for every kind (meshes, tools, emitters, outlets,
+// suction tools, host surfaces, plugins): an id (index, generation) names the object in slot
+// index - 1 of the `count` objects of its kind when index is 1..count and generation is this world's
+// (w->world_generation, set once by hsph_world_create). hsph__world_id_slot returns that slot, or -1
+// for a zeroed id, an index past the count, or an id of another world; it records nothing (for the
+// const getters, which may run on any thread). hsph__world_find_id does the same and, for -1,
+// records HSPH_ERROR_NOT_FOUND with "WHO: KIND id (INDEX, GENERATION) is not a KIND of this world".
+long hsph__world_id_slot(const hsph_world *w, uint32_t index, uint32_t generation, uint32_t count);
+long hsph__world_find_id(hsph_world *w, uint32_t index, uint32_t generation, uint32_t count, const char *who,
+                         const char *kind);
+// The same for a typed id of any kind, and the id of slot `slot` as a value of type `type`.
+#define WORLD_ID_SLOT(w, id, count) hsph__world_id_slot((w), (id).index, (id).generation, (count))
+#define WORLD_FIND_ID(w, id, count, who, kind) \
+	hsph__world_find_id((w), (id).index, (id).generation, (count), (who), (kind))
+#define WORLD_ID(type, w, slot) ((type){ (uint32_t)(slot) + 1u, (w)->world_generation })
 
 // A definition that is NULL or never went through its _init function (no cookie): API misuse, so the
 // host's misuse handler hears of it, and an HSPH_ERROR_INVALID_ARGUMENT naming the function to call.

@@ -11,6 +11,7 @@
 #include "hemosph/coupling.h"
 #include "hemosph/hemosph.h"
 #include "hemosph/host.h"
+#include "hemosph/id.h"
 #include "hemosph/io.h"
 #include "hemosph/mesh.h"
 #include "hemosph/plugin.h"
@@ -96,6 +97,24 @@ int main(void)
 	STRUCT(hsph_mesh_id, FIXED);
 	FIELD(hsph_mesh_id, index);
 	FIELD(hsph_mesh_id, generation);
+	STRUCT(hsph_tool_id, FIXED);
+	FIELD(hsph_tool_id, index);
+	FIELD(hsph_tool_id, generation);
+	STRUCT(hsph_emitter_id, FIXED);
+	FIELD(hsph_emitter_id, index);
+	FIELD(hsph_emitter_id, generation);
+	STRUCT(hsph_outlet_id, FIXED);
+	FIELD(hsph_outlet_id, index);
+	FIELD(hsph_outlet_id, generation);
+	STRUCT(hsph_suction_id, FIXED);
+	FIELD(hsph_suction_id, index);
+	FIELD(hsph_suction_id, generation);
+	STRUCT(hsph_host_surface_id, FIXED);
+	FIELD(hsph_host_surface_id, index);
+	FIELD(hsph_host_surface_id, generation);
+	STRUCT(hsph_plugin_id, FIXED);
+	FIELD(hsph_plugin_id, index);
+	FIELD(hsph_plugin_id, generation);
 	STRUCT(hsph_mesh_data, FIXED);
 	FIELD(hsph_mesh_data, node_count);
 	FIELD(hsph_mesh_data, nodes);

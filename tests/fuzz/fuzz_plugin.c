@@ -90,7 +90,7 @@ static hsph_result fuzz_create(const hsph_plugin_api *api, hsph_world *world, co
 		(void)api->config_get(config, settings[i].key);
 		api->config_message(config, settings[i].key, "fuzz", msg, i % 7 + 1);
 	}
-	uint32_t id;
+	hsph_emitter_id id;
 	api->config_find_emitter(config, "emitter", &id, msg, sizeof msg);
 	api->config_message(config, NULL, "the whole section", msg, sizeof msg);
 	api->config_message(config, "absent", "an absent key", msg, sizeof msg);
@@ -144,7 +144,7 @@ static int one_pass(const uint8_t *data, size_t size)
 	for (size_t i = 2; i < lines; ++i) {
 		if (line[i][0] == '@' && emitter_count < MAX_EMITTERS) {
 			emitters[emitter_count].name = line[i][1] ? line[i] + 1 : NULL;
-			emitters[emitter_count].id = (uint32_t)emitter_count;
+			emitters[emitter_count].id.index = (uint32_t)emitter_count + 1; // the generation: below
 			++emitter_count;
 		} else if (setting_count < MAX_SETTINGS) {
 			hsph_plugin_setting *s = &settings[setting_count++];
@@ -208,15 +208,20 @@ static int one_pass(const uint8_t *data, size_t size)
 	e.center[0] = e.center[1] = e.center[2] = 0.01f;
 	e.radius = 0.003f;
 	e.rate = 1e-6f;
-	if (hsph_world_add_emitter(world, &e, NULL) != HSPH_OK && !fuzz_injecting())
+	hsph_emitter_id first = { 0, 0 };
+	if (hsph_world_add_emitter(world, &e, &first) != HSPH_OK && !fuzz_injecting())
 		fuzz_fail("hsph_world_add_emitter", hsph_world_last_error(world));
+	// The first named object is the world's emitter; the others are ids past its count (refused).
+	for (size_t i = 0; i < emitter_count; ++i)
+		emitters[i].id.generation = first.generation;
 
 	hsph_plugin_entry_fn *entry = which == 0 ? fuzz_entry : which == 1 ? hsph_fuzz_windkessel_entry
 	                                                                   : hsph_fuzz_clotting_entry;
 	const hsph_plugin_config *c = data[10] == 0 ? NULL : &config;
 	for (int attempt = 0; attempt < (flags & FLAG_TWICE ? 2 : 1); ++attempt) {
-		uint32_t before = hsph_world_plugin_count(world), index = UINT32_MAX;
-		hsph_result r = hsph_world_add_plugin(world, entry, c, &index);
+		uint32_t before = hsph_world_plugin_count(world);
+		hsph_plugin_id id = { UINT32_MAX, 0 };
+		hsph_result r = hsph_world_add_plugin(world, entry, c, &id);
 		uint32_t after = hsph_world_plugin_count(world);
 		if (r != HSPH_OK) {
 			if (after != before)
@@ -224,11 +229,11 @@ static int one_pass(const uint8_t *data, size_t size)
 			fuzz_expect_message(hsph_world_last_error(world), NULL, "hsph_world_add_plugin");
 			continue;
 		}
-		if (after != before + 1 || index != before)
+		if (after != before + 1 || id.index != before + 1)
 			fuzz_fail("hsph_world_add_plugin", "succeeded without a new plugin");
 		const char *name = NULL, *version = NULL;
 		uint32_t abi = 0;
-		if (hsph_world_plugin_info(world, index, &name, &version, &abi) != HSPH_OK || name == NULL || version == NULL)
+		if (hsph_world_plugin_info(world, id.index - 1, &name, &version, &abi) != HSPH_OK || name == NULL || version == NULL)
 			fuzz_fail("hsph_world_plugin_info", hsph_world_last_error(world));
 		for (size_t i = 0; i < setting_count; ++i) {
 			double v;

@@ -39,7 +39,7 @@ static int run(const char *path, int threads, int steps, result *out)
 	hsph_world *world = probe_load_world(path, "determinism");
 	if (world == NULL)
 		return -1;
-	uint32_t tool = 0;
+	hsph_tool_id tool = { 0, 0 };
 	int status = hsph_world_set_num_threads(world, threads) == HSPH_OK && probe_add(world, &tool) == HSPH_OK ? 0 : -1;
 	double t0 = now_s();
 	for (int s = 0; s < steps && status == 0; ++s) {

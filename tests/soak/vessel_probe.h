@@ -40,7 +40,7 @@ static hsph_world *probe_load_world(const char *path, const char *who)
 #define PROBE_AMPLITUDE 0.0006 // m
 #define PROBE_FREQUENCY 100.0  // Hz
 
-static hsph_result probe_add(hsph_world *world, uint32_t *tool)
+static hsph_result probe_add(hsph_world *world, hsph_tool_id *tool)
 {
 	hsph_tool_def def;
 	hsph_tool_def_init(&def, sizeof def);
@@ -51,7 +51,7 @@ static hsph_result probe_add(hsph_world *world, uint32_t *tool)
 }
 
 // The probe's pose and velocity at the world's current time.
-static hsph_result probe_move(hsph_world *world, uint32_t tool)
+static hsph_result probe_move(hsph_world *world, hsph_tool_id tool)
 {
 	const double t = hsph_world_time(world), w = 2.0 * 3.141592653589793 * PROBE_FREQUENCY; // rad/s
 	float pos[3] = { PROBE_X, PROBE_Y, PROBE_Z - (float)(PROBE_AMPLITUDE * sin(w * t)) };
@@ -97,7 +97,7 @@ static void snapshot_free(snapshot *s)
 }
 
 // 0, or -1 when out of memory (s is then empty).
-static int snapshot_take(const hsph_world *world, uint32_t tool, snapshot *s)
+static int snapshot_take(const hsph_world *world, hsph_tool_id tool, snapshot *s)
 {
 	memset(s, 0, sizeof *s);
 	hsph_particle_view v;

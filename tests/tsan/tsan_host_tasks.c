@@ -179,7 +179,7 @@ static void pool_stop(pool *p)
 
 typedef struct reader {
 	const hsph_world *world;
-	uint32_t tool;
+	hsph_tool_id tool;
 	int stop;                 // atomic
 	uint64_t reads, nonzero, backwards, non_finite;
 	double max_force;         // N
@@ -230,9 +230,9 @@ static int run(const char *scene_path, int workers, int steps, snapshot *out)
 	if (world == NULL)
 		return -1;
 
-	// Three times the scene's heart output, so that the emitter (id 0) emits within the first few
-	// dozen steps and its path runs under TSan too.
-	if (hsph_emitter_set_rate(world, 0, 1.2e-5) != HSPH_OK)
+	// Three times the scene's heart output, so that the emitter (the scene's first) emits within the
+	// first few dozen steps and its path runs under TSan too.
+	if (hsph_emitter_set_rate(world, hsph_world_emitter_at(world, 0), 1.2e-5) != HSPH_OK)
 		return fail("emitter_set_rate", world);
 
 	pool p;
@@ -241,7 +241,7 @@ static int run(const char *scene_path, int workers, int steps, snapshot *out)
 	if (hsph_world_set_task_system(world, pool_enqueue, pool_finish, workers, &p) != HSPH_OK)
 		return fail("set_task_system", world);
 
-	uint32_t tool = 0;
+	hsph_tool_id tool = { 0, 0 };
 	if (probe_add(world, &tool) != HSPH_OK)
 		return fail("add_tool", world);
 

@@ -26,7 +26,7 @@
 
 typedef struct haptics {
 	const hsph_world *world;
-	uint32_t tool;
+	hsph_tool_id tool;
 	pthread_mutex_t lock;         // guards `running` only: the feedback read itself needs no lock
 	int running;
 	long reads, contacts;         // reads, and reads with a nonzero force
@@ -124,7 +124,7 @@ int main(int argc, char **argv)
 		}
 	memcpy(now, rest, sizeof now);
 	memset(vel, 0, sizeof vel);
-	uint32_t sheet = 0;
+	hsph_host_surface_id sheet = { 0, 0 };
 	if (!check(world, hsph_world_add_host_surface(world, SHEET_N * SHEET_N, rest, nt, tris, &sheet), "add_host_surface"))
 		return 1;
 
@@ -133,7 +133,7 @@ int main(int argc, char **argv)
 	tip.shape = HSPH_TOOL_SPHERE;
 	tip.radius = 0.006f;
 	tip.position[0] = 0.04f, tip.position[1] = 0.05f, tip.position[2] = 0.04f; // above the pool
-	uint32_t tool = 0;
+	hsph_tool_id tool = { 0, 0 };
 	if (!check(world, hsph_world_add_tool(world, &tip, &tool), "add_tool"))
 		return 1;
 

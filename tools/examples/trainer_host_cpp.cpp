@@ -71,7 +71,7 @@ int main(int argc, char **argv)
 		}
 	now = rest;
 	vel.assign(rest.size(), 0.0f);
-	uint32_t sheet = 0;
+	hsph_host_surface_id sheet = { 0, 0 };
 	if (!ok(raw, hsph_world_add_host_surface(raw, rest.size() / 3, rest.data(), tris.size() / 3, tris.data(), &sheet),
 	        "add_host_surface"))
 		return 1;
@@ -86,7 +86,7 @@ int main(int argc, char **argv)
 	const float yaw[4] = { 0.0f, s, 0.0f, s }; // 90 degrees about y: local x becomes -z
 	for (int a = 0; a < 4; ++a)
 		probe.orientation[a] = yaw[a];
-	uint32_t tool = 0;
+	hsph_tool_id tool = { 0, 0 };
 	if (!ok(raw, hsph_world_add_tool(raw, &probe, &tool), "add_tool"))
 		return 1;
 
