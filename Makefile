@@ -13,8 +13,8 @@ PREFIX  ?= /usr/local
 BUILD   ?= build
 CC      ?= cc
 OPT     ?= -O3
-SONAME_MAJOR := 0
-VERSION := 0.1.0
+SONAME_MAJOR := 1
+VERSION := 1.0.0
 
 PKGS      := inih
 TEST_PKGS := check

@@ -596,6 +596,121 @@ START_TEST(test_refused_during_step)
 }
 END_TEST
 
+// ---------------------------------------------------------------------------------------------------
+// Object ids (include/hemosph/id.h): for every kind, an id of another world, a zeroed id and an id past
+// the count are refused with HSPH_ERROR_NOT_FOUND; a function that takes a non-const world records
+// the one message of the hub ("FUNCTION: KIND id (INDEX, GENERATION) is not a KIND of this world").
+
+static void expect_refused_id(const hsph_world *w, hsph_result r, const char *call, const char *function,
+                              const char *kind)
+{
+	ck_assert_msg(r == HSPH_ERROR_NOT_FOUND, "%s gave %s", call, hsph_result_string(r));
+	if (function == NULL)
+		return; // a const getter: nothing recorded
+	char prefix[96], tail[96];
+	snprintf(prefix, sizeof prefix, "%s: %s id (", function, kind);
+	snprintf(tail, sizeof tail, ") is not a %s of this world", kind);
+	const char *e = hsph_world_last_error(w);
+	ck_assert_msg(strncmp(e, prefix, strlen(prefix)) == 0 && strstr(e, tail) != NULL, "%s: last_error \"%s\"", call, e);
+}
+
+// The three ids of a kind no function may take, given the world's only object of that kind and the one
+// of the other world.
+#define BAD_IDS(type, own, other) { (other), { 0, 0 }, { (own).index + 1, (own).generation } }
+#define REFUSED(w, call, function, kind) expect_refused_id((w), (call), #call, (function), (kind))
+
+static hsph_result create_quiet(const hsph_plugin_api *api, hsph_world *world, const hsph_plugin_config *config,
+                                void **out_user, char *error, size_t error_size)
+{
+	(void)api, (void)world, (void)config, (void)error, (void)error_size;
+	*out_user = NULL;
+	return HSPH_OK;
+}
+
+static const hsph_plugin_descriptor quiet_descriptor = {
+	sizeof(hsph_plugin_descriptor), HSPH_PLUGIN_ABI_VERSION, "quiet", "1.0", create_quiet, NULL, NULL,
+};
+
+static const hsph_plugin_descriptor *quiet_plugin(const hsph_plugin_api *api)
+{
+	(void)api;
+	return &quiet_descriptor;
+}
+
+START_TEST(test_foreign_zeroed_and_past_ids_are_refused)
+{
+	fixture a, b;
+	fixture_make(&a);
+	fixture_make(&b);
+	hsph_world *w = a.w;
+	ck_assert_uint_ne(a.mesh.generation, b.mesh.generation);
+	// Every kind's ids carry the world's generation; the first object of each kind has index 1.
+	ck_assert(a.tool.index == 1 && a.tool.generation == a.mesh.generation);
+	ck_assert(a.emitter.index == 1 && a.emitter.generation == a.mesh.generation);
+	ck_assert(a.outlet.index == 1 && a.outlet.generation == a.mesh.generation);
+	ck_assert(a.suction.index == 1 && a.suction.generation == a.mesh.generation);
+	ck_assert(a.host_surface.index == 1 && a.host_surface.generation == a.mesh.generation);
+	ck_assert(hsph_world_emitter_at(w, 0).index == 1 && hsph_world_emitter_at(w, 0).generation == a.mesh.generation);
+	ck_assert(hsph_world_outlet_at(w, 0).index == 1 && hsph_world_outlet_at(w, 1).index == 0);
+	ck_assert(hsph_world_suction_at(w, 0).index == 1 && hsph_world_suction_at(w, 1).index == 0);
+	hsph_plugin_id pa = { 0, 0 }, pb = { 0, 0 };
+	ck_assert_int_eq(hsph_world_add_plugin(a.w, quiet_plugin, NULL, &pa), HSPH_OK);
+	ck_assert_int_eq(hsph_world_add_plugin(b.w, quiet_plugin, NULL, &pb), HSPH_OK);
+	ck_assert(pa.index == 1 && pa.generation == a.mesh.generation && pb.generation == b.mesh.generation);
+	const char *name = NULL;
+	ck_assert_int_eq(hsph_world_plugin_info(w, pa.index - 1, &name, NULL, NULL), HSPH_OK);
+	ck_assert_str_eq(name, "quiet");
+
+	const hsph_mesh_id meshes[3] = BAD_IDS(hsph_mesh_id, a.mesh, b.mesh);
+	const hsph_tool_id tools[3] = BAD_IDS(hsph_tool_id, a.tool, b.tool);
+	const hsph_emitter_id emitters[3] = BAD_IDS(hsph_emitter_id, a.emitter, b.emitter);
+	const hsph_outlet_id outlets[3] = BAD_IDS(hsph_outlet_id, a.outlet, b.outlet);
+	const hsph_suction_id suctions[3] = BAD_IDS(hsph_suction_id, a.suction, b.suction);
+	const hsph_host_surface_id surfaces[3] = BAD_IDS(hsph_host_surface_id, a.host_surface, b.host_surface);
+	for (int k = 0; k < 3; ++k) {
+		hsph_mesh_stats ms;
+		hsph_coupling_stats cs;
+		hsph_tool_feedback tf;
+		hsph_emitter_stats es;
+		hsph_sink_stats ss;
+		const float *forces;
+		double area;
+		REFUSED(w, hsph_mesh_set_parameters(w, meshes[k], &a.mesh_def), "hsph_mesh_set_parameters", "mesh");
+		REFUSED(w, hsph_mesh_set_coupling(w, meshes[k], &a.coupling_def), "hsph_mesh_set_coupling", "mesh");
+		REFUSED(w, hsph_mesh_get_stats(w, meshes[k], &ms, sizeof ms), NULL, "mesh");
+		REFUSED(w, hsph_mesh_get_coupling_stats(w, meshes[k], &cs, sizeof cs), NULL, "mesh");
+		REFUSED(w, hsph_mesh_wetted_area(w, meshes[k], 0.0f, &area, NULL), NULL, "mesh");
+		REFUSED(w, hsph_tool_set_pose(w, tools[k], a.tool_def.position, NULL, NULL, NULL), "hsph_tool_set_pose", "tool");
+		REFUSED(w, hsph_tool_get_feedback(w, tools[k], &tf, sizeof tf), NULL, "tool");
+		REFUSED(w, hsph_emitter_set_rate(w, emitters[k], 0.0), "hsph_emitter_set_rate", "emitter");
+		REFUSED(w, hsph_emitter_get_stats(w, emitters[k], &es, sizeof es), NULL, "emitter");
+		REFUSED(w, hsph_outlet_get_stats(w, outlets[k], HSPH_ALL_PHASES, &ss, sizeof ss), NULL, "outlet");
+		REFUSED(w, hsph_suction_set_active(w, suctions[k], 1), "hsph_suction_set_active", "suction tool");
+		REFUSED(w, hsph_suction_set_pose(w, suctions[k], a.suction_def.position, NULL), "hsph_suction_set_pose",
+		        "suction tool");
+		REFUSED(w, hsph_suction_get_stats(w, suctions[k], HSPH_ALL_PHASES, &ss, sizeof ss), NULL, "suction tool");
+		REFUSED(w, hsph_host_surface_update(w, surfaces[k], a.host_vertices, NULL), "hsph_host_surface_update",
+		        "host surface");
+		REFUSED(w, hsph_host_surface_forces(w, surfaces[k], &forces, NULL), NULL, "host surface");
+	}
+	// The world's own ids are taken, and the world is as usable as before.
+	hsph_mesh_stats ms;
+	hsph_tool_feedback tf;
+	hsph_emitter_stats es;
+	hsph_sink_stats ss;
+	const float *forces;
+	ck_assert_int_eq(hsph_mesh_get_stats(w, a.mesh, &ms, sizeof ms), HSPH_OK);
+	ck_assert_int_eq(hsph_tool_get_feedback(w, a.tool, &tf, sizeof tf), HSPH_OK);
+	ck_assert_int_eq(hsph_emitter_get_stats(w, a.emitter, &es, sizeof es), HSPH_OK);
+	ck_assert_int_eq(hsph_outlet_get_stats(w, a.outlet, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
+	ck_assert_int_eq(hsph_suction_get_stats(w, a.suction, HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
+	ck_assert_int_eq(hsph_host_surface_forces(w, a.host_surface, &forces, NULL), HSPH_OK);
+	check_usable(&a, particle_count(w));
+	fixture_free(&b);
+	fixture_free(&a);
+}
+END_TEST
+
 // Every exported function (tests/abi/symbols.txt, make abi-baseline) is driven above, pending, or
 // takes no world.
 START_TEST(test_every_public_function_is_covered)
@@ -632,6 +747,7 @@ Suite *guards_suite(void)
 	tcase_add_test(tc, test_refused_inside_step_callback);
 	tcase_add_test(tc, test_refused_during_step);
 	tcase_add_test(tc, test_every_public_function_is_covered);
+	tcase_add_test(tc, test_foreign_zeroed_and_past_ids_are_refused);
 	suite_add_tcase(s, tc);
 	return s;
 }

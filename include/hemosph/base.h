@@ -29,12 +29,14 @@
 
 /// @defgroup version Version
 /// The header version is what the host was compiled against; hsph_version_number() is the library that
-/// is loaded. A host built against 0.x should check that the major numbers agree.
+/// is loaded. A host should check that the major numbers agree: the major rises with every ABI break,
+/// together with the SONAME major (1.0.0, SONAME libhemosph.so.1: the typed object ids of id.h;
+/// tests/abi/README.md keeps the history).
 /// @{
-#define HSPH_VERSION_MAJOR 0
-#define HSPH_VERSION_MINOR 1
+#define HSPH_VERSION_MAJOR 1
+#define HSPH_VERSION_MINOR 0
 #define HSPH_VERSION_PATCH 0
-#define HSPH_VERSION_STRING "0.1.0"
+#define HSPH_VERSION_STRING "1.0.0"
 /// major * 10000 + minor * 100 + patch, as sqlite3's SQLITE_VERSION_NUMBER.
 #define HSPH_VERSION_NUMBER (HSPH_VERSION_MAJOR * 10000 + HSPH_VERSION_MINOR * 100 + HSPH_VERSION_PATCH)
 /// @}
@@ -72,7 +74,7 @@ HSPH_API const char *hsph_result_string(hsph_result result);
 
 /// Version of the library that is linked or loaded: major * 10000 + minor * 100 + patch.
 HSPH_API int hsph_version_number(void);
-/// Version of the library that is linked or loaded, e.g. "0.1.0".
+/// Version of the library that is linked or loaded, e.g. "1.0.0".
 HSPH_API const char *hsph_version_string(void);
 
 HSPH_C_END
