@@ -192,7 +192,8 @@ static const hsph_plugin_descriptor descriptor = {
 HSPH_PLUGIN_EXPORT const hsph_plugin_descriptor *hsph_plugin_entry(const hsph_plugin_api *api);
 HSPH_PLUGIN_EXPORT const hsph_plugin_descriptor *hsph_plugin_entry(const hsph_plugin_api *api)
 {
-	// Everything used is in ABI 1.0; the last member of 1.0 being there means all of it is.
+	// Everything used is in the table since ABI 1.0 (2.0 typed the emitter ids); its last member of 1.0 being
+	// there means all of it is.
 	if (!HSPH_PLUGIN_API_HAS(api, config_message) || HSPH_PLUGIN_ABI_MAJOR_OF(api->abi_version) != HSPH_PLUGIN_ABI_MAJOR)
 		return NULL;
 	return &descriptor;
