@@ -756,29 +756,20 @@ void hsph__sources_destroy(hsph_world *w)
 
 hsph_emitter_id hsph_world_emitter_at(const hsph_world *w, size_t index)
 {
-	hsph_emitter_id id = { 0, 0 };
-	GUARD_WORLD_OR(w, id);
-	if (w->sources && index < w->sources->emitter_count)
-		id = WORLD_ID(hsph_emitter_id, w, index);
-	return id;
+	GUARD_WORLD_OR(w, ((hsph_emitter_id){ 0, 0 }));
+	return WORLD_ID_AT(hsph_emitter_id, w, index, w->sources ? w->sources->emitter_count : 0u);
 }
 
 hsph_outlet_id hsph_world_outlet_at(const hsph_world *w, size_t index)
 {
-	hsph_outlet_id id = { 0, 0 };
-	GUARD_WORLD_OR(w, id);
-	if (w->sources && index < w->sources->outlet_count)
-		id = WORLD_ID(hsph_outlet_id, w, index);
-	return id;
+	GUARD_WORLD_OR(w, ((hsph_outlet_id){ 0, 0 }));
+	return WORLD_ID_AT(hsph_outlet_id, w, index, w->sources ? w->sources->outlet_count : 0u);
 }
 
 hsph_suction_id hsph_world_suction_at(const hsph_world *w, size_t index)
 {
-	hsph_suction_id id = { 0, 0 };
-	GUARD_WORLD_OR(w, id);
-	if (w->sources && index < w->sources->tool_count)
-		id = WORLD_ID(hsph_suction_id, w, index);
-	return id;
+	GUARD_WORLD_OR(w, ((hsph_suction_id){ 0, 0 }));
+	return WORLD_ID_AT(hsph_suction_id, w, index, w->sources ? w->sources->tool_count : 0u);
 }
 
 hsph_result hsph_emitter_set_rate(hsph_world *w, hsph_emitter_id id, double rate)

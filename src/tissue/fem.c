@@ -350,11 +350,8 @@ size_t hsph_world_mesh_count(const hsph_world *w)
 
 hsph_mesh_id hsph_world_mesh_at(const hsph_world *w, size_t index)
 {
-	hsph_mesh_id id = { 0, 0 };
-	GUARD_WORLD_OR(w, id);
-	if (index < w->mesh_count)
-		id = WORLD_ID(hsph_mesh_id, w, index);
-	return id;
+	GUARD_WORLD_OR(w, ((hsph_mesh_id){ 0, 0 }));
+	return WORLD_ID_AT(hsph_mesh_id, w, index, w->mesh_count);
 }
 
 // The mesh of an id, or NULL after recording why.

@@ -230,6 +230,8 @@ long hsph__world_find_id(hsph_world *w, uint32_t index, uint32_t generation, uin
 #define WORLD_FIND_ID(w, id, count, who, kind) \
 	hsph__world_find_id((w), (id).index, (id).generation, (count), (who), (kind))
 #define WORLD_ID(type, w, slot) ((type){ (uint32_t)(slot) + 1u, (w)->world_generation })
+// The id of slot `slot` when it is below `count`, else a zeroed id (hsph_world_mesh_at and the like).
+#define WORLD_ID_AT(type, w, slot, count) ((slot) < (count) ? WORLD_ID(type, w, slot) : ((type){ 0, 0 }))
 
 // A definition that is NULL or never went through its _init function (no cookie): API misuse, so the
 // host's misuse handler hears of it, and an HSPH_ERROR_INVALID_ARGUMENT naming the function to call.
