@@ -1178,11 +1178,13 @@ START_TEST(test_source_sections)
 	ck_assert_int_eq(hsph_emitter_get_stats(w, hsph_world_emitter_at(w, 1), &es, sizeof es), HSPH_ERROR_NOT_FOUND);
 	hsph_sink_stats ss;
 	ck_assert_int_eq(hsph_outlet_get_stats(w, hsph_world_outlet_at(w, 1), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
-	ck_assert_int_eq(hsph_outlet_get_stats(w, hsph_world_outlet_at(w, 2), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
+	ck_assert_int_eq(hsph_outlet_get_stats(w, hsph_world_outlet_at(w, 2), HSPH_ALL_PHASES, &ss, sizeof ss),
+	                 HSPH_ERROR_NOT_FOUND);
 	ck_assert_int_eq(hsph_suction_get_stats(w, hsph_world_suction_at(w, 0), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_OK);
 	ck_assert_near(ss.position[0], 0.03);
 	ck_assert_near(ss.velocity[0], 0.1);
-	ck_assert_int_eq(hsph_suction_get_stats(w, hsph_world_suction_at(w, 1), HSPH_ALL_PHASES, &ss, sizeof ss), HSPH_ERROR_NOT_FOUND);
+	ck_assert_int_eq(hsph_suction_get_stats(w, hsph_world_suction_at(w, 1), HSPH_ALL_PHASES, &ss, sizeof ss),
+	                 HSPH_ERROR_NOT_FOUND);
 	// The emitter gives saline at 0.5 m/s, straight down (the direction is normalised).
 	for (int k = 0; k < 200; ++k)
 		test_step_ok(w, 2e-4);

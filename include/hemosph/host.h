@@ -176,8 +176,8 @@ HSPH_API hsph_result hsph_world_add_host_surface(hsph_world *world, size_t verte
 HSPH_API hsph_result hsph_host_surface_update(hsph_world *world, hsph_host_surface_id surface, const float *positions,
                                               const float *velocities);
 /// The coupling force (N, 3 per vertex) the fluid exerted on each vertex in the last step.
-HSPH_API hsph_result hsph_host_surface_forces(const hsph_world *world, hsph_host_surface_id surface, const float **forces,
-                                              size_t *vertex_count);
+HSPH_API hsph_result hsph_host_surface_forces(const hsph_world *world, hsph_host_surface_id surface,
+                                              const float **forces, size_t *vertex_count);
 /// @}
 
 // ---------------------------------------------------------------------------------------------------

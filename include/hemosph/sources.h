@@ -11,7 +11,8 @@
 /// id.h: index 1, 2, 3, ... in the order they were added to the world, and the world's generation);
 /// they live as long as the world. Every function returns HSPH_ERROR_INVALID_ARGUMENT
 /// for a NULL or destroyed world, an uninitialised definition or a bad value (the message of
-/// hsph_world_last_error() names the object and the value), HSPH_ERROR_NOT_FOUND for a zeroed id, one past the count or one of another world,
+/// hsph_world_last_error() names the object and the value), HSPH_ERROR_NOT_FOUND for a zeroed id, one
+/// past the count or one of another world,
 /// and HSPH_ERROR_STATE when called from inside a step.
 ///
 /// A particle's volume is the lattice volume V0 of the world (hsph_world_info.particle_mass /
