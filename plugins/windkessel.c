@@ -38,7 +38,7 @@ typedef struct windkessel {
 	int host_memory;          // allocated with api->mem_calloc (else calloc)
 	hsph_world *world;
 	int has_emitter;
-	uint32_t emitter;
+	hsph_emitter_id emitter;
 	double compliance;        // C, m^3/Pa
 	double resistance;        // R, Pa s/m^3
 	double wound_resistance;  // R_wound, Pa s/m^3
@@ -143,7 +143,7 @@ static hsph_result create(const hsph_plugin_api *api, hsph_world *world, const h
 			return r;
 		hsph_emitter_stats stats;
 		if (api->emitter_get_stats(world, k->emitter, &stats, sizeof stats) != HSPH_OK) {
-			api->config_message(config, "emitter", "the world has no emitter with that id", error, error_size);
+			api->config_message(config, "emitter", "the world has no such emitter", error, error_size);
 			return HSPH_ERROR_NOT_FOUND;
 		}
 		k->has_emitter = 1;
@@ -192,7 +192,8 @@ static const hsph_plugin_descriptor descriptor = {
 HSPH_PLUGIN_EXPORT const hsph_plugin_descriptor *hsph_plugin_entry(const hsph_plugin_api *api);
 HSPH_PLUGIN_EXPORT const hsph_plugin_descriptor *hsph_plugin_entry(const hsph_plugin_api *api)
 {
-	// Everything used is in ABI 1.0; the last member of 1.0 being there means all of it is.
+	// Everything used is in the table since ABI 1.0 (2.0 typed the emitter ids); its last member of 1.0 being
+	// there means all of it is.
 	if (!HSPH_PLUGIN_API_HAS(api, config_message) || HSPH_PLUGIN_ABI_MAJOR_OF(api->abi_version) != HSPH_PLUGIN_ABI_MAJOR)
 		return NULL;
 	return &descriptor;
