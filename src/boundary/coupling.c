@@ -22,15 +22,8 @@ void hsph__coupling_destroy(hsph_world *w)
 	for (uint32_t k = 0; k < c->mesh_count; ++k)
 		hsph__mem_free(c->meshes[k].wounds);
 	hsph__mem_free(c->meshes);
-	for (uint32_t k = 0; k < c->host_count; ++k) {
-		host_surface *hs = &c->hosts[k];
-		hsph__mem_free(hs->triangles);
-		hsph__mem_free(hs->x0);
-		hsph__mem_free(hs->x);
-		hsph__mem_free(hs->v);
-		hsph__mem_free(hs->force);
-		hsph__mem_free(hs->force_out);
-	}
+	for (uint32_t k = 0; k < c->host_count; ++k)
+		hsph__host_surface_free(&c->hosts[k]);
 	hsph__mem_free(c->hosts);
 	hsph__mem_free(c->refs);
 	hsph__mem_free(c->cell_start);

@@ -89,7 +89,8 @@ typedef struct coupling_state {
 	uint32_t mesh_count;
 	size_t mesh_capacity;
 	host_surface *hosts;
-	uint32_t host_count, host_capacity;
+	uint32_t host_count;
+	size_t host_capacity;
 	surface_ref *refs;        // meshes, then host surfaces: what c->mesh[] indexes (rebuilt with them)
 	uint32_t ref_capacity;
 	uint32_t ref_count;
@@ -172,6 +173,9 @@ coupling_state *hsph__coupling_state(hsph_world *w);
 // coupling.c: `active` of the pseudo-particles of surface k from its wounds and whether its
 // coupling is on.
 void hsph__coupling_apply_wounds(coupling_state *c, uint32_t k);
+
+// host_surfaces.c: what a host surface holds, let go (the surface itself is an element of c->hosts).
+void hsph__host_surface_free(host_surface *hs);
 
 // coupling_sampling.c: c->refs, the surfaces in index order (the world's meshes, then the host's
 // surfaces); 0 when memory is short.

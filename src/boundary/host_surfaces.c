@@ -18,6 +18,16 @@ static int finite_array(const float *v, size_t n)
 	return 1;
 }
 
+void hsph__host_surface_free(host_surface *hs)
+{
+	hsph__mem_free(hs->triangles);
+	hsph__mem_free(hs->x0);
+	hsph__mem_free(hs->x);
+	hsph__mem_free(hs->v);
+	hsph__mem_free(hs->force);
+	hsph__mem_free(hs->force_out);
+}
+
 hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, const float *positions,
                                         size_t triangle_count, const uint32_t *triangles,
                                         hsph_host_surface_id *out_surface)
@@ -36,14 +46,10 @@ hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, cons
 	coupling_state *c = hsph__coupling_state(w);
 	if (c == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
-	if (c->host_count == c->host_capacity) {
-		uint32_t cap = c->host_capacity ? 2 * c->host_capacity : 2;
-		host_surface *h = hsph__mem_realloc(c->hosts, cap * sizeof *h);
-		if (h == NULL)
-			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for a host surface");
-		c->hosts = h;
-		c->host_capacity = cap;
-	}
+	host_surface *grown = hsph__array_grow(c->hosts, &c->host_capacity, (size_t)c->host_count + 1, sizeof *grown, 2);
+	if (grown == NULL)
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for a host surface");
+	c->hosts = grown;
 	host_surface *hs = &c->hosts[c->host_count];
 	memset(hs, 0, sizeof *hs);
 	size_t n3 = 3 * vertex_count;
@@ -54,12 +60,7 @@ hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, cons
 	hs->force = hsph__mem_calloc(n3, sizeof *hs->force);
 	hs->force_out = hsph__mem_calloc(n3, sizeof *hs->force_out);
 	if (!hs->triangles || !hs->x0 || !hs->x || !hs->v || !hs->force || !hs->force_out) {
-		hsph__mem_free(hs->triangles);
-		hsph__mem_free(hs->x0);
-		hsph__mem_free(hs->x);
-		hsph__mem_free(hs->v);
-		hsph__mem_free(hs->force);
-		hsph__mem_free(hs->force_out);
+		hsph__host_surface_free(hs);
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for a host surface of %zu vertices", vertex_count);
 	}
 	memcpy(hs->triangles, triangles, 3 * triangle_count * sizeof *triangles);

@@ -50,7 +50,8 @@ typedef struct contact_buffer {
 // The tools of a world (w->tools), NULL until the first is added.
 typedef struct tool_set {
 	rigid_tool *tools;
-	uint32_t tool_count, tool_capacity;
+	uint32_t tool_count;
+	size_t tool_capacity;
 	contact_buffer *contacts; // one per chunk of the last force pass
 	int contact_chunks;
 } tool_set;
@@ -116,14 +117,10 @@ hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, hsph_to
 	tool_set *ts = set_of(w);
 	if (ts == NULL)
 		return WORLD_OUT_OF_MEMORY(w);
-	if (ts->tool_count == ts->tool_capacity) {
-		uint32_t cap = ts->tool_capacity ? 2 * ts->tool_capacity : 4;
-		rigid_tool *t = hsph__mem_realloc(ts->tools, cap * sizeof *t);
-		if (t == NULL)
-			return WORLD_OUT_OF_MEMORY(w);
-		ts->tools = t;
-		ts->tool_capacity = cap;
-	}
+	rigid_tool *grown = hsph__array_grow(ts->tools, &ts->tool_capacity, (size_t)ts->tool_count + 1, sizeof *grown, 4);
+	if (grown == NULL)
+		return WORLD_OUT_OF_MEMORY(w);
+	ts->tools = grown;
 	rigid_tool *t = &ts->tools[ts->tool_count];
 	memset(t, 0, sizeof *t);
 	t->def = d;
@@ -450,16 +447,12 @@ static void tool_range(void *context, size_t begin, size_t end, int chunk)
 			}
 			if (!(radial > 0.0f))
 				continue; // at zero pressure beyond the contact distance: nothing to exchange
-			if (cb->count == cb->capacity) {
-				size_t cap = cb->capacity ? 2 * cb->capacity : 256;
-				tool_contact *c = hsph__mem_realloc(cb->items, cap * sizeof *c);
-				if (c == NULL) {
-					cb->failed = 1;
-					return;
-				}
-				cb->items = c;
-				cb->capacity = cap;
+			tool_contact *grown = hsph__array_grow(cb->items, &cb->capacity, cb->count + 1, sizeof *grown, 256);
+			if (grown == NULL) {
+				cb->failed = 1;
+				return;
 			}
+			cb->items = grown;
 			tool_contact *c = &cb->items[cb->count++];
 			c->i = (uint32_t)i;
 			c->tool = k;

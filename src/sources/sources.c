@@ -77,11 +77,14 @@ typedef struct suction_candidate {
 
 struct source_set {
 	emitter *emitters;
-	uint32_t emitter_count, emitter_capacity;
+	uint32_t emitter_count;
+	size_t emitter_capacity;
 	outlet *outlets;
-	uint32_t outlet_count, outlet_capacity;
+	uint32_t outlet_count;
+	size_t outlet_capacity;
 	suction_tool *tools;
-	uint32_t tool_count, tool_capacity;
+	uint32_t tool_count;
+	size_t tool_capacity;
 
 	uint8_t *remove;        // per particle, this step
 	size_t remove_capacity;
@@ -117,23 +120,6 @@ static int inside_domain(const hsph_world *w, const float p[3])
 static double particle_volume(const hsph_world *w)
 {
 	return (double)w->sph.volume;
-}
-
-// `array` of `*capacity` elements grown to hold `need` (need >= 1): the array to use from now on, or
-// NULL when memory ran out (`array` is then unchanged and still valid).
-static void *grow(void *array, size_t *capacity, size_t need, size_t elem)
-{
-	if (need <= *capacity)
-		return array;
-	size_t cap = *capacity ? *capacity : 64;
-	while (cap < need)
-		cap *= 2;
-	if (cap > SIZE_MAX / elem)
-		return NULL;
-	void *p = hsph__mem_realloc(array, cap * elem);
-	if (p != NULL)
-		*capacity = cap;
-	return p;
 }
 
 static source_set *get_set(hsph_world *w)
@@ -292,12 +278,10 @@ hsph_result hsph_world_add_emitter(hsph_world *w, const hsph_emitter_def *def, h
 		                       d->phase, w->sph.phase_count);
 	e.period = 60.0 / d->heart_rate;
 	e.diastolic_rate = d->rate / (1.0 + (d->systolic_ratio - 1.0) * 2.0 * d->systolic_fraction / PI);
-	size_t cap = set->emitter_capacity;
-	emitter *emitters = grow(set->emitters, &cap, (size_t)set->emitter_count + 1, sizeof *set->emitters);
+	emitter *emitters = hsph__array_grow(set->emitters, &set->emitter_capacity, (size_t)set->emitter_count + 1, sizeof *set->emitters, 64);
 	if (emitters == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "%s: out of memory", n);
 	set->emitters = emitters;
-	set->emitter_capacity = (uint32_t)cap;
 	r = build_sites(w, &e);
 	if (r != HSPH_OK)
 		return r;
@@ -388,7 +372,7 @@ static void emitter_step(hsph_world *w, source_set *set, emitter *e, double t0, 
 			float ex = ps->x[i] - c[0], ey = ps->y[i] - c[1], ez = ps->z[i] - c[2];
 			if (ex * ex + ey * ey + ez * ez > reach2)
 				continue;
-			uint32_t *grown = grow(set->nearby, &set->nearby_capacity, nearby + 1, sizeof *set->nearby);
+			uint32_t *grown = hsph__array_grow(set->nearby, &set->nearby_capacity, nearby + 1, sizeof *set->nearby, 64);
 			if (grown == NULL) {
 				out_of_memory = 1; // the sites cannot be checked: emit nothing, the volume stays owed
 				continue;
@@ -463,12 +447,10 @@ hsph_result hsph_world_add_outlet(hsph_world *w, const hsph_outlet_def *def, hsp
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: shape = %d is not a hsph_outlet_shape", o.name,
 		                       (int)d->shape);
 	}
-	size_t cap = set->outlet_capacity;
-	outlet *outlets = grow(set->outlets, &cap, (size_t)set->outlet_count + 1, sizeof *set->outlets);
+	outlet *outlets = hsph__array_grow(set->outlets, &set->outlet_capacity, (size_t)set->outlet_count + 1, sizeof *set->outlets, 64);
 	if (outlets == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "%s: out of memory", o.name);
 	set->outlets = outlets;
-	set->outlet_capacity = (uint32_t)cap;
 	if (out_id)
 		*out_id = WORLD_ID(hsph_outlet_id, w, set->outlet_count);
 	set->outlets[set->outlet_count++] = o;
@@ -551,12 +533,10 @@ hsph_result hsph_world_add_suction(hsph_world *w, const hsph_suction_def *def, h
 	memcpy(t.position, d->position, sizeof t.position);
 	memcpy(t.velocity, d->velocity, sizeof t.velocity);
 	t.active = d->active != 0;
-	size_t cap = set->tool_capacity;
-	suction_tool *tools = grow(set->tools, &cap, (size_t)set->tool_count + 1, sizeof *set->tools);
+	suction_tool *tools = hsph__array_grow(set->tools, &set->tool_capacity, (size_t)set->tool_count + 1, sizeof *set->tools, 64);
 	if (tools == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "%s: out of memory", n);
 	set->tools = tools;
-	set->tool_capacity = (uint32_t)cap;
 	if (out_id)
 		*out_id = WORLD_ID(hsph_suction_id, w, set->tool_count);
 	set->tools[set->tool_count++] = t;
@@ -636,7 +616,7 @@ static int suction_step(hsph_world *w, source_set *set, suction_tool *t, double 
 		float d2 = ex * ex + ey * ey + ez * ez;
 		if (d2 > R2)
 			continue;
-		suction_candidate *grown = grow(set->candidates, &set->candidate_capacity, n + 1, sizeof *set->candidates);
+		suction_candidate *grown = hsph__array_grow(set->candidates, &set->candidate_capacity, n + 1, sizeof *set->candidates, 64);
 		if (grown == NULL)
 			return -1;
 		set->candidates = grown;
@@ -713,7 +693,7 @@ hsph_result hsph__sources_step(hsph_world *w, double dt)
 	const double t0 = w->time, t1 = w->time + dt;
 
 	if (set->outlet_count > 0 || set->tool_count > 0) {
-		uint8_t *remove = grow(set->remove, &set->remove_capacity, ps->count ? ps->count : 1, 1);
+		uint8_t *remove = hsph__array_grow(set->remove, &set->remove_capacity, ps->count ? ps->count : 1, 1, 64);
 		if (remove == NULL)
 			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the sinks (%zu particles)", ps->count);
 		set->remove = remove;

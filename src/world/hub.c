@@ -128,11 +128,8 @@ hsph_result hsph__world_reserve_particles(hsph_world *w, size_t extra)
 		                       extra, ps->count, w->def.max_particles);
 	if (need <= ps->capacity)
 		return HSPH_OK;
-	size_t cap = ps->capacity ? ps->capacity : 1024;
-	while (cap < need)
-		cap *= 2;
-	if (w->def.max_particles && cap > w->def.max_particles)
-		cap = w->def.max_particles;
+	// The growth rule of base/alloc.h, no further than max_particles (need is within it).
+	size_t cap = hsph__grown_capacity(ps->capacity, need, 1024, w->def.max_particles ? w->def.max_particles : SIZE_MAX);
 	if (w->def.max_memory_mib) {
 		// The arrays grow geometrically; near the limit take just what is needed.
 		const uint64_t limit = (uint64_t)w->def.max_memory_mib << 20;

@@ -40,7 +40,8 @@ typedef struct plugin_instance {
 
 struct plugin_set {
 	plugin_instance *items;
-	uint32_t count, capacity;
+	uint32_t count;
+	size_t capacity;
 	plugin_instance *creating;            // the plugin whose create is running, or NULL
 };
 
@@ -57,9 +58,8 @@ static hsph_result plugin_add_step_callback(hsph_world *w, hsph_step_phase phase
 	plugin_instance *p = r == HSPH_OK && w->plugins ? w->plugins->creating : NULL;
 	if (p == NULL)
 		return r;
-	if (p->callback_count == p->callback_capacity) {
-		size_t cap = p->callback_capacity ? 2 * p->callback_capacity : 4;
-		uint32_t *c = hsph__mem_realloc(p->callbacks, cap * sizeof *c);
+	{
+		uint32_t *c = hsph__array_grow(p->callbacks, &p->callback_capacity, p->callback_count + 1, sizeof *c, 4);
 		if (c == NULL) {
 			// Without the record the callback could not be undone: take it back now and say so.
 			hsph_world_remove_step_callback(w, handle);
@@ -67,7 +67,6 @@ static hsph_result plugin_add_step_callback(hsph_world *w, hsph_step_phase phase
 			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "plugin %s: out of memory", p->name);
 		}
 		p->callbacks = c;
-		p->callback_capacity = cap;
 	}
 	p->callbacks[p->callback_count++] = handle;
 	return r;
@@ -347,15 +346,13 @@ static hsph_result set_up(hsph_world *w, hsph_plugin_entry_fn *entry, const char
 			                       "through hsph_plugin_config.name)",
 			                       label, name);
 		}
-	if (set->count == set->capacity) {
-		uint32_t cap = set->capacity ? 2 * set->capacity : 4;
-		plugin_instance *items = hsph__mem_realloc(set->items, cap * sizeof *items);
+	{
+		plugin_instance *items = hsph__array_grow(set->items, &set->capacity, (size_t)set->count + 1, sizeof *items, 4);
 		if (items == NULL) {
 			close_handle(handle);
 			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "plugin %s: out of memory", label);
 		}
 		set->items = items;
-		set->capacity = cap;
 	}
 	plugin_instance *p = &set->items[set->count];
 	memset(p, 0, sizeof *p);
