@@ -738,6 +738,26 @@ START_TEST(test_every_public_function_is_covered)
 }
 END_TEST
 
+
+// An id outlives its world: a world made after it, often at the freed address, refuses it (the
+// generation counts the worlds made, not only their addresses).
+START_TEST(test_id_of_a_destroyed_world_is_refused)
+{
+	fixture a, b;
+	fixture_make(&a);
+	hsph_emitter_id old = a.emitter;
+	hsph_tool_id old_tool = a.tool;
+	fixture_free(&a);
+	fixture_make(&b);
+	ck_assert_uint_ne(old.generation, b.emitter.generation);
+	hsph_emitter_stats es;
+	ck_assert_int_eq(hsph_emitter_get_stats(b.w, old, &es, sizeof es), HSPH_ERROR_NOT_FOUND);
+	hsph_tool_feedback tf;
+	ck_assert_int_eq(hsph_tool_get_feedback(b.w, old_tool, &tf, sizeof tf), HSPH_ERROR_NOT_FOUND);
+	fixture_free(&b);
+}
+END_TEST
+
 Suite *guards_suite(void)
 {
 	Suite *s = suite_create("guards");
@@ -748,6 +768,7 @@ Suite *guards_suite(void)
 	tcase_add_test(tc, test_refused_during_step);
 	tcase_add_test(tc, test_every_public_function_is_covered);
 	tcase_add_test(tc, test_foreign_zeroed_and_past_ids_are_refused);
+	tcase_add_test(tc, test_id_of_a_destroyed_world_is_refused);
 	suite_add_tcase(s, tc);
 	return s;
 }

@@ -114,9 +114,13 @@ hsph_result hsph_world_create(const hsph_world_def *def, hsph_world **out_world,
 	}
 	w->gradient_scale = 1.0f;
 	hsph__failure_reset(&w->failure);
-	// The generation of every object id the world hands out (id.h, world.h: hsph__world_id_slot).
-	// Different live worlds lie at different addresses, so an id of one is refused by another.
-	w->world_generation = (uint32_t)(((uintptr_t)w >> 4) * 2654435761u) | 1u;
+	// The generation of every object id the world hands out (id.h, world.h: hsph__world_id_slot), so
+	// that an id of one world is refused by another. Live worlds lie at different addresses, but a world
+	// made after another was destroyed often gets the freed address: a count of the worlds made in the
+	// process (atomic: hosts may create worlds on several threads) tells the two apart.
+	static uint32_t worlds_made;
+	uint32_t made = __atomic_add_fetch(&worlds_made, 1u, __ATOMIC_RELAXED);
+	w->world_generation = ((uint32_t)(((uintptr_t)w >> 4) * 2654435761u) ^ (made * 0x9e3779b9u)) | 1u;
 	w->magic = WORLD_MAGIC;
 	*out_world = w;
 	return HSPH_OK;
