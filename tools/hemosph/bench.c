@@ -1,8 +1,17 @@
 // hemosph bench: the timing harness. A dam break is built through the public API for each size and
 // thread count, warmed up, then timed step by step with the per-phase timings of hsph_step_stats.
+// _GNU_SOURCE for pthread_setaffinity_np, which pins --host-load's busy thread (Linux only).
+#if defined(__linux__)
+#define _GNU_SOURCE
+#else
 #define _POSIX_C_SOURCE 200809L
+#endif
 
 #include <errno.h>
+#include <pthread.h>
+#if defined(__linux__)
+#include <sched.h>
+#endif
 #include <stddef.h>
 #include <inttypes.h>
 #include <math.h>
@@ -616,6 +625,63 @@ static void print_scaling(const bench_row *rows, const uint64_t *sizes, size_t n
 	fflush(stdout);
 }
 
+// --host-load: a thread that spins for the whole run, as a trainer's render or haptics thread keeps
+// a core busy next to the library. It is pinned to the last core this process may run on (only this
+// thread: the bench's and the library's threads keep their affinity), so that one core is shared
+// with it and the others are free, as on a host that busies one core; where it cannot be pinned it
+// just spins. The flag is atomic: the spinning thread reads it, the bench's thread clears it.
+typedef struct host_load {
+	pthread_t thread;
+	int running;
+	int stop;
+	int pinned_cpu; // -1: not pinned
+} host_load;
+
+static void *host_load_spin(void *arg)
+{
+	host_load *h = arg;
+	volatile unsigned long sink = 0;
+	while (!__atomic_load_n(&h->stop, __ATOMIC_RELAXED))
+		for (int k = 0; k < 1000; ++k)
+			sink = sink + (unsigned long)k;
+	return NULL;
+}
+
+static int host_load_start(host_load *h)
+{
+	h->stop = 0;
+	h->pinned_cpu = -1;
+	if (pthread_create(&h->thread, NULL, host_load_spin, h) != 0)
+		return -1;
+	h->running = 1;
+#if defined(__linux__)
+	cpu_set_t allowed;
+	if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) {
+		int last = -1;
+		for (int c = 0; c < CPU_SETSIZE; ++c)
+			if (CPU_ISSET(c, &allowed))
+				last = c;
+		cpu_set_t one;
+		CPU_ZERO(&one);
+		if (last >= 0) {
+			CPU_SET(last, &one);
+			if (pthread_setaffinity_np(h->thread, sizeof one, &one) == 0)
+				h->pinned_cpu = last;
+		}
+	}
+#endif
+	return 0;
+}
+
+static void host_load_stop(host_load *h)
+{
+	if (!h->running)
+		return;
+	__atomic_store_n(&h->stop, 1, __ATOMIC_RELAXED);
+	pthread_join(h->thread, NULL);
+	h->running = 0;
+}
+
 int hsph_cli_bench(int argc, char **argv)
 {
 	hsph_cli_args a = { argc, argv, 1, "bench" };
@@ -623,7 +689,8 @@ int hsph_cli_bench(int argc, char **argv)
 	char name_buf[64];
 	uint64_t *sizes = NULL, *threads = NULL, *surface_sizes = NULL, steps = 0, warmup = 20, repeats = 1;
 	size_t nsizes = 0, nthreads = 0, nsurface = 0;
-	int status = HSPH_EXIT_USAGE, want_scene = 1;
+	int status = HSPH_EXIT_USAGE, want_scene = 1, want_load = 0;
+	host_load load = { 0 };
 	int tensions[2] = { 1, 0 };
 	size_t ntension = 2;
 	FILE *csv = NULL;
@@ -640,6 +707,10 @@ int hsph_cli_bench(int argc, char **argv)
 		}
 		if (strcmp(name, "--no-scene") == 0) {
 			want_scene = 0;
+			continue;
+		}
+		if (strcmp(name, "--host-load") == 0) {
+			want_load = 1;
 			continue;
 		}
 		int is_sizes = strcmp(name, "--sizes") == 0, is_threads = strcmp(name, "--threads") == 0;
@@ -729,6 +800,16 @@ int hsph_cli_bench(int argc, char **argv)
 		goto done;
 	}
 
+	if (want_load) {
+		if (host_load_start(&load) != 0) {
+			hsph_cli_error("bench: cannot start the --host-load thread");
+			goto done;
+		}
+		if (load.pinned_cpu >= 0)
+			printf("host load: a busy thread pinned to cpu %d runs during every timing below\n\n", load.pinned_cpu);
+		else
+			printf("host load: a busy thread (not pinned) runs during every timing below\n\n");
+	}
 	printf("dam break, dx = 0.01 m, adaptive steps, %" PRIu64 " warm-up steps per measurement%s; every thread\n"
 	       "count of a size times the same steps. ns/p-step: total step time / particle-steps; median: the\n"
 	       "median step; steps/s: steps / total step time; the phase columns are mean ms per step\n"
@@ -859,6 +940,7 @@ int hsph_cli_bench(int argc, char **argv)
 #endif
 	status = HSPH_EXIT_OK;
 done:
+	host_load_stop(&load);
 	if (csv != NULL) {
 		int bad = ferror(csv);
 		if (fclose(csv) != 0 || bad) {

@@ -37,7 +37,7 @@ static const char usage_render[] =
 static const char usage_bench[] =
     "  hemosph bench [--sizes 3000,30000,100000,300000,1000000] [--threads 1,2] [--tension on|off|both]\n"
     "                [--steps N] [--warmup N] [--repeats N] [--csv FILE] [--surface-sizes 3000,30000]\n"
-    "                [--no-scene]\n"
+    "                [--no-scene] [--host-load]\n"
     "      Time the solver on dam breaks of about the given particle counts (spacing 0.01 m), for\n"
     "      each thread count, with surface tension on and off (--tension; default both). Each\n"
     "      measurement runs --warmup steps (default 20), then --steps steps (default: about 2 s worth,\n"
@@ -47,7 +47,8 @@ static const char usage_bench[] =
     "      (through the allocator hook), then a scaling table per tension setting (ns per\n"
     "      particle-step per thread count, speed-up, cost relative to 30k, MiB). --csv writes one\n"
     "      row per size and thread count: the tension-on run, then the tension-off run as off_*\n"
-    "      columns.\n"
+    "      columns. --host-load runs a busy thread (pinned to the last core where the system allows)\n"
+    "      during all the timings: the library's threads then share a core with the host's.\n"
     "      Then scenes/vessel_flow.ini (coupling; --no-scene skips it) with its phases, the\n"
     "      free-surface extraction (cells of 0.5 h and 0.25 h) on the dam breaks of --surface-sizes\n"
     "      (default: the --sizes up to 30000; 'none' skips it), and the tissue FEM on the\n"
