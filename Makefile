@@ -34,9 +34,16 @@ $(BUILD)/config.mk: tools/deps.sh $(wildcard /usr/include/GL/osmesa.h)
 
 WARN    := -std=c99 -Wall -Wextra -pedantic -Wshadow -Wstrict-prototypes -Wmissing-prototypes
 # -fno-math-errno lets sqrtf be one instruction; the library never reads errno after maths.
-CFLAGS_ALL = $(WARN) $(OPT) -g -fno-math-errno -fopenmp -fPIC -fvisibility=hidden -MMD -MP $(CFLAGS_EXTRA) $(CFLAGS)
+# PARALLEL: who runs the library's parallel loops when the host has no task system. pool (default): the
+# world's own POSIX threads (src/base/pool.h); openmp: OpenMP threads, as before the pool
+# (docs/performance.md, "Threads that share the cores"). -fopenmp stays in both: the default thread
+# count is OpenMP's (OMP_NUM_THREADS or the cores).
+PARALLEL ?= pool
+PARALLEL_FLAGS_pool :=
+PARALLEL_FLAGS_openmp := -DHSPH_PARALLEL_OPENMP
+CFLAGS_ALL = $(WARN) $(OPT) -g -fno-math-errno -fopenmp -pthread $(PARALLEL_FLAGS_$(PARALLEL)) -fPIC -fvisibility=hidden -MMD -MP $(CFLAGS_EXTRA) $(CFLAGS)
 # -ldl: the plugin loader (dlopen); part of libc since glibc 2.34, where -ldl is an empty stub.
-LDLIBS_LIB = $(shell pkg-config --libs $(PKGS) 2>/dev/null || echo -linih) -lm -ldl -fopenmp
+LDLIBS_LIB = $(shell pkg-config --libs $(PKGS) 2>/dev/null || echo -linih) -lm -ldl -fopenmp -pthread
 
 # The library's layers, one folder each (docs/architecture.md); src/render/ is the renderer's own library.
 LAYERS    := base fluid tissue boundary sources world io

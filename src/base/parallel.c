@@ -1,5 +1,18 @@
 #include "base/parallel.h"
 
+// Who runs the chunks when the host has no task system: the library's pool (pool.h) where POSIX
+// threads are, OpenMP otherwise or when built with -DHSPH_PARALLEL_OPENMP (make PARALLEL=openmp).
+// The pool is the default because libgomp's threads spin at its barriers (up to GOMP_SPINCOUNT,
+// milliseconds) while their partner has lost its core to the host, which made 2 threads 2-10x slower
+// than 1 on a shared 2-core machine; the only cure there is OMP_WAIT_POLICY, process-wide and an
+// environment variable (docs/performance.md, "Threads that share the cores").
+#if !defined(HSPH_PARALLEL_OPENMP) && (defined(__unix__) || defined(__APPLE__))
+#define PARALLEL_POOL 1
+#include "base/pool.h"
+#else
+#define PARALLEL_POOL 0
+#endif
+
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -42,6 +55,45 @@ static void run_chunks(size_t begin, size_t end, int worker, void *task_context)
 	}
 }
 
+#if PARALLEL_POOL
+static void run_chunk(void *task_context, int chunk)
+{
+	const host_job *job = task_context;
+	size_t b, e;
+	hsph__parallel_chunk_bounds(job->count, job->chunks, chunk, &b, &e);
+	job->fn(job->context, b, e, chunk);
+}
+
+// The exec's pool, with workers - 1 threads, started now if it is not yet. The exec is the world's
+// (never a const object: the const of hsph__parallel_for is for the loops' callers, which only read
+// the exec); only the stepping thread gets here, one loop at a time.
+static parallel_pool *exec_pool(parallel_exec *exec)
+{
+	parallel_pool *pool = exec->pool;
+	if (pool != NULL && !hsph__pool_is_ours(pool)) {
+		// A child after fork(): the threads are the parent's. Their pool is left as it is (its locks
+		// may be held by threads that do not exist here) and this process starts its own.
+		pool = exec->pool = NULL;
+	}
+	if (pool != NULL && hsph__pool_threads(pool) != exec->workers - 1) {
+		hsph__pool_destroy(pool); // the thread count changed (hsph_world_set_num_threads)
+		pool = exec->pool = NULL;
+	}
+	if (pool == NULL)
+		pool = exec->pool = hsph__pool_create(exec->workers - 1);
+	return pool;
+}
+#endif
+
+void hsph__parallel_exec_release(parallel_exec *exec)
+{
+#if PARALLEL_POOL
+	if (exec->pool != NULL && hsph__pool_is_ours(exec->pool))
+		hsph__pool_destroy(exec->pool);
+#endif
+	exec->pool = NULL;
+}
+
 void hsph__parallel_for(const parallel_exec *exec, size_t count, parallel_range_fn *fn, void *context)
 {
 	int chunks = hsph__parallel_chunk_count(count, exec->workers);
@@ -56,7 +108,14 @@ void hsph__parallel_for(const parallel_exec *exec, size_t count, parallel_range_
 			exec->finish(handle, exec->user);
 		return;
 	}
-#ifdef _OPENMP
+#if PARALLEL_POOL
+	parallel_pool *pool = exec_pool((parallel_exec *)exec);
+	if (pool != NULL) {
+		host_job job = { fn, context, count, chunks };
+		hsph__pool_run(pool, chunks, run_chunk, &job);
+		return;
+	}
+#elif defined(_OPENMP)
 #pragma omp parallel for num_threads(chunks) schedule(static, 1)
 #endif
 	for (int c = 0; c < chunks; ++c) {

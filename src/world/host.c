@@ -42,6 +42,7 @@ static host_state *host_of(hsph_world *w)
 
 void hsph__host_destroy(hsph_world *w)
 {
+	hsph__parallel_exec_release(&w->exec); // the library's threads (base/pool.h), joined here
 	host_state *h = w->host;
 	if (h == NULL)
 		return;
