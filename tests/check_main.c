@@ -30,6 +30,7 @@ static suite_fn *const all_suites[] = {
 	recovery_suite,
 	params_suite,
 	guards_suite,
+	parallel_suite,
 };
 
 int main(int argc, char **argv)

@@ -25,5 +25,6 @@ Suite *plugin_suite(void);
 Suite *recovery_suite(void);
 Suite *params_suite(void);
 Suite *guards_suite(void);
+Suite *parallel_suite(void);
 
 #endif

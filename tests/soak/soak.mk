@@ -52,13 +52,14 @@ valgrind: $(CLI) $(SOAK_BIN)
 
 # ---- ThreadSanitizer ----
 # The library is compiled again without -fopenmp (libgomp is not built with TSan, so its
-# synchronisation is invisible to it and every parallel region would look like a race); src/parallel.c
-# then runs the loops through the host task system (or serially). -O1: TSan's reports keep usable stacks.
+# synchronisation is invisible to it and every parallel region would look like a race); src/base/parallel.c
+# then runs the loops through the host task system or on the library's own pthread pool
+# (src/base/pool.c, the default build's path, which TSan does see), and the test runs both. -O1: TSan's reports keep usable stacks.
 # -Wno-tsan: GCC warns that TSan does not model the standalone fences of the feedback sequence lock
 # (src/host.c); every word of it is an atomic load or store, so TSan still sees no plain race there,
 # but it cannot check the lock's ordering (tests/soak/README.md).
 TSAN_DIR := $(BUILD)/tsan
-TSAN_CFLAGS = $(WARN) -Wno-tsan -O1 -g -fno-omit-frame-pointer -fno-math-errno -fsanitize=thread -MMD -MP $(CFLAGS)
+TSAN_CFLAGS = $(WARN) -Wno-tsan -O1 -g -fno-omit-frame-pointer -fno-math-errno -fsanitize=thread -pthread -MMD -MP $(CFLAGS)
 TSAN_LIB_OBJ := $(LIB_SRC:src/%.c=$(TSAN_DIR)/obj/%.o)
 TSAN_LIB_A := $(TSAN_DIR)/libhemosph_tsan.a
 TSAN_BIN := $(TSAN_DIR)/tsan_host_tasks

@@ -223,7 +223,9 @@ static int fail(const char *what, hsph_world *w)
 	return -1;
 }
 
-static int run(const char *scene_path, int workers, int steps, snapshot *out)
+// library_pool: no task system; the world's loops run on the library's own threads (src/base/pool.h,
+// num_threads = workers), which this build compiles as it does the default one.
+static int run(const char *scene_path, int workers, int library_pool, int steps, snapshot *out)
 {
 	memset(out, 0, sizeof *out);
 	hsph_world *world = probe_load_world(scene_path, "tsan_host_tasks");
@@ -236,10 +238,16 @@ static int run(const char *scene_path, int workers, int steps, snapshot *out)
 		return fail("emitter_set_rate", world);
 
 	pool p;
-	if (pool_start(&p, workers) != 0)
-		return fail("cannot start the pool", world);
-	if (hsph_world_set_task_system(world, pool_enqueue, pool_finish, workers, &p) != HSPH_OK)
-		return fail("set_task_system", world);
+	if (library_pool) {
+		memset(&p, 0, sizeof p);
+		if (hsph_world_set_num_threads(world, workers) != HSPH_OK)
+			return fail("set_num_threads", world);
+	} else {
+		if (pool_start(&p, workers) != 0)
+			return fail("cannot start the pool", world);
+		if (hsph_world_set_task_system(world, pool_enqueue, pool_finish, workers, &p) != HSPH_OK)
+			return fail("set_task_system", world);
+	}
 
 	hsph_tool_id tool = { 0, 0 };
 	if (probe_add(world, &tool) != HSPH_OK)
@@ -263,9 +271,21 @@ static int run(const char *scene_path, int workers, int steps, snapshot *out)
 
 	__atomic_store_n(&rd.stop, 1, __ATOMIC_RELEASE);
 	pthread_join(reader_tid, NULL);
-	pool_stop(&p);
+	if (!library_pool)
+		pool_stop(&p);
 
-	if (status == 0) {
+	if (status == 0 && library_pool) {
+		if (snapshot_take(world, tool, out) != 0)
+			return fail("out of memory", world);
+		printf("  %d thread%s of the library's pool: %d steps to t = %.6f s, %zu particles; reader: %" PRIu64
+		       " reads, step %" PRIu64 "\n",
+		       workers, workers == 1 ? " " : "s", steps, out->time, out->particles, rd.reads, out->feedback.step);
+		if (rd.backwards != 0 || rd.non_finite != 0) {
+			fprintf(stderr, "tsan_host_tasks: the reader saw %" PRIu64 " steps going back and %" PRIu64
+			                " non-finite values\n", rd.backwards, rd.non_finite);
+			status = -1;
+		}
+	} else if (status == 0) {
 		if (snapshot_take(world, tool, out) != 0)
 			return fail("out of memory", world);
 		printf("  %d worker%s: %d steps to t = %.6f s, %zu particles (%" PRIu64 " emitted, %" PRIu64
@@ -346,11 +366,19 @@ int main(int argc, char **argv)
 	printf("tsan_host_tasks: %s, %d steps, pools of 1..%d workers, a feedback reader thread\n", scene, steps,
 	       MAX_WORKERS);
 	snapshot base, other;
-	if (run(scene, 1, steps, &base) != 0)
+	if (run(scene, 1, 0, steps, &base) != 0)
 		return 1;
 	int ok = 1;
 	for (int w = 2; w <= MAX_WORKERS && ok; ++w) {
-		if (run(scene, w, steps, &other) != 0)
+		if (run(scene, w, 0, steps, &other) != 0)
+			ok = 0;
+		else
+			ok = same(&base, &other, w);
+		snapshot_free(&other);
+	}
+	// Then the library's own pool (no task system), 2..4 threads, against the same 1-worker run.
+	for (int w = 2; w <= MAX_WORKERS && ok; ++w) {
+		if (run(scene, w, 1, steps, &other) != 0)
 			ok = 0;
 		else
 			ok = same(&base, &other, w);
@@ -359,6 +387,6 @@ int main(int argc, char **argv)
 	snapshot_free(&base);
 	clock_gettime(CLOCK_MONOTONIC, &t1);
 	double wall = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
-	printf("tsan_host_tasks: %s (%.1f s)\n", ok ? "bitwise identical for 1..4 workers, no failure" : "FAILED", wall);
+	printf("tsan_host_tasks: %s (%.1f s)\n", ok ? "bitwise identical for 1..4 workers of the host's pool and 2..4 threads of the library's, no failure" : "FAILED", wall);
 	return ok ? 0 : 1;
 }
