@@ -6,6 +6,7 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include <check.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -26,13 +27,15 @@ static void pause_us(long us)
 
 typedef struct chunk_record {
 	int runs[64];
-	long sleep_us; // each chunk sleeps this long (0: none)
+	pthread_t by[64]; // the thread that ran each chunk
+	long sleep_us;    // each chunk sleeps this long (0: none)
 } chunk_record;
 
 static void record_chunk(void *context, int chunk)
 {
 	chunk_record *r = context;
 	r->runs[chunk]++; // plain: each chunk is run by one thread, and the caller reads after the join
+	r->by[chunk] = pthread_self();
 	if (r->sleep_us > 0)
 		pause_us(r->sleep_us);
 }
@@ -58,8 +61,12 @@ START_TEST(pool_runs_every_chunk_once)
 	memset(&r, 0, sizeof r);
 	r.sleep_us = 3000;
 	hsph__pool_run(pool, 4, record_chunk, &r);
-	for (int c = 0; c < 4; ++c)
+	int others = 0; // chunks that the pool's threads ran (3 ms each: the caller cannot run them all first)
+	for (int c = 0; c < 4; ++c) {
 		ck_assert_int_eq(r.runs[c], 1);
+		others += !pthread_equal(r.by[c], pthread_self());
+	}
+	ck_assert_int_ge(others, 1);
 	hsph__pool_destroy(pool);
 	hsph__pool_destroy(NULL);
 }
