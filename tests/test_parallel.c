@@ -113,6 +113,32 @@ static void check_loop(const parallel_exec *exec, size_t count)
 	free(r.item_runs);
 }
 
+// A loop started from inside a chunk of another on the same pool runs (serially) and completes.
+typedef struct nested_record {
+	parallel_pool *pool;
+	chunk_record inner[4];
+} nested_record;
+
+static void nested_chunk(void *context, int chunk)
+{
+	nested_record *n = context;
+	hsph__pool_run(n->pool, 3, record_chunk, &n->inner[chunk]);
+}
+
+START_TEST(pool_nested_loop_runs)
+{
+	nested_record n;
+	memset(&n, 0, sizeof n);
+	n.pool = hsph__pool_create(2);
+	ck_assert_ptr_nonnull(n.pool);
+	hsph__pool_run(n.pool, 4, nested_chunk, &n);
+	for (int c = 0; c < 4; ++c)
+		for (int k = 0; k < 3; ++k)
+			ck_assert_int_eq(n.inner[c].runs[k], 1);
+	hsph__pool_destroy(n.pool);
+}
+END_TEST
+
 START_TEST(parallel_for_chunks_whoever_runs_them)
 {
 	parallel_exec exec;
@@ -165,6 +191,7 @@ Suite *parallel_suite(void)
 	TCase *tc = tcase_create("pool");
 	tcase_set_timeout(tc, 60);
 	tcase_add_test(tc, pool_runs_every_chunk_once);
+	tcase_add_test(tc, pool_nested_loop_runs);
 	tcase_add_test(tc, parallel_for_chunks_whoever_runs_them);
 #ifndef HSPH_PARALLEL_OPENMP
 	tcase_add_test(tc, parallel_for_after_fork);

@@ -33,6 +33,7 @@ struct parallel_pool {
 	uint64_t claim;      // generation << CLAIM_CHUNK_BITS | next chunk
 	unsigned done;       // chunks of the current job that have run
 	int stop;            // set once, at destroy
+	int active;          // a loop runs (a loop started from inside one of its chunks runs serially)
 	int sleepers;        // threads asleep (or about to be) on `work`
 	int caller_asleep;   // the caller sleeps (or is about to) on `finished`
 	pthread_mutex_t lock; // only for the sleeps: never held while a chunk runs
@@ -188,6 +189,13 @@ int hsph__pool_is_ours(const parallel_pool *pool)
 
 void hsph__pool_run(parallel_pool *p, int chunks, pool_chunk_fn *fn, void *context)
 {
+	if (__atomic_exchange_n(&p->active, 1, __ATOMIC_ACQUIRE)) {
+		// Called from a chunk of the running loop (no loop of the library does today; OpenMP ran
+		// nested regions on one thread too): the job word is taken, so these chunks run here.
+		for (int c = 0; c < chunks; ++c)
+			fn(context, c);
+		return;
+	}
 	// Every chunk of the previous job has run (the caller waited for them), so no thread can take one
 	// of its chunks any more and none writes `done`: the fields are the caller's to rewrite.
 	uint64_t generation = (__atomic_load_n(&p->claim, __ATOMIC_RELAXED) >> CLAIM_CHUNK_BITS) + 1;
@@ -202,8 +210,10 @@ void hsph__pool_run(parallel_pool *p, int chunks, pool_chunk_fn *fn, void *conte
 		pthread_mutex_unlock(&p->lock);
 	}
 	take_chunks(p, generation);
-	if (spin_until(p, job_done, (uint64_t)chunks))
+	if (spin_until(p, job_done, (uint64_t)chunks)) {
+		__atomic_store_n(&p->active, 0, __ATOMIC_RELEASE);
 		return;
+	}
 	pthread_mutex_lock(&p->lock);
 	// caller_asleep before done, against the last chunk's done before caller_asleep (take_chunks).
 	__atomic_store_n(&p->caller_asleep, 1, __ATOMIC_SEQ_CST);
@@ -211,6 +221,7 @@ void hsph__pool_run(parallel_pool *p, int chunks, pool_chunk_fn *fn, void *conte
 		pthread_cond_wait(&p->finished, &p->lock);
 	__atomic_store_n(&p->caller_asleep, 0, __ATOMIC_SEQ_CST);
 	pthread_mutex_unlock(&p->lock);
+	__atomic_store_n(&p->active, 0, __ATOMIC_RELEASE);
 }
 
 void hsph__pool_destroy(parallel_pool *p)
