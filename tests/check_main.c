@@ -14,6 +14,7 @@ static suite_fn *const all_suites[] = {
 	forces_suite,
 	hydrostatic_suite,
 	energy_suite,
+	dfsph_suite,
 	world_suite,
 	tension_suite,
 	phases_suite,

@@ -84,7 +84,7 @@ EOF
 fixed=$out/fixed.ini
 sed -e 's/^dt = auto/dt = 0.0002/' -e 's/^end_time = 0.01/end_time = 0.0021/' "$small" >"$fixed"
 
-header='step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,recovered_meshes'
+header='step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,recovered_meshes,density_iterations,density_error_mean,density_error_max,divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped'
 
 # --- version, help ---------------------------------------------------------------------------
 expect "--version" 0 --version
@@ -100,7 +100,7 @@ expect "info hydrostatic" 0 info "$scenes/hydrostatic.ini"
 check "info prints 'particles: 720'" grep -qx 'particles: 720' "$out/stdout"
 check "info prints dt: auto" grep -qx 'dt: auto' "$out/stdout"
 check "info prints end_time" grep -qx 'end_time: 3.5 s' "$out/stdout"
-for key in particle_mass support_h spacing sound_speed expected_neighbours dt_cfl dt_viscous max_dt; do
+for key in solver particle_mass support_h spacing sound_speed expected_neighbours dt_cfl dt_viscous max_dt; do
 	check "info prints $key" grep -q "^$key: " "$out/stdout"
 done
 expect "info fixed dt" 0 info "$fixed"
@@ -111,7 +111,7 @@ expect "run 30 steps" 0 run "$small" --steps 30 --dump-every 10 --out "$out/d30"
 check "run prints a summary" stdout_has '30 steps'
 check "run: stats has header + 30 rows" [ "$(lines "$out/s30.csv")" = 31 ]
 check "run: stats header" [ "$(head -n 1 "$out/s30.csv")" = "$header" ]
-check "run: rows have 24 columns" awk -F, 'NF != 24 { exit 1 }' "$out/s30.csv"
+check "run: rows have 31 columns" awk -F, 'NF != 31 { exit 1 }' "$out/s30.csv"
 check "run: rows are steps 0..29" awk -F, 'NR > 1 && $1 != NR - 2 { exit 1 }' "$out/s30.csv"
 check "run: 512 particles" awk -F, 'NR > 1 && $4 != 512 { exit 1 }' "$out/s30.csv"
 for s in 000000 000010 000020 000030; do

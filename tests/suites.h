@@ -9,6 +9,7 @@ Suite *grid_suite(void);
 Suite *forces_suite(void);
 Suite *hydrostatic_suite(void);
 Suite *energy_suite(void);
+Suite *dfsph_suite(void);
 Suite *world_suite(void);
 Suite *tension_suite(void);
 Suite *phases_suite(void);

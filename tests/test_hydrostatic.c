@@ -7,8 +7,6 @@
 #include "suites.h"
 #include "test_util.h"
 
-#define MAX_BINS 64
-
 static int compare_float(const void *a, const void *b)
 {
 	float x = *(const float *)a, y = *(const float *)b;
@@ -31,7 +29,7 @@ START_TEST(test_hydrostatic_column)
 
 	// Settle for 3 s, then average pressure - rho0 g depth over 0.5 s in depth bins of one spacing.
 	const double settle = 3.0, average = 0.5;
-	double sum_err[MAX_BINS] = { 0 }, weight[MAX_BINS] = { 0 };
+	test_depth_bins bins_sum = { { 0 }, { 0 } };
 	uint32_t crossings = 0;
 	while (hsph_world_time(w) < settle + average) {
 		test_step_ok(w, HSPH_DT_AUTO);
@@ -40,30 +38,11 @@ START_TEST(test_hydrostatic_column)
 		crossings += st.wall_clamps;
 		if (hsph_world_time(w) <= settle)
 			continue;
-		hsph_particle_view v;
-		hsph_world_get_particles(w, &v, sizeof v);
-		for (size_t i = 0; i < v.count; ++i) {
-			double depth = column.max[1] - v.y[i];
-			int bin = (int)floor(depth / dx);
-			if (bin < 0 || bin >= MAX_BINS)
-				continue;
-			sum_err[bin] += st.dt * (v.pressure[i] - rho0 * g * depth);
-			weight[bin] += st.dt;
-		}
+		test_depth_bins_add(&bins_sum, w, column.max[1], dx, rho0, g, st.dt);
 	}
 	// Only the layer of thickness h under the surface is exempt (its pressure is clamped at zero).
-	double worst = 0.0;
 	int bins = 0;
-	for (int b = 0; b < MAX_BINS; ++b) {
-		if (weight[b] == 0.0 || b * dx < h - 1e-9)
-			continue;
-		double err = sum_err[b] / weight[b];
-		printf("hydrostatic: depth %.3f m  mean p - rho0 g d = %+7.2f Pa  (%+.2f %% of rho0 g H)\n", (b + 0.5) * dx,
-		       err, 100.0 * err / p_scale);
-		if (fabs(err) > fabs(worst))
-			worst = err;
-		++bins;
-	}
+	double worst = test_depth_bins_worst(&bins_sum, dx, h, p_scale, "hydrostatic", &bins);
 	ck_assert_int_ge(bins, (int)(H / dx) - 3);
 	ck_assert_msg(fabs(worst) < 0.03 * p_scale, "worst pressure error %.1f Pa is over 3 %% of rho0 g H = %.1f Pa",
 	              worst, p_scale);

@@ -671,7 +671,8 @@ END_TEST
 static const char csv_header[] = "step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,"
                                  "e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,"
                                  "grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,"
-                                 "recovered_meshes";
+                                 "recovered_meshes,density_iterations,density_error_mean,density_error_max,"
+                                 "divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped";
 
 static hsph_step_stats sample_stats(int k)
 {
@@ -701,6 +702,13 @@ static hsph_step_stats sample_stats(int k)
 	s.recovered_removed = 4000000000u + (uint32_t)k;
 	s.recovered_clamped = (uint32_t)(7 * k);
 	s.recovered_meshes = (uint32_t)(k % 2);
+	s.density_iterations = (uint32_t)(3 + k);
+	s.density_error_mean = 4.9e-4f / (float)(k + 1);
+	s.density_error_max = 1.0f / 3.0f;
+	s.divergence_iterations = 100000u;
+	s.divergence_error_mean = 1e-38f;
+	s.divergence_error_max = 0.1f * (float)k;
+	s.solver_capped = (uint32_t)(k % 4);
 	return s;
 }
 
@@ -747,7 +755,7 @@ START_TEST(csv_round_trip)
 				break;
 			*c = '\0';
 		}
-		ck_assert_int_eq(n, 24);
+		ck_assert_int_eq(n, 31);
 		hsph_step_stats s = sample_stats(k);
 		char *end;
 		int f = 0;
@@ -775,6 +783,13 @@ START_TEST(csv_round_trip)
 		FIELD_AS(uint32_t, to_ull, s.recovered_removed);
 		FIELD_AS(uint32_t, to_ull, s.recovered_clamped);
 		FIELD_AS(uint32_t, to_ull, s.recovered_meshes);
+		FIELD_AS(uint32_t, to_ull, s.density_iterations);
+		FIELD_AS(float, strtof, s.density_error_mean);
+		FIELD_AS(float, strtof, s.density_error_max);
+		FIELD_AS(uint32_t, to_ull, s.divergence_iterations);
+		FIELD_AS(float, strtof, s.divergence_error_mean);
+		FIELD_AS(float, strtof, s.divergence_error_max);
+		FIELD_AS(uint32_t, to_ull, s.solver_capped);
 		++k;
 	}
 	ck_assert_int_eq(k, 3);

@@ -3,6 +3,7 @@
 #define HSPH_TEST_UTIL_H
 
 #include <check.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -47,6 +48,50 @@ static inline void test_step_ok(hsph_world *world, double dt)
 {
 	hsph_result r = hsph_world_step(world, dt);
 	ck_assert_msg(r == HSPH_OK, "step failed: %s: %s", hsph_result_string(r), hsph_world_last_error(world));
+}
+
+// Pressure against the hydrostatic rho0 g d in depth bins of one spacing under a free surface at
+// `top` (m), each sample weighted by its step dt (tests/test_hydrostatic.c, tests/test_dfsph.c).
+#define TEST_DEPTH_BINS 64
+typedef struct test_depth_bins {
+	double sum_err[TEST_DEPTH_BINS]; // Pa s
+	double weight[TEST_DEPTH_BINS];  // s
+} test_depth_bins;
+
+static inline void test_depth_bins_add(test_depth_bins *b, const hsph_world *world, double top, double dx, double rho0,
+                                       double g, double dt)
+{
+	hsph_particle_view v;
+	hsph_world_get_particles(world, &v, sizeof v);
+	for (size_t i = 0; i < v.count; ++i) {
+		double depth = top - v.y[i];
+		int bin = (int)floor(depth / dx);
+		if (bin < 0 || bin >= TEST_DEPTH_BINS)
+			continue;
+		b->sum_err[bin] += dt * (v.pressure[i] - rho0 * g * depth);
+		b->weight[bin] += dt;
+	}
+}
+
+// The largest mean error of the bins deeper than `exempt` (m), printed bin by bin as a share of
+// p_scale (Pa); *out_bins counts the bins.
+static inline double test_depth_bins_worst(const test_depth_bins *b, double dx, double exempt, double p_scale,
+                                           const char *who, int *out_bins)
+{
+	double worst = 0.0;
+	int bins = 0;
+	for (int k = 0; k < TEST_DEPTH_BINS; ++k) {
+		if (b->weight[k] == 0.0 || k * dx < exempt - 1e-9)
+			continue;
+		double err = b->sum_err[k] / b->weight[k];
+		printf("%s: depth %.3f m  mean p - rho0 g d = %+7.2f Pa  (%+.2f %% of rho0 g H)\n", who, (k + 0.5) * dx, err,
+		       100.0 * err / p_scale);
+		if (fabs(err) > fabs(worst))
+			worst = err;
+		++bins;
+	}
+	*out_bins = bins;
+	return worst;
 }
 
 #endif

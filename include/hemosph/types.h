@@ -61,6 +61,15 @@ typedef enum hsph_instability_policy {
 	HSPH_INSTABILITY_RECOVER = 1
 } hsph_instability_policy;
 
+/// Pressure solver of the fluid (docs/physics.md).
+typedef enum hsph_solver {
+	/// Weakly compressible SPH: p = k (rho - rho0), explicit; the step follows the sound speed. Default.
+	HSPH_SOLVER_WCSPH = 0,
+	/// Divergence-free SPH (Bender & Koschier 2015/2017): implicit incompressibility, the step follows
+	/// the flow speed. Box walls only in this version: meshes, tools and host surfaces are refused.
+	HSPH_SOLVER_DFSPH = 1
+} hsph_solver;
+
 /// Parameters of a world. Initialise with hsph_world_def_init(&def, sizeof def), then change fields.
 /// Every value is copied by hsph_world_create(); the struct may be discarded afterwards.
 typedef struct hsph_world_def {
@@ -94,6 +103,10 @@ typedef struct hsph_world_def {
 
 	int32_t on_instability;   ///< hsph_instability_policy: stop (default) or recover when a step blows up
 	uint32_t max_memory_mib;  ///< refuse growth that would take the world's arrays (particles, neighbour lists, grid) above this many MiB: adding particles, or a step whose lists would not fit, fails with HSPH_ERROR_LIMIT; 0 = no limit
+	int32_t solver;           ///< hsph_solver; default HSPH_SOLVER_WCSPH
+	float density_tolerance;  ///< dfsph: average |rho - rho0| / rho0 the constant-density solve stops at; default 5e-4
+	float divergence_tolerance; ///< dfsph: average |D rho / Dt| dt / rho0 the divergence-free solve stops at; default 1e-3
+	uint32_t max_solver_iterations; ///< dfsph: iteration cap of each solve (at least 2 are always done); default 100
 } hsph_world_def;
 
 /// A box of fluid filled on a cubic lattice with the world's spacing. Initialise with
@@ -177,6 +190,13 @@ typedef struct hsph_step_stats {
 	uint32_t recovered_removed; ///< particles this step removed as blown up (HSPH_INSTABILITY_RECOVER)
 	uint32_t recovered_clamped; ///< particles whose speed this step clamped (HSPH_INSTABILITY_RECOVER)
 	uint32_t recovered_meshes;  ///< meshes this step kept at their previous pose (HSPH_INSTABILITY_RECOVER)
+	uint32_t density_iterations;    ///< dfsph: iterations of the constant-density solve (0 with wcsph)
+	float density_error_mean;       ///< dfsph: its final average |rho* - rho0| / rho0 (compression only)
+	float density_error_max;        ///< dfsph: its final largest (rho* - rho0) / rho0
+	uint32_t divergence_iterations; ///< dfsph: iterations of the divergence-free solve
+	float divergence_error_mean;    ///< dfsph: its final average |D rho / Dt| dt / rho0
+	float divergence_error_max;     ///< dfsph: its final largest |D rho / Dt| dt / rho0
+	uint32_t solver_capped;         ///< dfsph: bit 0 the density solve, bit 1 the divergence solve stopped at max_solver_iterations
 } hsph_step_stats;
 
 /// Derived quantities of a world, for reports such as `hemosph info`.
@@ -196,6 +216,7 @@ typedef struct hsph_world_info {
 	float domain_max[3];      ///< m
 	uint64_t memory_bytes;    ///< bytes of what grows with the fluid: particle arrays, neighbour lists, grid, block sums (not meshes, coupling)
 	uint64_t recovered_particles; ///< particles removed as blown up since the world was created
+	int32_t solver;           ///< hsph_solver of the world
 } hsph_world_info;
 
 /// What blew up, for the last HSPH_ERROR_UNSTABLE (or a recovery) of a world: hsph_world_get_failure().
@@ -291,7 +312,11 @@ typedef enum hsph_param {
 	HSPH_PARAM_RENDER_MESH_OPACITY = 50,
 	HSPH_PARAM_RENDER_SPEED_MAX = 51,        ///< 0: from each frame
 	HSPH_PARAM_RENDER_PARTICLE_RADIUS = 52,  ///< 0: from the spacing
-	HSPH_PARAM_COUNT = 53
+	// hsph_world_def, dfsph (appended)
+	HSPH_PARAM_DENSITY_TOLERANCE = 53,
+	HSPH_PARAM_DIVERGENCE_TOLERANCE = 54,
+	HSPH_PARAM_MAX_SOLVER_ITERATIONS = 55,
+	HSPH_PARAM_COUNT = 56
 } hsph_param;
 
 /// Name, unit and accepted range of a tunable; the bounds are included unless hsph_param_get_flags()

@@ -98,6 +98,9 @@ hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, hsph_to
 {
 	GUARD_MUTABLE(w);
 	GUARD_DEF(w, def, offsetof(hsph_tool_def, shape), "tool", "hsph_tool_def_init");
+	hsph_result refused = hsph__world_refuse_dfsph(w, __func__, "rigid tools");
+	if (refused != HSPH_OK)
+		return refused;
 	hsph_tool_def d;
 	hsph_tool_def_init(&d, sizeof d);
 	memcpy(&d, def, def->struct_size < sizeof d ? def->struct_size : sizeof d);

@@ -274,6 +274,23 @@ static inline void step_axis4(float *restrict pos, float *restrict vel_half, flo
 	f4_store(vel + i, v);
 }
 
+// Net surface-tension residual, removed as a uniform traction (sph_tension.h): V_i |n_i| / m =
+// |n_i| / rho_i, added to the accelerations of the block [b0, b1) before they are used.
+static void tension_traction(hsph_world *w, size_t b0, size_t b1)
+{
+	particle_store *ps = &w->particles;
+	const float *corr = w->tension_correction;
+	if (!(corr[0] != 0.0f || corr[1] != 0.0f || corr[2] != 0.0f))
+		return;
+	for (size_t i = b0; i < b1; ++i)
+		if (ps->curvature[i] != 0.0f) {
+			float share = ps->normal_len[i] * ps->inv_rho[i];
+			ps->ax[i] += share * corr[0];
+			ps->ay[i] += share * corr[1];
+			ps->az[i] += share * corr[2];
+		}
+}
+
 static void integrate_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)chunk;
@@ -288,22 +305,11 @@ static void integrate_range(void *context, size_t begin, size_t end, int chunk)
 	const f4 lo0 = f4_set1(lo[0]), lo1 = f4_set1(lo[1]), lo2 = f4_set1(lo[2]);
 	const f4 hi0 = f4_set1(hi[0]), hi1 = f4_set1(hi[1]), hi2 = f4_set1(hi[2]);
 
-	const float *corr = w->tension_correction;
-	const int tension_fix = corr[0] != 0.0f || corr[1] != 0.0f || corr[2] != 0.0f;
 	for (size_t b0 = begin; b0 < end; b0 += PARALLEL_BLOCK) {
 		size_t b1 = b0 + PARALLEL_BLOCK < end ? b0 + PARALLEL_BLOCK : end;
 		block_stats st = w->blocks[b0 / PARALLEL_BLOCK]; // keeps the density pass's fields
 		st.wall_clamps = 0;
-		if (tension_fix)
-			for (size_t i = b0; i < b1; ++i)
-				if (ps->curvature[i] != 0.0f) {
-					// Net surface-tension residual, removed as a uniform traction (sph_tension.h):
-					// V_i |n_i| / m = |n_i| / rho_i.
-					float share = ps->normal_len[i] * ps->inv_rho[i];
-					ps->ax[i] += share * corr[0];
-					ps->ay[i] += share * corr[1];
-					ps->az[i] += share * corr[2];
-				}
+		tension_traction(w, b0, b1);
 		block_statistics(w, b0, b1, half_prev, &st);
 		// Four particles at a time where none is fresh (the kick from v_{n-1/2}, the same operations
 		// in the same order as step_particle: the same bits); the others, and the block's tail, one
@@ -336,13 +342,10 @@ static void integrate_range(void *context, size_t begin, size_t end, int chunk)
 	}
 }
 
-void hsph__integrate_pass(hsph_world *w, double dt)
+// Combine the blocks in order into the step statistics: the same sums whatever the thread count.
+static void combine_blocks(hsph_world *w)
 {
 	particle_store *ps = &w->particles;
-	integrate_context ic = { w, dt };
-	hsph__parallel_for(&w->exec, ps->count, integrate_range, &ic);
-
-	// Combine the blocks in order: the same sums whatever the thread count.
 	size_t nblocks = (ps->count + PARALLEL_BLOCK - 1) / PARALLEL_BLOCK;
 	hsph_step_stats *st = &w->stats;
 	double e_kin = 0.0, e_pot = 0.0, e_int = 0.0, rho_sum = 0.0, mass = 0.0;
@@ -377,4 +380,81 @@ void hsph__integrate_pass(hsph_world *w, double dt)
 	st->wall_clamps = clamps;
 	st->neighbours_mean = n > 0 ? (float)((double)neighbours / n) : 0.0f;
 	st->gradient_scale = w->gradient_scale;
+}
+
+void hsph__integrate_pass(hsph_world *w, double dt)
+{
+	integrate_context ic = { w, dt };
+	hsph__parallel_for(&w->exec, w->particles.count, integrate_range, &ic);
+	combine_blocks(w);
+}
+
+// The symplectic Euler step of dfsph (fluid/dfsph.c) in two halves around its density solve. A
+// dfsph particle is always fresh: its velocity is v_n itself (no half step), which the force pass
+// and the statistics read (leapfrog_velocity_now).
+static void kick_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)chunk;
+	const integrate_context *ic = context;
+	hsph_world *w = ic->w;
+	particle_store *ps = &w->particles;
+	const float dt = (float)ic->dt;
+	for (size_t b0 = begin; b0 < end; b0 += PARALLEL_BLOCK) {
+		size_t b1 = b0 + PARALLEL_BLOCK < end ? b0 + PARALLEL_BLOCK : end;
+		block_stats *st = &w->blocks[b0 / PARALLEL_BLOCK]; // keeps the density pass's fields
+		tension_traction(w, b0, b1);
+		block_statistics(w, b0, b1, 0.0f, st);
+		for (size_t i = b0; i < b1; ++i) {
+			ps->vx[i] += dt * ps->ax[i];
+			ps->vy[i] += dt * ps->ay[i];
+			ps->vz[i] += dt * ps->az[i];
+		}
+	}
+}
+
+static void drift_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)chunk;
+	const integrate_context *ic = context;
+	hsph_world *w = ic->w;
+	particle_store *ps = &w->particles;
+	const float dt = (float)ic->dt;
+	const float *lo = w->sph.walls.min, *hi = w->sph.walls.max;
+	for (size_t b0 = begin; b0 < end; b0 += PARALLEL_BLOCK) {
+		size_t b1 = b0 + PARALLEL_BLOCK < end ? b0 + PARALLEL_BLOCK : end;
+		block_stats *st = &w->blocks[b0 / PARALLEL_BLOCK];
+		float disp2 = 0.0f;
+		st->wall_clamps = 0;
+		for (size_t i = b0; i < b1; ++i) {
+			float x = ps->x[i] + dt * ps->vx[i], y = ps->y[i] + dt * ps->vy[i], z = ps->z[i] + dt * ps->vz[i];
+			int clamped = clamp_axis(&x, &ps->vhx[i], &ps->vx[i], lo[0], hi[0]);
+			clamped |= clamp_axis(&y, &ps->vhy[i], &ps->vy[i], lo[1], hi[1]);
+			clamped |= clamp_axis(&z, &ps->vhz[i], &ps->vz[i], lo[2], hi[2]);
+			st->wall_clamps += (uint32_t)clamped;
+			float ex = x - ps->x_ref[i], ey = y - ps->y_ref[i], ez = z - ps->z_ref[i];
+			float d2 = ex * ex + ey * ey + ez * ez;
+			disp2 = d2 > disp2 ? d2 : disp2;
+			ps->x[i] = x;
+			ps->y[i] = y;
+			ps->z[i] = z;
+			ps->vhx[i] = ps->vx[i];
+			ps->vhy[i] = ps->vy[i];
+			ps->vhz[i] = ps->vz[i];
+			ps->flags[i] |= PARTICLE_FRESH;
+		}
+		st->displacement2 = disp2;
+	}
+}
+
+void hsph__integrate_kick(hsph_world *w, double dt)
+{
+	integrate_context ic = { w, dt };
+	hsph__parallel_for(&w->exec, w->particles.count, kick_range, &ic);
+}
+
+void hsph__integrate_drift(hsph_world *w, double dt)
+{
+	integrate_context ic = { w, dt };
+	hsph__parallel_for(&w->exec, w->particles.count, drift_range, &ic);
+	combine_blocks(w);
 }

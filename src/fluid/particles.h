@@ -27,6 +27,8 @@ typedef struct particle_store {
 	float *mu;              // dynamic viscosity, Pa s: the phase's, unless a plugin changes it
 	uint32_t *origin;       // index at the coupling's last pair search (coupling.c), carried through
 	                        // every permutation since; UINT32_MAX for a particle added since
+	float *kappa;           // dfsph: the constant-density solve's kappa = p / rho, m^2/s^2 (warm start)
+	float *kappa_v;         // dfsph: the divergence-free solve's kappa^v times its dt, m^2/s (warm start)
 
 	// Recomputed every step after the sort: not permuted.
 	float *ax, *ay, *az;    // acceleration, m/s^2
@@ -40,6 +42,8 @@ typedef struct particle_store {
 	float *normal_len;      // |grad c|, 1/m
 	float *color_lap;       // laplacian of the colour field, 1/m^2 (paper model of eq. 12)
 	float *curvature;       // kappa of surface particles, 0 elsewhere, 1/m
+	float *dfsph_alpha;     // dfsph: the factor alpha_i of the solves (dfsph.c), m^5/kg
+	float *dfsph_rho_adv;   // dfsph: the residual of the running solve (dfsph.c)
 	// Written by the density pass for the force pass's neighbour loop (simd.h): a neighbour's fields
 	// in two 16-byte records instead of eight arrays.
 	float *pos_vol;         // x y z V, 4 floats per particle

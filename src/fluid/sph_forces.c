@@ -146,7 +146,8 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 	const float mu = s->viscosity;
 	const int mixed_viscosity = !s->uniform_viscosity;
 	const int symmetric = s->pressure_form == HSPH_PRESSURE_SYMMETRIC;
-	const float alpha = w->gradient_scale; // gradient correction (sph_density.c), 1 when off
+	// Gradient correction (sph_density.c), 1 when off; times 0 with dfsph (no pressure here).
+	const float alpha = w->gradient_scale * s->force_pressure;
 	const float min_r = 1e-6f * s->h;
 	// Surface tension: the colour-field gradient n (eq. 11 differentiated: sum_j V_j grad W_poly6,
 	// V_j = m_j / rho_j) over the same list entries, and its Laplacian where the paper model of

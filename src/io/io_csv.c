@@ -25,7 +25,8 @@ struct hsph_stats_csv {
 static const char header[] = "step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,"
                              "e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,"
                              "grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,"
-                             "recovered_meshes\n";
+                             "recovered_meshes,density_iterations,density_error_mean,density_error_max,"
+                             "divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped\n";
 
 hsph_result hsph_stats_csv_open(const char *path, hsph_stats_csv **out_writer, char *error, size_t error_size)
 {
@@ -130,7 +131,14 @@ hsph_result hsph_stats_csv_write(hsph_stats_csv *w, const hsph_step_stats *st)
 	field(&b, ',', "%.17g", st->integrate_ms);
 	field(&b, ',', "%" PRIu32, st->recovered_removed);
 	field(&b, ',', "%" PRIu32, st->recovered_clamped);
-	field(&b, '\n', "%" PRIu32, st->recovered_meshes);
+	field(&b, ',', "%" PRIu32, st->recovered_meshes);
+	field(&b, ',', "%" PRIu32, st->density_iterations);
+	field(&b, ',', "%.9g", (double)st->density_error_mean);
+	field(&b, ',', "%.9g", (double)st->density_error_max);
+	field(&b, ',', "%" PRIu32, st->divergence_iterations);
+	field(&b, ',', "%.9g", (double)st->divergence_error_mean);
+	field(&b, ',', "%.9g", (double)st->divergence_error_max);
+	field(&b, '\n', "%" PRIu32, st->solver_capped);
 	if (b.overflow || fwrite(b.text, 1, b.len, w->f) != b.len) {
 		w->failed = 1;
 		return HSPH_ERROR_IO;

@@ -490,6 +490,9 @@ static const enum_word tension_model_words[] = {
 static const enum_word instability_words[] = {
 	{ "stop", HSPH_INSTABILITY_STOP }, { "recover", HSPH_INSTABILITY_RECOVER }, { NULL, 0 },
 };
+static const enum_word solver_words[] = {
+	{ "wcsph", HSPH_SOLVER_WCSPH }, { "dfsph", HSPH_SOLVER_DFSPH }, { NULL, 0 },
+};
 static const enum_word color_by_words[] = {
 	{ "speed", HSPH_RENDER_COLOR_SPEED }, { "phase", HSPH_RENDER_COLOR_PHASE }, { NULL, 0 },
 };
@@ -544,6 +547,12 @@ static const key_spec simulation_keys[] = {
 	// The range of the uint32_t field.
 	{ "max_particles", hsph__scene_apply_uint, DEF(max_particles), RANGE(0.0, 4294967295.0, NULL, 0, 0), NULL },
 	{ "max_memory_mib", hsph__scene_apply_uint, DEF(max_memory_mib), RANGE(0.0, 4294967295.0, "MiB", 0, 0), NULL },
+	{ "solver", hsph__scene_apply_enum, DEF(solver), WORDS, solver_words },
+	{ "density_tolerance", hsph__scene_apply_float, DEF(density_tolerance), PARAM(HSPH_PARAM_DENSITY_TOLERANCE), NULL },
+	{ "divergence_tolerance", hsph__scene_apply_float, DEF(divergence_tolerance), PARAM(HSPH_PARAM_DIVERGENCE_TOLERANCE),
+	  NULL },
+	{ "max_solver_iterations", hsph__scene_apply_uint, DEF(max_solver_iterations), PARAM(HSPH_PARAM_MAX_SOLVER_ITERATIONS),
+	  NULL },
 };
 
 static const key_spec fluid_keys[FLUID_KEY_COUNT] = {

@@ -154,6 +154,16 @@ hsph_result hsph__world_reserve_particles(hsph_world *w, size_t extra)
 	return HSPH_OK;
 }
 
+hsph_result hsph__world_refuse_dfsph(hsph_world *w, const char *func, const char *what)
+{
+	if (w->def.solver != HSPH_SOLVER_DFSPH)
+		return HSPH_OK;
+	return hsph__world_fail(w, HSPH_ERROR_UNSUPPORTED,
+	                       "%s: solver = dfsph does not yet take part with %s (only the box walls are in its pressure "
+	                       "solve); use solver = wcsph for this scene",
+	                       func, what);
+}
+
 void hsph__world_append_particle(hsph_world *w, float x, float y, float z, float vx, float vy, float vz, uint32_t phase)
 {
 	particle_store *ps = &w->particles;
@@ -166,6 +176,7 @@ void hsph__world_append_particle(hsph_world *w, float x, float y, float z, float
 	ps->vz[i] = ps->vhz[i] = vz;
 	ps->id[i] = w->next_id++;
 	ps->origin[i] = UINT32_MAX;
+	ps->kappa[i] = ps->kappa_v[i] = 0.0f;
 	ps->flags[i] = PARTICLE_FRESH;
 	ps->phase[i] = (uint8_t)phase;
 	for (uint32_t a = 0; a < ps->attribute_count; ++a)

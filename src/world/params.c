@@ -48,6 +48,17 @@ void hsph_world_def_init(hsph_world_def *def, size_t struct_size)
 	// |grad c| h on the initial lattice is 1.06-1.56 on the outer layer, 0.25-0.49 on the second and
 	// 0 inside (PHYSICS.md): 0.3 takes in the surface and most of the layer below it.
 	d.surface_threshold = 0.3f;
+	// WCSPH stays the default until DFSPH passes all of issue 19's validation (meshes, tools, hosts).
+	d.solver = HSPH_SOLVER_WCSPH;
+	// 0.05 % average compression: SPlisHSPlasH's default (0.01-0.1 % is typical, PHYSICS.md); a
+	// column of 2 cm then sags by ~10 um, far below what a trainer shows, in 2-4 iterations.
+	d.density_tolerance = 5e-4f;
+	// 0.1 % per step of |D rho / Dt| dt / rho0 (Bender & Koschier 2017 use 0.1 %): the divergence
+	// solve only keeps the velocity field near divergence-free, the density solve does the rest.
+	d.divergence_tolerance = 1e-3f;
+	// Typical solves take 2-10 iterations; 100 is far beyond a healthy step and still bounded
+	// (hitting it is reported in the step statistics and by the CLI).
+	d.max_solver_iterations = 100;
 	memcpy(def, &d, d.struct_size);
 }
 
@@ -306,6 +317,11 @@ static const param_entry param_table[HSPH_PARAM_COUNT] = {
 	[HSPH_PARAM_RENDER_MESH_OPACITY] = CLOSED("mesh_opacity", "1", 0.0, 1.0),
 	[HSPH_PARAM_RENDER_SPEED_MAX] = CLOSED("speed_max", "m/s", 0.0, 1e6),
 	[HSPH_PARAM_RENDER_PARTICLE_RADIUS] = CLOSED("particle_radius", "m", 0.0, 1e3),
+	// Below 1e-6 a float density (24 bits) cannot resolve the error; above 10 % it is not incompressible.
+	[HSPH_PARAM_DENSITY_TOLERANCE] = CLOSED("density_tolerance", "1", 1e-6, 0.1),
+	[HSPH_PARAM_DIVERGENCE_TOLERANCE] = CLOSED("divergence_tolerance", "1", 1e-6, 0.1),
+	// At least the 2 iterations always done.
+	[HSPH_PARAM_MAX_SOLVER_ITERATIONS] = CLOSED("max_solver_iterations", "1", 2.0, 100000.0),
 };
 
 hsph_result hsph_param_get_info(hsph_param param, hsph_param_info *info)
@@ -380,7 +396,10 @@ hsph_result hsph__world_def_copy(const hsph_world_def *in, hsph_world_def *out, 
 	          hsph__param_check(HSPH_PARAM_MAX_DT, out->max_dt, error, size) ||
 	          hsph__param_check(HSPH_PARAM_NUM_THREADS, out->num_threads, error, size) ||
 	          hsph__param_check(HSPH_PARAM_SURFACE_TENSION, out->surface_tension, error, size) ||
-	          hsph__param_check(HSPH_PARAM_SURFACE_THRESHOLD, out->surface_threshold, error, size);
+	          hsph__param_check(HSPH_PARAM_SURFACE_THRESHOLD, out->surface_threshold, error, size) ||
+	          hsph__param_check(HSPH_PARAM_DENSITY_TOLERANCE, out->density_tolerance, error, size) ||
+	          hsph__param_check(HSPH_PARAM_DIVERGENCE_TOLERANCE, out->divergence_tolerance, error, size) ||
+	          hsph__param_check(HSPH_PARAM_MAX_SOLVER_ITERATIONS, out->max_solver_iterations, error, size);
 	for (int a = 0; a < 3 && !bad; ++a)
 		bad = hsph__param_check(HSPH_PARAM_GRAVITY, out->gravity[a], error, size) ||
 		      hsph__param_check(HSPH_PARAM_DOMAIN, out->domain_min[a], error, size) ||
@@ -404,6 +423,11 @@ hsph_result hsph__world_def_copy(const hsph_world_def *in, hsph_world_def *out, 
 		if (error && size)
 			snprintf(error, size, "on_instability = %d is not a hsph_instability_policy (0 stop, 1 recover)",
 			         (int)out->on_instability);
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	if (out->solver != HSPH_SOLVER_WCSPH && out->solver != HSPH_SOLVER_DFSPH) {
+		if (error && size)
+			snprintf(error, size, "solver = %d is not a hsph_solver (0 wcsph, 1 dfsph)", (int)out->solver);
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	}
 	if (out->pressure_form != HSPH_PRESSURE_SYMMETRIC && out->pressure_form != HSPH_PRESSURE_PAPER) {

@@ -15,6 +15,7 @@
 #include "world/plugin.h"
 #include "tissue/fem.h"
 #include "sources/sources.h"
+#include "fluid/dfsph.h"
 #include "fluid/neighbours.h"
 #include "base/parallel.h"
 #include "world/params.h"
@@ -68,6 +69,7 @@ static void derive_settings(hsph_world *w)
 	memcpy(s->walls.min, d->domain_min, sizeof s->walls.min);
 	memcpy(s->walls.max, d->domain_max, sizeof s->walls.max);
 	s->walls.h = s->h;
+	s->force_pressure = d->solver == HSPH_SOLVER_DFSPH ? 0.0f : 1.0f;
 }
 
 static void copy_error(char *error, size_t size, const char *msg)
@@ -404,14 +406,25 @@ static double viscous_dt(const hsph_world *w)
 }
 
 // Adaptive step (section 3.7 and PHYSICS.md): CFL, force and viscous limits, capped by max_dt.
+// wcsph: the CFL limit of the sound, cfl h / (c + v_max). dfsph: that of the flow, cfl dx / v*_max
+// (PHYSICS.md: the pressure solve needs no sound speed), with v*_max <= v_max + dt a_max bounding
+// the predicted velocities of the step; at rest the force limit keeps it from max_dt blindly.
 static double choose_dt(const hsph_world *w, float a_max, float v_max, int *limit)
 {
 	const sph_settings *s = &w->sph;
 	double dt = w->def.max_dt;
 	*limit = HSPH_DT_LIMIT_MAX;
-	// The corrected pressure force is alpha times stiffer: its sound speed is sqrt(alpha k).
-	double sound = s->sound_speed * sqrt(w->gradient_scale);
-	double cfl = w->def.cfl * s->h / (sound + v_max);
+	double cfl;
+	if (w->def.solver == HSPH_SOLVER_DFSPH) {
+		double force = a_max > 0.0f ? 0.25 * sqrt(s->h / a_max) : INFINITY;
+		double first = force < dt ? force : dt;
+		double v_pred = v_max + first * a_max;
+		cfl = v_pred > 0.0 ? w->def.cfl * s->dx / v_pred : INFINITY;
+	} else {
+		// The corrected pressure force is alpha times stiffer: its sound speed is sqrt(alpha k).
+		double sound = s->sound_speed * sqrt(w->gradient_scale);
+		cfl = w->def.cfl * s->h / (sound + v_max);
+	}
 	if (cfl < dt) {
 		dt = cfl;
 		*limit = HSPH_DT_LIMIT_CFL;
@@ -442,6 +455,7 @@ static double choose_dt(const hsph_world *w, float a_max, float v_max, int *limi
 // Lists, densities and every force of the step (fluid, coupling, host), timed into the stats.
 typedef struct force_timing {
 	double t_grid, t_density, coupling_ms;
+	dfsph_solve_result divergence; // dfsph: the divergence-free solve of the step
 } force_timing;
 
 static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int *source, force_timing *tm)
@@ -462,6 +476,9 @@ static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int
 	tm->t_grid = now_ms();
 	if (r == HSPH_OK)
 		r = hsph__density_pass(w);
+	// dfsph: alpha, the divergence-free velocities and no pressure in the force pass (dfsph.h).
+	if (r == HSPH_OK && w->def.solver == HSPH_SOLVER_DFSPH)
+		r = hsph__dfsph_prepare(w, &tm->divergence);
 	tm->t_density = now_ms();
 	// With surface tension the force pass also sums the colour-field normals in its neighbour loop
 	// and then runs the curvature of the surface particles (sph_tension.h), so its time includes them.
@@ -488,7 +505,9 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 	hsph__host_pre_step(w, w->time, dt);
 	double t0 = now_ms();
 	w->in_step = 1;
-	force_timing tm = { t0, t0, 0.0 };
+	force_timing tm;
+	memset(&tm, 0, sizeof tm);
+	tm.t_grid = tm.t_density = t0;
 	int limit = HSPH_DT_LIMIT_FIXED;
 	hsph_result r = HSPH_OK;
 	st->recovered_removed = st->recovered_clamped = st->recovered_meshes = 0;
@@ -527,7 +546,9 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 		limit = HSPH_DT_LIMIT_TARGET;
 	}
 
-	if (ps->count > 0)
+	if (ps->count > 0 && w->def.solver == HSPH_SOLVER_DFSPH)
+		hsph__dfsph_advance(w, dt, &tm.divergence);
+	else if (ps->count > 0)
 		hsph__integrate_pass(w, dt);
 	else
 		memset(st, 0, sizeof *st);
@@ -664,6 +685,7 @@ hsph_result hsph_world_get_info(const hsph_world *w, hsph_world_info *info, size
 	}
 	in.memory_bytes = hsph__world_memory_bytes(w);
 	in.recovered_particles = w->recovered_particles;
+	in.solver = w->def.solver;
 	memcpy(info, &in, info_size < sizeof in ? info_size : sizeof in);
 	return HSPH_OK;
 }

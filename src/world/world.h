@@ -51,6 +51,9 @@ typedef struct sph_settings {
 	int tension_model;      // hsph_surface_tension_model
 	float tension_threshold; // |grad c| of a surface particle, 1/m
 	float tension_band;     // integral of |grad c| across a flat lattice face (sph_tension.h)
+	// The force pass's pressure terms: 1 with wcsph, 0 with dfsph, whose solves (dfsph.c) give the
+	// pressure and whose force pass gives only the other forces (walls' images included).
+	float force_pressure;
 	wall_box walls;
 } sph_settings;
 
@@ -296,6 +299,10 @@ uint64_t hsph__world_list_bytes(const hsph_world *w);
 // Bytes max_memory_mib leaves the neighbour and near lists beside the rest of what it counts;
 // UINT64_MAX without a limit.
 uint64_t hsph__world_list_room(const hsph_world *w);
+// HSPH_OK with wcsph; with dfsph, HSPH_ERROR_UNSUPPORTED recorded with a message that `func` cannot
+// add `what` yet: the solver's boundary handling has only the box walls (docs/physics.md).
+hsph_result hsph__world_refuse_dfsph(hsph_world *w, const char *func, const char *what);
+
 // Room for `extra` more particles (honours max_particles; an error recorded with hsph__world_fail).
 hsph_result hsph__world_reserve_particles(hsph_world *w, size_t extra);
 // Append one particle of `phase` at rest density, marked fresh (its velocity is v_n), with the next id;
@@ -318,5 +325,9 @@ hsph_result hsph__density_pass(hsph_world *w);
 void hsph__density_pack(hsph_world *w);
 hsph_result hsph__force_pass(hsph_world *w, float *a_max, float *v_max);
 void hsph__integrate_pass(hsph_world *w, double dt);
+// dfsph's symplectic Euler (integrator.c): the statistics at t_n and v += dt a; then x += dt v, the
+// clamps and the combined statistics.
+void hsph__integrate_kick(hsph_world *w, double dt);
+void hsph__integrate_drift(hsph_world *w, double dt);
 
 #endif

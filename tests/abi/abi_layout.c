@@ -354,6 +354,10 @@ int main(void)
 	FIELD(hsph_world_def, surface_threshold);
 	FIELD(hsph_world_def, on_instability);
 	FIELD(hsph_world_def, max_memory_mib);
+	FIELD(hsph_world_def, solver);
+	FIELD(hsph_world_def, density_tolerance);
+	FIELD(hsph_world_def, divergence_tolerance);
+	FIELD(hsph_world_def, max_solver_iterations);
 	STRUCT(hsph_block_def, GROW);
 	FIELD(hsph_block_def, struct_size);
 	FIELD(hsph_block_def, internal_cookie);
@@ -407,6 +411,13 @@ int main(void)
 	FIELD(hsph_step_stats, recovered_removed);
 	FIELD(hsph_step_stats, recovered_clamped);
 	FIELD(hsph_step_stats, recovered_meshes);
+	FIELD(hsph_step_stats, density_iterations);
+	FIELD(hsph_step_stats, density_error_mean);
+	FIELD(hsph_step_stats, density_error_max);
+	FIELD(hsph_step_stats, divergence_iterations);
+	FIELD(hsph_step_stats, divergence_error_mean);
+	FIELD(hsph_step_stats, divergence_error_max);
+	FIELD(hsph_step_stats, solver_capped);
 	STRUCT(hsph_world_info, GROW);
 	FIELD(hsph_world_info, particles);
 	FIELD(hsph_world_info, particle_mass);
@@ -423,6 +434,7 @@ int main(void)
 	FIELD(hsph_world_info, domain_max);
 	FIELD(hsph_world_info, memory_bytes);
 	FIELD(hsph_world_info, recovered_particles);
+	FIELD(hsph_world_info, solver);
 	STRUCT(hsph_failure_info, GROW);
 	FIELD(hsph_failure_info, result);
 	FIELD(hsph_failure_info, kind);
@@ -497,6 +509,8 @@ int main(void)
 	VALUE(HSPH_TENSION_PAPER);
 	VALUE(HSPH_INSTABILITY_STOP);
 	VALUE(HSPH_INSTABILITY_RECOVER);
+	VALUE(HSPH_SOLVER_WCSPH);
+	VALUE(HSPH_SOLVER_DFSPH);
 	VALUE(HSPH_FAILURE_NONE);
 	VALUE(HSPH_FAILURE_NONFINITE);
 	VALUE(HSPH_FAILURE_DENSITY);
@@ -524,6 +538,9 @@ int main(void)
 	VALUE(HSPH_PARAM_SURFACE_TENSION);
 	VALUE(HSPH_PARAM_SURFACE_THRESHOLD);
 	VALUE(HSPH_PARAM_COUNT);
+	VALUE(HSPH_PARAM_DENSITY_TOLERANCE);
+	VALUE(HSPH_PARAM_DIVERGENCE_TOLERANCE);
+	VALUE(HSPH_PARAM_MAX_SOLVER_ITERATIONS);
 	VALUE(HSPH_PARAM_MESH_YOUNG);
 	VALUE(HSPH_PARAM_MESH_POISSON);
 	VALUE(HSPH_PARAM_MESH_DENSITY);

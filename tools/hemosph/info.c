@@ -50,6 +50,7 @@ int hsph_cli_info(int argc, char **argv)
 	}
 	const hsph_world_def *def = hsph_scene_world_def(scene);
 
+	printf("solver: %s\n", info.solver == HSPH_SOLVER_DFSPH ? "dfsph" : "wcsph");
 	printf("particles: %u\n", (unsigned)info.particles);
 	printf("particle_mass: %.6g kg\n", (double)info.particle_mass);
 	printf("support_h: %.6g m\n", (double)info.support);

@@ -339,6 +339,7 @@ int hsph_cli_run(int argc, char **argv)
 
 	const double t0 = hsph_world_time(world);
 	const double end = o.have_time ? o.time : settings.end_time;
+	int warned_cap = 0; // dfsph: one warning per run when a solve stops at its iteration cap
 	const double fixed_dt = settings.dt;
 	// Steps of a fixed-dt run to an end time: the last one takes what is left, and a remainder of
 	// rounding size (q a hair above an integer) does not become a sliver step of its own.
@@ -403,6 +404,16 @@ int hsph_cli_run(int argc, char **argv)
 		hsph_world_get_step_stats(world, &st, sizeof st);
 		step_ms += st.wall_ms;
 		particle_steps += st.particles;
+		if (st.solver_capped != 0 && !warned_cap) {
+			progress_clear(&s.bar);
+			hsph_cli_error("warning: at t = %.6g s the %s solve stopped at max_solver_iterations = %u with an "
+			               "average density error of %.3g (more steps may do the same; this is said once per run, "
+			               "the statistics' solver_capped column has every one)",
+			               st.time, st.solver_capped & 1u ? "constant-density" : "divergence-free",
+			               (unsigned)hsph_scene_world_def(scene)->max_solver_iterations,
+			               (double)(st.solver_capped & 1u ? st.density_error_mean : st.divergence_error_mean));
+			warned_cap = 1;
+		}
 		if (csv != NULL && hsph_stats_csv_write(csv, &st) != HSPH_OK) {
 			progress_clear(&s.bar);
 			hsph_cli_error("%s: writing the statistics failed", o.stats_path);

@@ -1,0 +1,295 @@
+// Divergence-free SPH (Bender & Koschier, SCA 2015; TVCG 2017): the pressure of the dfsph solver.
+//
+// The step (world.c drives it, docs/physics.md explains it), from x_n, v_n:
+//   lists -> density rho_n (sph_density.c) -> hsph__dfsph_prepare: the factor alpha_i (eq. 8 of the
+//   TVCG paper), p = 0 for the force pass, and the divergence-free solve on v_n -> the force pass
+//   without pressure (non-pressure accelerations a_np) -> dt -> hsph__dfsph_advance: v* = v + dt a_np
+//   (integrator.c), the constant-density solve on v*, x_{n+1} = x_n + dt v*, v_{n+1} = v*.
+//
+// Both solves are Jacobi-like sweeps over the same neighbour lists, each particle gathering from its
+// own list in a fixed order (and the sums of the errors taken in particle order), so the result does
+// not depend on the thread count. With kappa_i = p_i / rho_i (m^2/s^2), the pressure acceleration is
+//   a_i = -sum_j m_j (kappa_i / rho_i + kappa_j / rho_j) grad W_ij,
+// the symmetric pressure force of WCSPH (sph_forces.c) with p = kappa rho. One sweep sets
+//   kappa_i += (rho*_i - rho0) alpha_i / dt^2,   alpha_i = rho_i / (|sum_j m_j grad W_ij|^2 + sum_j |m_j grad W_ij|^2)
+// (kappa^v_i += (D rho_i / Dt) alpha_i / dt for the divergence), which cancels the particle's own
+// error if its neighbours did not move. A correction may lower kappa, never below 0: no tension at a
+// free surface (where rho* < rho0 the error counts as 0), and an over-pressure left by the warm start
+// can relax.
+//
+// Box walls (walls.h): an image carries its particle's mass, density, kappa and mirrored velocity
+// (the reflected axes' components flipped: the walls are impermeable; their no-slip part is the
+// viscosity's), and enters alpha and every sum like a fluid neighbour; the density pass already
+// counts images in rho. Under gravity the image's kappa of the constant-density solve continues the
+// hydrostatic field, kappa_g = kappa_j + g . (x_g - x_j), as the WCSPH images' pressure does; this
+// part depends on positions only and is applied once per step, with the warm start.
+#include <math.h>
+#include <stdint.h>
+
+#include "fluid/dfsph.h"
+#include "fluid/neighbours.h"
+#include "base/parallel.h"
+#include "world/world.h"
+
+// A particle with fewer fluid and image neighbours than this (about a third of the 26 of the lattice
+// at h = 2 dx) is a splash: its alpha is 0 and the solves leave it alone (SPlisHSPlasH does the same
+// in its divergence solve).
+#define DFSPH_MIN_NEIGHBOURS 8
+
+#ifndef DFSPH_RELAXATION
+#define DFSPH_RELAXATION 0.5f
+#endif
+
+enum { SWEEP_WARM_DENSITY, SWEEP_WARM_DIVERGENCE, SWEEP_CORRECTION };
+
+typedef struct dfsph_context {
+	hsph_world *w;
+	float dt;
+	int sweep;     // for velocity sweeps: which kappa (enum above)
+	int density;   // residual: 1 the predicted density, 0 the divergence
+} dfsph_context;
+
+// The pair (i, j or j's image at xj with velocity vj): grad W_ij = g (x_i - x_j) with the spiky
+// gradient (eq. 14), as in the force pass; 0 beyond h (the lists' skin).
+static inline float grad_factor(const kernel_coeffs *k, float r2)
+{
+	float r = sqrtf(r2);
+	float hr = k->h - r > 0.0f ? k->h - r : 0.0f;
+	return r > 1e-6f * k->h ? k->spiky_grad * hr * hr / r : 0.0f;
+}
+
+// Image j of particle i's list entry `entry`: its position and the axes it is reflected across.
+static inline unsigned image_of(const particle_store *ps, const float face[3], uint32_t entry, float xg[3], uint32_t *j)
+{
+	*j = entry & WALL_INDEX_MASK;
+	const unsigned code = entry >> WALL_IMAGE_SHIFT;
+	const float pj[3] = { ps->x[*j], ps->y[*j], ps->z[*j] };
+	wall_reflect(face, code, pj, xg);
+	return code;
+}
+
+static void alpha_range(void *context, size_t begin, size_t end, int chunk)
+{
+	const dfsph_context *c = context;
+	hsph_world *w = c->w;
+	particle_store *ps = &w->particles;
+	const sph_settings *s = &w->sph;
+	neighbour_walk walk = neighbour_walk_of(w, chunk);
+	for (size_t i = begin; i < end; ++i) {
+		uint32_t fluid, images;
+		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
+		const float xi[3] = { ps->x[i], ps->y[i], ps->z[i] };
+		float sum[3] = { 0.0f, 0.0f, 0.0f }, sum2 = 0.0f;
+		uint32_t within = 0;
+		float face[3];
+		wall_faces(&s->walls, ps->wall_sides[i], face);
+		for (uint32_t e = 0; e < fluid + images; ++e) {
+			uint32_t j;
+			float xj[3];
+			if (e < fluid) {
+				j = list[e];
+				xj[0] = ps->x[j], xj[1] = ps->y[j], xj[2] = ps->z[j];
+			} else
+				image_of(ps, face, list[e], xj, &j);
+			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
+			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
+			within += r2 < s->h2;
+			for (int a = 0; a < 3; ++a)
+				sum[a] += mg * d[a];
+			sum2 += mg * mg * r2;
+		}
+		const float denom = sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2] + sum2;
+		ps->dfsph_alpha[i] = within >= DFSPH_MIN_NEIGHBOURS && denom > 0.0f ? ps->rho[i] / denom : 0.0f;
+		// The force pass gets no pressure (sph_settings.force_pressure); the views get kappa rho later.
+		ps->p[i] = 0.0f;
+		ps->p_term[i] = 0.0f;
+	}
+}
+
+// Residual of particle i: the relative density change over the step, dt sum_j m_j (v_i - v_j) . grad W_ij / rho0
+// (the divergence solve) or (rho_i + dt sum ... - rho0) / rho0 (the constant-density solve).
+static void residual_range(void *context, size_t begin, size_t end, int chunk)
+{
+	const dfsph_context *c = context;
+	hsph_world *w = c->w;
+	particle_store *ps = &w->particles;
+	const sph_settings *s = &w->sph;
+	neighbour_walk walk = neighbour_walk_of(w, chunk);
+	for (size_t i = begin; i < end; ++i) {
+		uint32_t fluid, images;
+		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
+		const float xi[3] = { ps->x[i], ps->y[i], ps->z[i] };
+		const float vi[3] = { ps->vx[i], ps->vy[i], ps->vz[i] };
+		float rate = 0.0f; // D rho / Dt, kg/m^3/s
+		float face[3];
+		wall_faces(&s->walls, ps->wall_sides[i], face);
+		for (uint32_t e = 0; e < fluid + images; ++e) {
+			uint32_t j;
+			float xj[3];
+			unsigned code = 0;
+			if (e < fluid) {
+				j = list[e];
+				xj[0] = ps->x[j], xj[1] = ps->y[j], xj[2] = ps->z[j];
+			} else
+				code = image_of(ps, face, list[e], xj, &j);
+			const float vj[3] = { code & 1u ? -ps->vx[j] : ps->vx[j], code & 2u ? -ps->vy[j] : ps->vy[j],
+			                      code & 4u ? -ps->vz[j] : ps->vz[j] };
+			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
+			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
+			rate += mg * ((vi[0] - vj[0]) * d[0] + (vi[1] - vj[1]) * d[1] + (vi[2] - vj[2]) * d[2]);
+		}
+		const float rho0 = s->phase_rho0[ps->phase[i]];
+		ps->dfsph_rho_adv[i] = c->density ? (ps->rho[i] + c->dt * rate - rho0) / rho0 : c->dt * rate / rho0;
+	}
+}
+
+// v_i -= dt sum_j m_j (k_i + k_j) grad W_ij with k = kappa / rho of the sweep: the warm start's kappa
+// (and, for the density, the images' hydrostatic part), or this iteration's correction (dfsph_rho_adv).
+static void velocity_range(void *context, size_t begin, size_t end, int chunk)
+{
+	const dfsph_context *c = context;
+	hsph_world *w = c->w;
+	particle_store *ps = &w->particles;
+	const sph_settings *s = &w->sph;
+	const float *k = c->sweep == SWEEP_CORRECTION ? ps->dfsph_rho_adv : NULL;
+	const float *kappa = c->sweep == SWEEP_WARM_DENSITY ? ps->kappa : ps->kappa_v;
+	const float inv_dt = 1.0f / c->dt;
+	// The gradient correction of the density pass (sph_density.c, 1 when off), as in the WCSPH force:
+	// the spiky gradient of a linear field is tr(A) / 3 of the truth (~0.76 in a settled column), so
+	// uncorrected the solve finds a kappa that much too large (+31 % at the floor of a 20 cm column).
+	const float dt_scaled = c->dt * w->gradient_scale;
+	neighbour_walk walk = neighbour_walk_of(w, chunk);
+	for (size_t i = begin; i < end; ++i) {
+		uint32_t fluid, images;
+		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
+		const float xi[3] = { ps->x[i], ps->y[i], ps->z[i] };
+		// kappa^v is stored times its step's dt (dfsph.h): the warm start divides by this dt.
+		const float scale_i = c->sweep == SWEEP_WARM_DIVERGENCE ? inv_dt : 1.0f;
+		const float ki = k ? k[i] : kappa[i] * scale_i * ps->inv_rho[i];
+		float acc[3] = { 0.0f, 0.0f, 0.0f };
+		float face[3];
+		wall_faces(&s->walls, ps->wall_sides[i], face);
+		for (uint32_t e = 0; e < fluid + images; ++e) {
+			uint32_t j;
+			float xj[3];
+			const int image = e >= fluid;
+			if (!image) {
+				j = list[e];
+				xj[0] = ps->x[j], xj[1] = ps->y[j], xj[2] = ps->z[j];
+			} else
+				image_of(ps, face, list[e], xj, &j);
+			float kj;
+			if (k)
+				kj = k[j];
+			else if (image && c->sweep == SWEEP_WARM_DENSITY) {
+				float kg = kappa[j] + s->gravity[0] * (xj[0] - ps->x[j]) + s->gravity[1] * (xj[1] - ps->y[j]) +
+				           s->gravity[2] * (xj[2] - ps->z[j]);
+				kj = (kg > 0.0f ? kg : 0.0f) * ps->inv_rho[j];
+			} else
+				kj = kappa[j] * scale_i * ps->inv_rho[j];
+			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
+			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+			const float coef = s->phase_mass[ps->phase[j]] * (ki + kj) * grad_factor(&s->kern, r2);
+			for (int a = 0; a < 3; ++a)
+				acc[a] += coef * d[a];
+		}
+		ps->vx[i] -= dt_scaled * acc[0];
+		ps->vy[i] -= dt_scaled * acc[1];
+		ps->vz[i] -= dt_scaled * acc[2];
+	}
+}
+
+// One solve: the warm start, then sweeps until the average error (compression only) is within `tol`,
+// at least 2 and at most the cap. kappa (the density) or kappa^v (the divergence) accumulate the
+// corrections.
+static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_result *out)
+{
+	particle_store *ps = &w->particles;
+	const sph_settings *s = &w->sph;
+	const size_t n = ps->count;
+	const uint32_t cap = w->def.max_solver_iterations;
+	float *kappa = density ? ps->kappa : ps->kappa_v;
+	dfsph_context c = { w, dt, density ? SWEEP_WARM_DENSITY : SWEEP_WARM_DIVERGENCE, density };
+	hsph__parallel_for(&w->exec, n, velocity_range, &c);
+	if (!density)
+		for (size_t i = 0; i < n; ++i)
+			kappa[i] /= dt; // stored times dt (dfsph.h); kappa^v itself while solving
+	// alpha_i's prediction with the corrected gradient (velocity_range): gradient_scale times the effect.
+	const float inv_dt2 = 1.0f / (dt * dt * w->gradient_scale);
+	uint32_t iterations = 0;
+	double mean = 0.0;
+	float worst = 0.0f;
+	for (;;) {
+		c.sweep = SWEEP_CORRECTION;
+		hsph__parallel_for(&w->exec, n, residual_range, &c);
+		// The errors in particle order (the same sum for any thread count), and this sweep's
+		// correction of kappa, stored as k = delta kappa / rho for velocity_range.
+		double sum = 0.0;
+		worst = 0.0f;
+		for (size_t i = 0; i < n; ++i) {
+			const float e = ps->dfsph_rho_adv[i];
+			const float compression = e > 0.0f ? e : 0.0f;
+			sum += compression;
+			worst = compression > worst ? compression : worst;
+		}
+		mean = n > 0 ? sum / (double)n : 0.0;
+		if ((iterations >= 2 && mean <= tol) || iterations >= cap)
+			break;
+		for (size_t i = 0; i < n; ++i) {
+			const float rho0 = s->phase_rho0[ps->phase[i]];
+			float dk = DFSPH_RELAXATION * ps->dfsph_rho_adv[i] * rho0 * ps->dfsph_alpha[i] * inv_dt2;
+			dk = dk < -kappa[i] ? -kappa[i] : dk;
+			kappa[i] += dk;
+			ps->dfsph_rho_adv[i] = dk * ps->inv_rho[i];
+		}
+		hsph__parallel_for(&w->exec, n, velocity_range, &c);
+		++iterations;
+	}
+	if (!density)
+		for (size_t i = 0; i < n; ++i)
+			kappa[i] *= dt;
+	out->iterations = iterations;
+	out->error_mean = (float)mean;
+	out->error_max = worst;
+	out->capped = mean > tol && iterations >= cap;
+}
+
+hsph_result hsph__dfsph_prepare(hsph_world *w, dfsph_solve_result *divergence)
+{
+	particle_store *ps = &w->particles;
+	dfsph_context c = { w, (float)w->dt_prev, 0, 0 };
+	hsph__parallel_for(&w->exec, ps->count, alpha_range, &c);
+	divergence->iterations = 0;
+	divergence->error_mean = divergence->error_max = 0.0f;
+	divergence->capped = 0;
+	// The divergence of v_n, which the last step (of dt_prev) left: none to remove before the first.
+	if (w->dt_prev > 0.0)
+		solve(w, (float)w->dt_prev, 0, w->def.divergence_tolerance, divergence);
+	hsph__density_pack(w); // the corrected velocities and p = 0 for the force pass's packed records
+	return HSPH_OK;
+}
+
+void hsph__dfsph_advance(hsph_world *w, double dt, const dfsph_solve_result *divergence)
+{
+	particle_store *ps = &w->particles;
+	hsph_step_stats *st = &w->stats;
+	dfsph_solve_result density;
+	hsph__integrate_kick(w, dt); // the statistics at t_n, then v* = v_n + dt a_np
+	solve(w, (float)dt, 1, w->def.density_tolerance, &density);
+	// The pressure over the step: both solves' impulses, dt kappa and dt_prev kappa^v (stored times
+	// dt_prev), over dt. A resting column carries its weight with both (the divergence solve removes
+	// the compression the last step's correction left): kappa alone read ~35 % low mid-column.
+	const float inv_dt = (float)(1.0 / dt);
+	for (size_t i = 0; i < ps->count; ++i)
+		ps->p[i] = (ps->kappa[i] + ps->kappa_v[i] * inv_dt) * ps->rho[i];
+	hsph__integrate_drift(w, dt);
+	st->density_iterations = density.iterations;
+	st->density_error_mean = density.error_mean;
+	st->density_error_max = density.error_max;
+	st->divergence_iterations = divergence->iterations;
+	st->divergence_error_mean = divergence->error_mean;
+	st->divergence_error_max = divergence->error_max;
+	st->solver_capped = (uint32_t)density.capped | (uint32_t)divergence->capped << 1;
+}

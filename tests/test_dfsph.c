@@ -1,0 +1,252 @@
+// The dfsph solver (src/fluid/dfsph.c): a resting column against p = rho0 g d at a step 20 times the
+// WCSPH one, the same bits on any thread count, the energy of a closed dam break, and what it refuses.
+#include <check.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "hemosph/host.h"
+#include "hemosph/mesh.h"
+#include "hemosph/sources.h"
+#include "suites.h"
+#include "test_util.h"
+
+// A world of `def` with one block, or NULL-free failure of the test.
+static hsph_world *world_with_block(const hsph_world_def *def, const hsph_block_def *block)
+{
+	char error[512];
+	hsph_world *w = NULL;
+	ck_assert_msg(hsph_world_create(def, &w, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_msg(hsph_world_add_block(w, block, NULL) == HSPH_OK, "%s", hsph_world_last_error(w));
+	return w;
+}
+
+// The column of scenes/hydrostatic.ini (H = 0.2 m, dx = 1 cm, 720 particles) with solver = dfsph.
+START_TEST(test_dfsph_hydrostatic_column)
+{
+	hsph_scene *scene = NULL;
+	char path[1024], error[512];
+	ck_assert_msg(hsph_scene_load(test_scene_path("hydrostatic.ini", path, sizeof path), &scene, error, sizeof error) ==
+	                  HSPH_OK,
+	              "%s", error);
+	hsph_world_def def = *hsph_scene_world_def(scene);
+	hsph_block_def column;
+	ck_assert_int_eq(hsph_scene_get_block(scene, 0, &column, sizeof column, NULL), HSPH_OK);
+	def.num_threads = 1;
+	const double H = column.max[1] - column.min[1], g = -def.gravity[1], rho0 = def.rest_density;
+	const double dx = def.spacing, h = def.support > 0 ? def.support : 2 * def.spacing;
+	const double p_scale = rho0 * g * H; // Pa, the pressure at the floor
+
+	// The WCSPH step of this column: its first steps (the sound speed sets it, the flow is at rest).
+	hsph_world *wc = world_with_block(&def, &column);
+	double dt_wcsph = 0.0;
+	for (int k = 0; k < 20; ++k) {
+		test_step_ok(wc, HSPH_DT_AUTO);
+		hsph_step_stats st;
+		hsph_world_get_step_stats(wc, &st, sizeof st);
+		dt_wcsph = st.dt > dt_wcsph ? st.dt : dt_wcsph;
+	}
+	hsph_world_destroy(wc);
+
+	def.solver = HSPH_SOLVER_DFSPH;
+	def.max_dt = (float)(22.0 * dt_wcsph); // the step asked for: 20 times, with a margin
+	hsph_world *w = world_with_block(&def, &column);
+	hsph_world_info info;
+	ck_assert_int_eq(hsph_world_get_info(w, &info, sizeof info), HSPH_OK);
+	ck_assert_int_eq(info.solver, HSPH_SOLVER_DFSPH);
+
+	// Settle for 1.5 s (the viscous column of hydrostatic.ini is at rest well before), then average
+	// over 0.5 s as the WCSPH test does.
+	const double settle = 1.5, average = 0.5;
+	test_depth_bins bins_sum = { { 0 }, { 0 } };
+	double dt_min = INFINITY, err_mean = 0.0, iters = 0.0, div_iters = 0.0, steps = 0.0;
+	uint32_t crossings = 0, capped = 0;
+	float err_worst = 0.0f;
+	while (hsph_world_time(w) < settle + average) {
+		test_step_ok(w, HSPH_DT_AUTO);
+		hsph_step_stats st;
+		hsph_world_get_step_stats(w, &st, sizeof st);
+		crossings += st.wall_clamps;
+		if (hsph_world_time(w) <= settle)
+			continue;
+		capped += st.solver_capped != 0;
+		dt_min = st.dt < dt_min ? st.dt : dt_min;
+		err_mean = st.density_error_mean > err_mean ? st.density_error_mean : err_mean;
+		err_worst = st.density_error_max > err_worst ? st.density_error_max : err_worst;
+		iters += st.density_iterations;
+		div_iters += st.divergence_iterations;
+		steps += 1.0;
+		test_depth_bins_add(&bins_sum, w, column.max[1], dx, rho0, g, st.dt);
+	}
+	int bins = 0;
+	double worst = test_depth_bins_worst(&bins_sum, dx, h, p_scale, "dfsph hydrostatic", &bins);
+	printf("dfsph hydrostatic: worst bin %+.2f %% of rho0 g H; dt %.3g s = %.1f x the WCSPH %.3g s; "
+	       "%.2f density + %.2f divergence iterations per step; density error mean <= %.2e, max %.2e; "
+	       "%u capped steps, %u wall clamps\n",
+	       100.0 * worst / p_scale, dt_min, dt_min / dt_wcsph, dt_wcsph, iters / steps, div_iters / steps, err_mean,
+	       (double)err_worst, capped, crossings);
+	ck_assert_int_ge(bins, (int)(H / dx) - 3);
+	ck_assert_msg(dt_min >= 20.0 * dt_wcsph, "dt %.3g s is not 20 x the WCSPH step %.3g s", dt_min, dt_wcsph);
+	ck_assert_msg(fabs(worst) < 0.01 * p_scale, "worst pressure error %.1f Pa is over 1 %% of rho0 g H = %.1f Pa", worst,
+	              p_scale);
+	ck_assert_msg(err_mean <= def.density_tolerance, "average density error %.3g over the tolerance %.3g", err_mean,
+	              (double)def.density_tolerance);
+	ck_assert_uint_eq(capped, 0);
+	ck_assert_uint_eq(crossings, 0);
+	hsph_world_destroy(w);
+	hsph_scene_destroy(scene);
+}
+END_TEST
+
+// A small closed dam break: 10 x 20 x 10 particles of water in a 0.5 x 0.5 x 0.1 m box.
+static void small_dam_break(hsph_world_def *def, hsph_block_def *block)
+{
+	hsph_world_def_init(def, sizeof *def);
+	def->solver = HSPH_SOLVER_DFSPH;
+	def->rest_density = 1000.0f;
+	def->viscosity = 1e-3f;
+	def->surface_tension = 0.0f;
+	def->spacing = 0.01f;
+	def->max_dt = 5e-3f;
+	def->domain_max[0] = 0.5f;
+	def->domain_max[1] = 0.5f;
+	def->domain_max[2] = 0.1f;
+	hsph_block_def_init(block, sizeof *block);
+	block->max[0] = 0.1f;
+	block->max[1] = 0.2f;
+	block->max[2] = 0.1f;
+}
+
+// FNV-1a of every particle's id, position and velocity in id order (the store is sorted by cell).
+static uint64_t state_hash(const hsph_world *w)
+{
+	hsph_particle_view v;
+	hsph_world_get_particles(w, &v, sizeof v);
+	uint64_t hash = 1469598103934665603ull;
+	for (uint32_t id = 0; id < v.count; ++id)
+		for (size_t i = 0; i < v.count; ++i) {
+			if (v.id[i] != id)
+				continue;
+			const float f[7] = { v.x[i], v.y[i], v.z[i], v.vx[i], v.vy[i], v.vz[i], v.pressure[i] };
+			const unsigned char *b = (const unsigned char *)f;
+			for (size_t k = 0; k < sizeof f; ++k)
+				hash = (hash ^ b[k]) * 1099511628211ull;
+		}
+	return hash;
+}
+
+START_TEST(test_dfsph_threads_bitwise)
+{
+	uint64_t hashes[3];
+	for (int t = 1; t <= 3; ++t) {
+		hsph_world_def def;
+		hsph_block_def block;
+		small_dam_break(&def, &block);
+		def.num_threads = t;
+		hsph_world *w = world_with_block(&def, &block);
+		for (int k = 0; k < 40; ++k)
+			test_step_ok(w, HSPH_DT_AUTO);
+		hashes[t - 1] = state_hash(w);
+		hsph_world_destroy(w);
+	}
+	ck_assert_msg(hashes[0] == hashes[1] && hashes[0] == hashes[2], "1, 2, 3 threads: %016llx %016llx %016llx",
+	              (unsigned long long)hashes[0], (unsigned long long)hashes[1], (unsigned long long)hashes[2]);
+}
+END_TEST
+
+START_TEST(test_dfsph_dam_break_energy)
+{
+	hsph_world_def def;
+	hsph_block_def block;
+	small_dam_break(&def, &block);
+	def.num_threads = 1;
+	hsph_world *w = world_with_block(&def, &block);
+	double e0 = 0.0, pe0 = 0.0, worst_gain = -INFINITY, dt_sum = 0.0, iters = 0.0, next_report = 0.0;
+	uint64_t steps = 0, crossings = 0, capped = 0;
+	const double end_time = test_run_time(1.0, 0.2);
+	while (hsph_world_time(w) < end_time) {
+		test_step_ok(w, HSPH_DT_AUTO);
+		hsph_step_stats st;
+		hsph_world_get_step_stats(w, &st, sizeof st);
+		double e = (st.e_kin + st.e_pot + st.e_int) / st.mass; // J/kg
+		if (st.step == 0) {
+			e0 = e;
+			pe0 = st.e_pot / st.mass;
+			ck_assert(pe0 > 0.0);
+		}
+		double gain = (e - e0) / pe0;
+		worst_gain = gain > worst_gain ? gain : worst_gain;
+		dt_sum += st.dt;
+		iters += st.density_iterations + st.divergence_iterations;
+		crossings += st.wall_clamps;
+		capped += st.solver_capped != 0;
+		++steps;
+		if (st.time >= next_report) {
+			printf("dfsph dam break: t %.2f s  (E - E0) / PE0 = %+.3f %%  v_max %.2f m/s  dt %.2e s  iterations %u + %u\n",
+			       st.time, 100.0 * gain, st.v_max, st.dt, st.density_iterations, st.divergence_iterations);
+			next_report += 0.1;
+		}
+	}
+	printf("dfsph dam break: largest energy gain %+.3f %% of PE0 over %.1f s in %llu steps (mean dt %.2e s, "
+	       "%.2f iterations per step), %llu capped steps, %llu wall clamps\n",
+	       100.0 * worst_gain, end_time, (unsigned long long)steps, dt_sum / (double)steps, iters / (double)steps,
+	       (unsigned long long)capped, (unsigned long long)crossings);
+	ck_assert_msg(worst_gain <= 0.005, "the energy grew by %.3f %% of PE0 (at most 0.5 %%)", 100.0 * worst_gain);
+	hsph_world_destroy(w);
+}
+END_TEST
+
+// Emitters only add particles: they run with dfsph. Meshes, tools and host surfaces are refused.
+START_TEST(test_dfsph_emitter_and_refusals)
+{
+	hsph_world_def def;
+	hsph_block_def block;
+	small_dam_break(&def, &block);
+	def.num_threads = 1;
+	hsph_world *w = world_with_block(&def, &block);
+	hsph_emitter_def em;
+	hsph_emitter_def_init(&em, sizeof em);
+	em.center[0] = 0.3f;
+	em.center[1] = 0.3f;
+	em.center[2] = 0.05f;
+	em.direction[1] = -1.0f;
+	em.radius = 0.02f;
+	em.rate = 2e-4f; // m^3/s: ~200 particles of (1 cm)^3 per second
+	ck_assert_msg(hsph_world_add_emitter(w, &em, NULL) == HSPH_OK, "%s", hsph_world_last_error(w));
+	hsph_particle_view v;
+	hsph_world_get_particles(w, &v, sizeof v);
+	const size_t before = v.count;
+	while (hsph_world_time(w) < 0.2)
+		test_step_ok(w, HSPH_DT_AUTO);
+	hsph_world_get_particles(w, &v, sizeof v);
+	ck_assert_msg(v.count > before + 10, "%zu particles after 0.2 s of emission, %zu before", v.count, before);
+
+	hsph_tool_def tool;
+	hsph_tool_def_init(&tool, sizeof tool);
+	tool.position[0] = tool.position[1] = tool.position[2] = 0.05f;
+	ck_assert_int_eq(hsph_world_add_tool(w, &tool, NULL), HSPH_ERROR_UNSUPPORTED);
+	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "dfsph does not yet take part"));
+	const float pos[9] = { 0.1f, 0.1f, 0.01f, 0.2f, 0.1f, 0.01f, 0.1f, 0.2f, 0.01f };
+	const uint32_t tri[3] = { 0, 1, 2 };
+	ck_assert_int_eq(hsph_world_add_host_surface(w, 3, pos, 1, tri, NULL), HSPH_ERROR_UNSUPPORTED);
+	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "dfsph does not yet take part"));
+	hsph_mesh_def mesh;
+	hsph_mesh_def_init(&mesh, sizeof mesh);
+	ck_assert_int_eq(hsph_world_add_mesh(w, &mesh, NULL), HSPH_ERROR_UNSUPPORTED);
+	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "dfsph does not yet take part"));
+	hsph_world_destroy(w);
+}
+END_TEST
+
+Suite *dfsph_suite(void)
+{
+	Suite *s = suite_create("dfsph");
+	TCase *tc = tcase_create("dfsph");
+	tcase_set_timeout(tc, 300);
+	tcase_add_test(tc, test_dfsph_hydrostatic_column);
+	tcase_add_test(tc, test_dfsph_threads_bitwise);
+	tcase_add_test(tc, test_dfsph_dam_break_energy);
+	tcase_add_test(tc, test_dfsph_emitter_and_refusals);
+	suite_add_tcase(s, tc);
+	return s;
+}
