@@ -31,14 +31,25 @@
 #include "base/parallel.h"
 #include "world/world.h"
 
-// A particle with fewer fluid and image neighbours than this (about a third of the 26 of the lattice
-// at h = 2 dx) is a splash: its alpha is 0 and the solves leave it alone (SPlisHSPlasH does the same
-// in its divergence solve).
-#define DFSPH_MIN_NEIGHBOURS 8
 
-#ifndef DFSPH_RELAXATION
-#define DFSPH_RELAXATION 0.5f
+// The average error alone let a dam break's front reach a wall at 15 % local compression (2
+// iterations, the mean within 5e-4) and push particles through it: the largest error must also be
+// within this many tolerances (5 % at the default), which only such impacts reach.
+#ifndef DFSPH_MAX_ERROR_FACTOR
+#define DFSPH_MAX_ERROR_FACTOR 100.0f
 #endif
+
+// Relaxed Jacobi, as IISPH (Ihmsen et al. 2014): alpha_i cancels particle i's own error, but the
+// images (whose velocity is their particle's, mirrored) and the wide stencil make the sweep
+// overshoot: at 1 the first step of a resting column diverged, measured stable up to ~0.6.
+#define DFSPH_RELAXATION 0.5f
+
+// Shares of the last step's kappa the warm starts apply (SPlisHSPlasH takes 0.5 of both). With all of
+// it, a resting column (scenes/hydrostatic.ini at dt = 4.9 ms) kept bouncing at v_max ~0.07 m/s
+// (the two solves trade the load between them); 0.9 and 0.5: at rest within 0.01 m/s in ~28 + 2
+// sweeps per step (0.5 and 0.5: 99 sweeps, 0.8 and 0.8: 51).
+#define DFSPH_WARM_DENSITY 0.9f
+#define DFSPH_WARM_DIVERGENCE 0.5f
 
 enum { SWEEP_WARM_DENSITY, SWEEP_WARM_DIVERGENCE, SWEEP_CORRECTION };
 
@@ -47,6 +58,7 @@ typedef struct dfsph_context {
 	float dt;
 	int sweep;     // for velocity sweeps: which kappa (enum above)
 	int density;   // residual: 1 the predicted density, 0 the divergence
+	float denom_floor; // alpha_range: the denominator of alpha inside a full lattice, m^-1 kg^2 / m^6
 } dfsph_context;
 
 // The pair (i, j or j's image at xj with velocity vj): grad W_ij = g (x_i - x_j) with the spiky
@@ -80,7 +92,6 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
 		const float xi[3] = { ps->x[i], ps->y[i], ps->z[i] };
 		float sum[3] = { 0.0f, 0.0f, 0.0f }, sum2 = 0.0f;
-		uint32_t within = 0;
 		float face[3];
 		wall_faces(&s->walls, ps->wall_sides[i], face);
 		for (uint32_t e = 0; e < fluid + images; ++e) {
@@ -94,13 +105,15 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
 			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
 			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
-			within += r2 < s->h2;
 			for (int a = 0; a < 3; ++a)
 				sum[a] += mg * d[a];
 			sum2 += mg * mg * r2;
 		}
 		const float denom = sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2] + sum2;
-		ps->dfsph_alpha[i] = within >= DFSPH_MIN_NEIGHBOURS && denom > 0.0f ? ps->rho[i] / denom : 0.0f;
+		// A particle alone (no neighbour within h) has no factor. A splash of a few particles has a
+		// small denominator and a huge factor, which gave a dam break's spray 10 x the sound speed
+		// after one collision: no particle gets a larger factor than one inside the full lattice.
+		ps->dfsph_alpha[i] = denom > 0.0f ? ps->rho[i] / (denom > c->denom_floor ? denom : c->denom_floor) : 0.0f;
 		// The force pass gets no pressure (sph_settings.force_pressure); the views get kappa rho later.
 		ps->p[i] = 0.0f;
 		ps->p_term[i] = 0.0f;
@@ -211,7 +224,10 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 	const size_t n = ps->count;
 	const uint32_t cap = w->def.max_solver_iterations;
 	float *kappa = density ? ps->kappa : ps->kappa_v;
-	dfsph_context c = { w, dt, density ? SWEEP_WARM_DENSITY : SWEEP_WARM_DIVERGENCE, density };
+	dfsph_context c = { w, dt, density ? SWEEP_WARM_DENSITY : SWEEP_WARM_DIVERGENCE, density, 0.0f };
+	const float warm = density ? DFSPH_WARM_DENSITY : DFSPH_WARM_DIVERGENCE;
+	for (size_t i = 0; i < n; ++i)
+		kappa[i] *= warm;
 	hsph__parallel_for(&w->exec, n, velocity_range, &c);
 	if (!density)
 		for (size_t i = 0; i < n; ++i)
@@ -230,12 +246,16 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 		worst = 0.0f;
 		for (size_t i = 0; i < n; ++i) {
 			const float e = ps->dfsph_rho_adv[i];
-			const float compression = e > 0.0f ? e : 0.0f;
+			// The residual of the complementarity kappa >= 0, rho* <= rho0, kappa (rho* - rho0) = 0:
+			// an expansion counts where the particle still has pressure to release. Counting only
+			// compression, a warm-started over-pressure stopped after 2 sweeps with the interior
+			// expanding, and a resting column bounced at 0.1 m/s.
+			const float compression = e > 0.0f || kappa[i] > 0.0f ? fabsf(e) : 0.0f;
 			sum += compression;
 			worst = compression > worst ? compression : worst;
 		}
 		mean = n > 0 ? sum / (double)n : 0.0;
-		if ((iterations >= 2 && mean <= tol) || iterations >= cap)
+		if ((iterations >= 2 && mean <= tol && worst <= DFSPH_MAX_ERROR_FACTOR * tol) || iterations >= cap)
 			break;
 		for (size_t i = 0; i < n; ++i) {
 			const float rho0 = s->phase_rho0[ps->phase[i]];
@@ -253,13 +273,31 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 	out->iterations = iterations;
 	out->error_mean = (float)mean;
 	out->error_max = worst;
-	out->capped = mean > tol && iterations >= cap;
+	out->capped = (mean > tol || worst > DFSPH_MAX_ERROR_FACTOR * tol) && iterations >= cap;
+}
+
+// The denominator of alpha inside the starting lattice of phase 0: there sum_j m grad W_ij = 0, so it is
+// sum_j |m grad W_ij|^2 over the lattice sites within h.
+static float lattice_denominator(const sph_settings *s)
+{
+	const int reach = (int)ceilf(s->h / s->dx);
+	double sum = 0.0;
+	for (int a = -reach; a <= reach; ++a)
+		for (int b = -reach; b <= reach; ++b)
+			for (int k = -reach; k <= reach; ++k) {
+				const float r2 = s->dx * s->dx * (float)(a * a + b * b + k * k);
+				if (r2 == 0.0f || r2 >= s->h2)
+					continue;
+				const double mg = (double)s->mass * grad_factor(&s->kern, r2);
+				sum += mg * mg * r2;
+			}
+	return (float)sum;
 }
 
 hsph_result hsph__dfsph_prepare(hsph_world *w, dfsph_solve_result *divergence)
 {
 	particle_store *ps = &w->particles;
-	dfsph_context c = { w, (float)w->dt_prev, 0, 0 };
+	dfsph_context c = { w, (float)w->dt_prev, 0, 0, lattice_denominator(&w->sph) };
 	hsph__parallel_for(&w->exec, ps->count, alpha_range, &c);
 	divergence->iterations = 0;
 	divergence->error_mean = divergence->error_max = 0.0f;
