@@ -70,13 +70,19 @@ static inline float grad_factor(const kernel_coeffs *k, float r2)
 	return r > 1e-6f * k->h ? k->spiky_grad * hr * hr / r : 0.0f;
 }
 
-// Image j of particle i's list entry `entry`: its position and the axes it is reflected across.
-static inline unsigned image_of(const particle_store *ps, const float face[3], uint32_t entry, float xg[3], uint32_t *j)
+// Entry e of a list with `fluid` fluid entries then images (walls.h): the neighbour j and where it
+// is, x_j or its image across the faces of `face`; returns the reflected axes (0 for a fluid entry).
+static inline unsigned entry_at(const particle_store *ps, const float face[3], const uint32_t *list, uint32_t e,
+                                uint32_t fluid, float xj[3], uint32_t *j)
 {
-	*j = entry & WALL_INDEX_MASK;
-	const unsigned code = entry >> WALL_IMAGE_SHIFT;
+	*j = list[e] & WALL_INDEX_MASK;
 	const float pj[3] = { ps->x[*j], ps->y[*j], ps->z[*j] };
-	wall_reflect(face, code, pj, xg);
+	if (e < fluid) {
+		xj[0] = pj[0], xj[1] = pj[1], xj[2] = pj[2];
+		return 0;
+	}
+	const unsigned code = list[e] >> WALL_IMAGE_SHIFT;
+	wall_reflect(face, code, pj, xj);
 	return code;
 }
 
@@ -97,11 +103,7 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 		for (uint32_t e = 0; e < fluid + images; ++e) {
 			uint32_t j;
 			float xj[3];
-			if (e < fluid) {
-				j = list[e];
-				xj[0] = ps->x[j], xj[1] = ps->y[j], xj[2] = ps->z[j];
-			} else
-				image_of(ps, face, list[e], xj, &j);
+			entry_at(ps, face, list, e, fluid, xj, &j);
 			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
 			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
 			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
@@ -140,12 +142,7 @@ static void residual_range(void *context, size_t begin, size_t end, int chunk)
 		for (uint32_t e = 0; e < fluid + images; ++e) {
 			uint32_t j;
 			float xj[3];
-			unsigned code = 0;
-			if (e < fluid) {
-				j = list[e];
-				xj[0] = ps->x[j], xj[1] = ps->y[j], xj[2] = ps->z[j];
-			} else
-				code = image_of(ps, face, list[e], xj, &j);
+			const unsigned code = entry_at(ps, face, list, e, fluid, xj, &j);
 			const float vj[3] = { code & 1u ? -ps->vx[j] : ps->vx[j], code & 2u ? -ps->vy[j] : ps->vy[j],
 			                      code & 4u ? -ps->vz[j] : ps->vz[j] };
 			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
@@ -187,12 +184,7 @@ static void velocity_range(void *context, size_t begin, size_t end, int chunk)
 		for (uint32_t e = 0; e < fluid + images; ++e) {
 			uint32_t j;
 			float xj[3];
-			const int image = e >= fluid;
-			if (!image) {
-				j = list[e];
-				xj[0] = ps->x[j], xj[1] = ps->y[j], xj[2] = ps->z[j];
-			} else
-				image_of(ps, face, list[e], xj, &j);
+			const int image = entry_at(ps, face, list, e, fluid, xj, &j) != 0;
 			float kj;
 			if (k)
 				kj = k[j];
