@@ -74,7 +74,8 @@ HSPH_API void hsph_world_destroy(hsph_world *world);
 /// The string is owned by the world and valid until the next call on it.
 HSPH_API const char *hsph_world_last_error(const hsph_world *world);
 
-/// Set the thread count of later steps (0 = OpenMP's default). Never touches OpenMP's global state.
+/// Set the thread count of later steps (0 = the default: OMP_NUM_THREADS or the cores). The world's own
+/// threads (docs/embedding.md) start with its first parallel step; no process-wide state is touched.
 /// Results are bitwise identical for any thread count.
 HSPH_API hsph_result hsph_world_set_num_threads(hsph_world *world, int num_threads);
 

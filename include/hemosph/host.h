@@ -49,7 +49,7 @@ HSPH_API void hsph_set_misuse_handler(hsph_misuse_fn *handler, void *user);
 /// @}
 
 // ---------------------------------------------------------------------------------------------------
-/// @defgroup tasks Host task system (instead of OpenMP threads), as in Box2D v3
+/// @defgroup tasks Host task system (instead of the world's own threads), as in Box2D v3
 /// @{
 
 /// Run task(begin, end, worker, task_context) for the ranges of [0, count) that the host chooses
@@ -60,7 +60,7 @@ typedef void *hsph_enqueue_fn(hsph_task_fn *task, size_t count, size_t min_range
 /// Wait until the work of an enqueue has finished.
 typedef void hsph_finish_fn(void *handle, void *user);
 
-/// Use the host's task system for the world's parallel loops (NULL enqueue: back to OpenMP).
+/// Use the host's task system for the world's parallel loops (NULL enqueue: back to the world's own threads).
 /// `workers` is how many workers the host runs tasks on (for chunking; results do not depend on it).
 HSPH_API hsph_result hsph_world_set_task_system(hsph_world *world, hsph_enqueue_fn *enqueue, hsph_finish_fn *finish,
                                                 int workers, void *user);

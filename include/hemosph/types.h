@@ -94,7 +94,7 @@ typedef struct hsph_world_def {
 	int32_t pressure_form;    ///< hsph_pressure_form; default HSPH_PRESSURE_SYMMETRIC
 	int32_t gradient_correction; ///< nonzero: scale the pressure gradient by 3 / mean tr(A) of the particle set (default 1)
 
-	int32_t num_threads;      ///< worker threads for the step; 0 = OpenMP's default (OMP_NUM_THREADS or cores)
+	int32_t num_threads;      ///< worker threads for the step; 0 = the default (OMP_NUM_THREADS or the cores)
 	uint32_t max_particles;   ///< refuse to hold more particles than this; 0 = limited by memory only
 
 	float surface_tension;    ///< sigma, N/m; 0 turns the pass off (no cost); default 0.055 (blood)
