@@ -22,8 +22,9 @@
 /// @endcode
 ///
 /// Threading: a world is not thread-safe; make all calls on one world from one thread at a time.
-/// Different worlds are independent. The library never calls omp_set_num_threads(); it passes the
-/// world's thread count to each parallel region.
+/// Different worlds are independent. Each world runs its parallel loops on a pool of its own threads
+/// (num_threads - 1 besides the caller, started by its first parallel step, joined by destroy), or on
+/// the host's task system; it never touches process-wide OpenMP state.
 #ifndef HEMOSPH_HEMOSPH_H
 #define HEMOSPH_HEMOSPH_H
 
