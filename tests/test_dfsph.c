@@ -5,6 +5,7 @@
 #include <stdint.h>
 #include <string.h>
 
+#include "hemosph/coupling.h"
 #include "hemosph/host.h"
 #include "hemosph/mesh.h"
 #include "hemosph/sources.h"
@@ -211,7 +212,8 @@ START_TEST(test_dfsph_dam_break_energy)
 }
 END_TEST
 
-// Emitters only add particles: they run with dfsph. Meshes, tools and host surfaces are refused.
+// Emitters only add particles: they run with dfsph. Rigid tools are refused (their wall is a distance
+// table, not samples the solve can take in); meshes and host surfaces take part (test_dfsph_vessel).
 START_TEST(test_dfsph_emitter_and_refusals)
 {
 	hsph_world_def def;
@@ -243,13 +245,107 @@ START_TEST(test_dfsph_emitter_and_refusals)
 	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "dfsph does not yet take part"));
 	const float pos[9] = { 0.1f, 0.1f, 0.01f, 0.2f, 0.1f, 0.01f, 0.1f, 0.2f, 0.01f };
 	const uint32_t tri[3] = { 0, 1, 2 };
-	ck_assert_int_eq(hsph_world_add_host_surface(w, 3, pos, 1, tri, NULL), HSPH_ERROR_UNSUPPORTED);
-	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "dfsph does not yet take part"));
-	hsph_mesh_def mesh;
-	hsph_mesh_def_init(&mesh, sizeof mesh);
-	ck_assert_int_eq(hsph_world_add_mesh(w, &mesh, NULL), HSPH_ERROR_UNSUPPORTED);
-	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "dfsph does not yet take part"));
+	ck_assert_msg(hsph_world_add_host_surface(w, 3, pos, 1, tri, NULL) == HSPH_OK, "%s", hsph_world_last_error(w));
 	hsph_world_destroy(w);
+}
+END_TEST
+
+// scenes/vessel_flow.ini with solver = dfsph (the trainer scene at its resolution): the tissue's
+// pseudo-particles in the pressure solve with the contact constraint (coupling_contact.c), no
+// repulsion. Checked: the same bits on 1 and 2 threads, the volume ledger adds up, the steps are
+// past the WCSPH step of the scene (the point of the solver), and the pressure and contact forces
+// reach the wall: the fluid's force is the negative of the vessel's, and the inner wall's nodes
+// have moved outward on average (the lumen is under pressure; a reaction of the wrong sign pulls
+// them in). Containment is printed, not asserted: particles still leak at
+// the tube's edges later in the run (docs/physics.md, "DFSPH and its boundaries").
+static hsph_world *vessel_dfsph(int threads)
+{
+	char path[1024], error[1024];
+	hsph_scene *scene = NULL;
+	hsph_result r = hsph_scene_load(test_scene_path("vessel_flow.ini", path, sizeof path), &scene, error, sizeof error);
+	ck_assert_msg(r == HSPH_OK, "%s", error);
+	hsph_scene_destroy(scene); // (loaded once to check the file; the edited text below makes the world)
+	// The scene's text with the solver line added: the world is made the way a scene file makes it.
+	FILE *f = fopen(path, "rb");
+	ck_assert_ptr_nonnull(f);
+	static char text[65536];
+	size_t n = fread(text, 1, sizeof text - 64, f);
+	fclose(f);
+	text[n] = 0;
+	char *sim = strstr(text, "[simulation]");
+	ck_assert_ptr_nonnull(sim);
+	static char edited[65600];
+	size_t head = (size_t)(sim - text) + strlen("[simulation]");
+	snprintf(edited, sizeof edited, "%.*s\nsolver = dfsph%s", (int)head, text, text + head);
+	r = hsph_scene_parse(edited, strlen(edited), path, &scene, error, sizeof error);
+	ck_assert_msg(r == HSPH_OK, "%s", error);
+	hsph_world *w = NULL;
+	r = hsph_scene_create_world(scene, &w, error, sizeof error);
+	hsph_scene_destroy(scene);
+	ck_assert_msg(r == HSPH_OK, "%s", error);
+	ck_assert_int_eq(hsph_world_set_num_threads(w, threads), HSPH_OK);
+	return w;
+}
+
+START_TEST(test_dfsph_vessel)
+{
+	hsph_world *w1 = vessel_dfsph(1), *w2 = vessel_dfsph(2);
+	const uint32_t steps = 60;
+	double dt_sum = 0.0, outward = 0.0;
+	uint64_t contacts = 0;
+	const double cy = 0.005, cz = 0.005, R = 0.003;
+	size_t outside = 0;
+	hsph_mesh_id id = hsph_world_mesh_at(w1, 0);
+	for (uint32_t k = 0; k < steps; ++k) {
+		test_step_ok(w1, HSPH_DT_AUTO);
+		test_step_ok(w2, HSPH_DT_AUTO);
+		hsph_step_stats st;
+		hsph_world_get_step_stats(w1, &st, sizeof st);
+		dt_sum += st.dt;
+		contacts += st.surface_contacts;
+		hsph_coupling_stats cs;
+		ck_assert_int_eq(hsph_mesh_get_coupling_stats(w1, id, &cs, sizeof cs), HSPH_OK);
+		for (int a = 0; a < 3; ++a)
+			ck_assert_msg(fabs(cs.force[a] + cs.fluid_force[a]) <= 1e-9 * (fabs(cs.force[a]) + 1e-12), "momentum");
+		ck_assert(isfinite(cs.force[0]) && isfinite(cs.force[1]) && isfinite(cs.force[2]));
+		hsph_mesh_view mv;
+		hsph_mesh_get_view(w1, id, &mv, sizeof mv);
+		hsph_particle_view pv;
+		hsph_world_get_particles(w1, &pv, sizeof pv);
+		double lumen = R;
+		for (size_t q = 0; q < mv.node_count; ++q) {
+			const float *x0 = mv.rest_positions + 3 * q, *x = mv.positions + 3 * q;
+			double r0 = sqrt(((double)x0[1] - cy) * (x0[1] - cy) + ((double)x0[2] - cz) * (x0[2] - cz));
+			double r = sqrt(((double)x[1] - cy) * (x[1] - cy) + ((double)x[2] - cz) * (x[2] - cz));
+			if (fabs(r0 - R) < 1e-6 && r > lumen)
+				lumen = r;
+			if (fabs(r0 - R) < 1e-6 && k + 1 == steps)
+				outward += r - r0;
+		}
+		for (size_t i = 0; i < pv.count; ++i) {
+			double r = sqrt(((double)pv.y[i] - cy) * (pv.y[i] - cy) + ((double)pv.z[i] - cz) * (pv.z[i] - cz));
+			outside += r > lumen;
+		}
+	}
+	hsph_particle_view a, b;
+	hsph_world_get_particles(w1, &a, sizeof a);
+	hsph_world_get_particles(w2, &b, sizeof b);
+	ck_assert_uint_eq(a.count, b.count);
+	ck_assert_msg(memcmp(a.x, b.x, a.count * sizeof *a.x) == 0 && memcmp(a.vy, b.vy, a.count * sizeof *a.vy) == 0,
+	              "1 and 2 threads differ");
+	hsph_volume_stats vs;
+	ck_assert_int_eq(hsph_world_get_volume_stats(w1, 0, &vs, sizeof vs), HSPH_OK);
+	ck_assert_uint_eq(vs.initial_particles + vs.emitted_particles, vs.present_particles + vs.outlet_particles);
+	const double mean_dt = dt_sum / steps;
+	printf("dfsph vessel_flow: %u steps to t = %.4f s, mean dt %.3g ms, %llu contacts, %zu sightings beyond the lumen, "
+	       "inner wall moved out by %.3g um on average\n",
+	       steps, hsph_world_time(w1), 1e3 * mean_dt, (unsigned long long)contacts, outside, 1e6 * outward / 96.0);
+	// The scene's WCSPH step is 0.4 h / c = 48 us (c = 10 m/s, h = 1.2 mm, with the gradient
+	// correction ~35 us): dfsph must step at least 4 x that (the velocity CFL limit, ~0.3 ms here).
+	ck_assert_msg(mean_dt > 4.0 * 0.4 * 0.0012 / 10.0, "mean dt %.3g s", mean_dt);
+	ck_assert_msg(outward > 0.0, "the inner wall moved in by %g m in all", -outward);
+	hsph_world_destroy(w1);
+	hsph_world_destroy(w2);
 }
 END_TEST
 
@@ -262,6 +358,7 @@ Suite *dfsph_suite(void)
 	tcase_add_test(tc, test_dfsph_threads_bitwise);
 	tcase_add_test(tc, test_dfsph_dam_break_energy);
 	tcase_add_test(tc, test_dfsph_emitter_and_refusals);
+	tcase_add_test(tc, test_dfsph_vessel);
 	suite_add_tcase(s, tc);
 	return s;
 }

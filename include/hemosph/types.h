@@ -197,6 +197,7 @@ typedef struct hsph_step_stats {
 	float divergence_error_mean;    ///< dfsph: its final average |D rho / Dt| dt / rho0
 	float divergence_error_max;     ///< dfsph: its final largest |D rho / Dt| dt / rho0
 	uint32_t solver_capped;         ///< dfsph: bit 0 the density solve, bit 1 the divergence solve stopped at max_solver_iterations
+	uint32_t surface_contacts;      ///< dfsph: fluid particles the contact constraint stopped at a tissue or host surface (docs/physics.md)
 } hsph_step_stats;
 
 /// Derived quantities of a world, for reports such as `hemosph info`.

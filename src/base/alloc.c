@@ -89,6 +89,24 @@ void *hsph__array_grow(void *items, size_t *capacity, size_t needed, size_t size
 	return grown;
 }
 
+int hsph__arrays_grow(size_t *capacity, size_t needed, size_t initial, size_t count, void *arrays[],
+                      const size_t sizes[])
+{
+	if (needed <= *capacity)
+		return 1;
+	const size_t cap = hsph__grown_capacity(*capacity, needed, initial, SIZE_MAX);
+	int ok = 1;
+	for (size_t k = 0; k < count; ++k) {
+		void *grown = cap <= SIZE_MAX / sizes[k] ? hsph__mem_realloc(arrays[k], cap * sizes[k]) : NULL;
+		if (grown != NULL)
+			arrays[k] = grown;
+		ok &= grown != NULL;
+	}
+	if (ok)
+		*capacity = cap;
+	return ok;
+}
+
 void hsph__mem_free(void *ptr)
 {
 	if (ptr == NULL)

@@ -21,6 +21,12 @@ size_t hsph__grown_capacity(size_t capacity, size_t needed, size_t initial, size
 // then unchanged, the array still valid). Several arrays that share one capacity take
 // hsph__grown_capacity and grow each.
 void *hsph__array_grow(void *items, size_t *capacity, size_t needed, size_t size, size_t initial);
+// Several arrays sharing one capacity, grown by the same rule: arrays[k] of sizes[k] bytes per
+// element, replaced by where it now is (the caller stores them back whatever the result). 1, or 0
+// when out of memory (each array still valid, those already grown kept, *capacity unchanged: the
+// next call grows the rest).
+int hsph__arrays_grow(size_t *capacity, size_t needed, size_t initial, size_t count, void *arrays[],
+                      const size_t sizes[]);
 
 // Grow *data to hold at least `needed` entries (the capacity doubles from 1024): 1, or 0 when out of
 // memory (*data and *capacity then unchanged).

@@ -37,6 +37,10 @@ void hsph__coupling_destroy(hsph_world *w)
 	hsph__mem_free(c->bary);
 	hsph__mem_free(c->share);
 	hsph__mem_free(c->density_share);
+	hsph__mem_free(c->normal);
+	hsph__mem_free(c->node_normal);
+	hsph__mem_free(c->edge_face);
+	hsph__mem_free(c->node_offset_of);
 	hsph__mem_free(c->active);
 	hsph__mem_free(c->rec_pos);
 	hsph__mem_free(c->rec_vel);

@@ -26,6 +26,16 @@ hsph_result hsph__coupling_prepare(hsph_world *w);
 // *a_max to the largest acceleration of a coupled particle (the adaptive step sees the wall).
 hsph_result hsph__coupling_forces(hsph_world *w, float *a_max);
 
+// dfsph, after the constant-density solve and before the drift: the contact constraint
+// (coupling_contact.c) on the velocities v*, its impulses added to w->boundary.force. Returns how
+// many particles it stopped.
+uint32_t hsph__coupling_contact(hsph_world *w, double dt);
+
+// dfsph, after the drift: the pressure forces of the solves on the fluid
+// (w->boundary.force, fluid/dfsph.c) applied equal and opposite to the pseudo-particles and through
+// them to the nodes, added to the step's coupling statistics.
+hsph_result hsph__coupling_pressure_reaction(hsph_world *w);
+
 void hsph__coupling_destroy(hsph_world *w);
 
 #endif

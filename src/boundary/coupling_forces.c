@@ -51,12 +51,19 @@ typedef struct fluid_lanes {
 
 typedef struct pair_constants {
 	f4 r0, r_adhesion, min_r, h, inv_adhesion_width, spiky_grad, visc_lap;
+	f4 repulsion; // all bits where the repulsion acts (wcsph), none with dfsph
 } pair_constants;
 
+// The repulsion is the weakly compressible solver's wall: with its stiffness k it sets the force
+// limit of the step. dfsph keeps the fluid out with its pressure solve and the contact constraint
+// (coupling_contact.c), so there the pair forces are adhesion and friction only (its force pass has
+// no pressure terms, sph_settings.force_pressure, and the wall none of that kind either).
 static pair_constants pair_constants_of(const coupling_state *c, const sph_settings *s)
 {
+	const f4 zero = f4_zero();
 	pair_constants k = { f4_set1(c->r0), f4_set1(c->r_adhesion), f4_set1(1e-3f * c->r0), f4_set1(s->kern.h),
-		                 f4_set1(c->inv_adhesion_width), f4_set1(s->kern.spiky_grad), f4_set1(s->kern.visc_lap) };
+		                 f4_set1(c->inv_adhesion_width), f4_set1(s->kern.spiky_grad), f4_set1(s->kern.visc_lap),
+		                 s->force_pressure > 0.0f ? f4_less(zero, f4_set1(1.0f)) : zero };
 	return k;
 }
 
@@ -86,7 +93,7 @@ static inline void pair_forces4(const coupling_state *c, const pair_constants *k
 	f4 q = f4_mul(k->r0, inv_r), q2 = f4_mul(q, q);
 	f4 phi = f4_sub(f4_mul(q2, q2), q2);
 	f4 phi_adhesion = f4_mul(f4_mul(phi, adhesion), f4_mul(f4_sub(k->r_adhesion, r), k->inv_adhesion_width));
-	phi = f4_select(f4_less(r, k->r0), phi, phi_adhesion);
+	phi = f4_select(f4_less(r, k->r0), f4_and(phi, k->repulsion), phi_adhesion);
 	f4 radial = f4_and(f4_mul(f4_mul(f4_mul(fl->lj, lj_b), phi), inv_r), f4_less(r, k->r_adhesion));
 	// Mirrored pressure and friction (spiky dW/dr and the viscosity Laplacian, 0 beyond h).
 	f4 d = f4_sub(k->h, r), inside = f4_less(zero, d);
@@ -296,12 +303,22 @@ static hsph_result reaction_to_nodes(hsph_world *w, coupling_state *c)
 		double *t0 = first + nodes_total + 3 * (size_t)k, *t1 = second + nodes_total + 3 * (size_t)k;
 		for (int a = 0; a < 3; ++a) {
 			const double total = t0[a] + t1[a];
-			m->cfg->stats.force[a] = total;
-			m->cfg->stats.fluid_force[a] = -total;
+			m->cfg->stats.force[a] += total; // (the step's pressure reaction of dfsph comes second)
+			m->cfg->stats.fluid_force[a] -= total;
 			t0[a] = t1[a] = 0.0;
 		}
 	}
 	return HSPH_OK;
+}
+
+// The host surfaces' forces of the step as the host reads them (hsph_host_surface_forces).
+static void hand_to_hosts(coupling_state *c)
+{
+	for (uint32_t k = 0; k < c->host_count; ++k) {
+		host_surface *hs = &c->hosts[k];
+		for (size_t q = 0; q < 3 * (size_t)hs->vertex_count; ++q)
+			hs->force_out[q] = (float)hs->force[q];
+	}
 }
 
 hsph_result hsph__coupling_forces(hsph_world *w, float *a_max)
@@ -393,10 +410,32 @@ hsph_result hsph__coupling_forces(hsph_world *w, float *a_max)
 	if (r != HSPH_OK)
 		return r;
 	c->reaction_clean = 1;
-	for (uint32_t k = 0; k < c->host_count; ++k) {
-		host_surface *hs = &c->hosts[k];
-		for (size_t q = 0; q < 3 * (size_t)hs->vertex_count; ++q)
-			hs->force_out[q] = (float)hs->force[q];
+	hand_to_hosts(c);
+	return HSPH_OK;
+}
+
+hsph_result hsph__coupling_pressure_reaction(hsph_world *w)
+{
+	coupling_state *c = w->coupling;
+	const boundary_view *bv = &w->boundary;
+	if (c == NULL || c->ref_count == 0 || !bv->valid || bv->pairs == 0)
+		return HSPH_OK;
+	// Into the lower half's sums in the view's order (fluid order: the same for any thread count);
+	// they are clean since hsph__coupling_forces took its own out.
+	c->reaction_clean = 0;
+	for (size_t e = 0; e < bv->pairs; ++e) {
+		const uint32_t b = bv->point[e];
+		double *fb = c->force + 3 * (size_t)b;
+		const float *f = bv->force + 3 * e;
+		fb[0] -= f[0];
+		fb[1] -= f[1];
+		fb[2] -= f[2];
+		c->touched[b] = 1;
 	}
+	hsph_result r = reaction_to_nodes(w, c);
+	if (r != HSPH_OK)
+		return r;
+	c->reaction_clean = 1;
+	hand_to_hosts(c);
 	return HSPH_OK;
 }

@@ -19,6 +19,8 @@ typedef struct mesh_coupling {
 	float *wounds;            // 6 per wound: min xyz, max xyz (rest positions), m
 	size_t wound_count, wound_capacity;
 	uint32_t first, count;    // pseudo-particles [first, first + count)
+	float normal_sign;        // +1 or -1: the triangles' normals times this point away from the tissue (coupling_sampling.c)
+	int two_sided;            // a host's surface: no known tissue side, the contact keeps each particle on its own
 	hsph_coupling_stats stats;
 } mesh_coupling;
 
@@ -108,6 +110,12 @@ typedef struct coupling_state {
 	// density_share, vx vy vz (m/s) and 0, both from the placement; share x repulsion, adhesion, share x friction
 	// and 2 share where the surface has wall_density (else 0), from the build (pair_forces4).
 	float *rec_pos, *rec_vel, *rec_par;
+	float *normal;            // 3 per: its unit normal at the placement, out of the tissue (coupling_contact.c)
+	uint32_t *edge_face;      // 2 per: an edge sample's triangles on either side (coupling_sampling.c)
+	double *node_normal;      // 3 per node of every surface (one after the other): the placement's scratch
+	size_t node_normal_capacity;
+	uint32_t *node_offset_of; // per surface: its first node in node_normal
+	uint32_t node_offset_capacity;
 	// pos, vel and the coarse cells below hold the placement of the surfaces at `placed_version`
 	// (placement_version): between two mesh steps (hsph_mesh_def.step_interval) nothing moves them.
 	int placed;

@@ -61,6 +61,8 @@ static int reserve_pseudo(coupling_state *c, size_t n)
 	GROW(c->rec_pos, 4);
 	GROW(c->rec_vel, 4);
 	GROW(c->rec_par, 4);
+	GROW(c->normal, 3);
+	GROW(c->edge_face, 2);
 	GROW(c->force, 3);
 	GROW(c->force_upper, 3);
 	GROW(c->touched, 1);
@@ -604,6 +606,26 @@ static int place_surface_points(coupling_state *c, surface_build *sb, uint32_t m
 }
 
 // The pseudo-particles of surface k and their shares (fluid particles each stands for).
+// The two triangles on each side of the edge samples of the surface just built (edge_face, 2 per
+// pseudo-particle; UINT32_MAX for the others and for an edge with one triangle): place_range gives
+// an edge sample the mean of their normals. A sample on a rim (vessel_flow's inlet, where the inner
+// surface meets the end face at 90 degrees) then leans 45 degrees, one on a flat quad's diagonal not
+// at all; interpolated from the nodes' normals, a diagonal's samples next to the rim leaned ~25
+// degrees and let particles slide out along them.
+static void edge_faces(coupling_state *c, const surface_build *sb)
+{
+	for (size_t b = sb->first; b < c->count; ++b)
+		c->edge_face[2 * b] = c->edge_face[2 * b + 1] = UINT32_MAX;
+	for (uint32_t t = 0; t < sb->triangle_count; ++t)
+		for (int q = 0; q < 3; ++q) {
+			const surface_edge *e = &sb->edges[sb->triangle_edges[3 * (size_t)t + (size_t)q]];
+			for (uint32_t k = 1; k < e->segments; ++k) {
+				uint32_t *slot = c->edge_face + 2 * (size_t)(e->first + k - 1);
+				slot[slot[0] == UINT32_MAX ? 0 : 1] = t;
+			}
+		}
+}
+
 static int build_surface(coupling_state *c, const surface_ref *m, uint32_t k, double spacing, double per_area)
 {
 	surface_build sb;
@@ -617,6 +639,8 @@ static int build_surface(coupling_state *c, const surface_ref *m, uint32_t k, do
 	if (ok)
 		for (size_t b = sb.first; b < c->count; ++b)
 			c->share[b] = (float)(sb.area[b - sb.first] * per_area);
+	if (ok)
+		edge_faces(c, &sb);
 	free_build(&sb);
 	return ok;
 }
@@ -651,6 +675,22 @@ int hsph__coupling_collect_surfaces(hsph_world *w, coupling_state *c)
 	return 1;
 }
 
+// The side of a tissue mesh's surface triangles: the surface of a mesh of tetrahedra is closed, and
+// the volume it encloses, sum over its triangles of x0 . (x1 x x2) / 6 at rest, is positive when
+// their normals point out of the tissue. The fluid is outside the tissue (the contact constraint,
+// coupling_contact.c). A host's surface may be open and have no inside: the contact treats it as
+// two-sided (mesh_coupling.two_sided).
+static float tissue_side_sign(const surface_ref *m)
+{
+	double volume = 0.0;
+	for (uint32_t t = 0; t < m->triangle_count; ++t) {
+		const double *a = m->x0 + 3 * (size_t)m->triangles[3 * (size_t)t], *b = m->x0 + 3 * (size_t)m->triangles[3 * (size_t)t + 1],
+		             *q = m->x0 + 3 * (size_t)m->triangles[3 * (size_t)t + 2];
+		volume += a[0] * (b[1] * q[2] - b[2] * q[1]) + a[1] * (b[2] * q[0] - b[0] * q[2]) + a[2] * (b[0] * q[1] - b[1] * q[0]);
+	}
+	return volume >= 0.0 ? 1.0f : -1.0f;
+}
+
 hsph_result hsph__coupling_rebuild(hsph_world *w, coupling_state *c)
 {
 	c->count = 0;
@@ -668,6 +708,8 @@ hsph_result hsph__coupling_rebuild(hsph_world *w, coupling_state *c)
 			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the pseudo-particles of mesh %s",
 			                       m->name);
 		mc->count = (uint32_t)(c->count - mc->first);
+		mc->normal_sign = k < c->mesh_count ? tissue_side_sign(m) : 1.0f;
+		mc->two_sided = k >= c->mesh_count;
 		hsph__coupling_apply_wounds(c, k);
 	}
 	for (size_t b = 0; b < c->count; ++b) {
@@ -684,6 +726,17 @@ hsph_result hsph__coupling_rebuild(hsph_world *w, coupling_state *c)
 	c->positions_valid = 0;
 	c->cache_valid = 0;
 	return HSPH_OK;
+}
+
+// (x1 - x0) x (x2 - x0) of triangle tri at positions x: twice its area along its normal.
+static void triangle_area_vector(const double *x, const uint32_t tri[3], double a[3])
+{
+	const double *p0 = x + 3 * (size_t)tri[0], *p1 = x + 3 * (size_t)tri[1], *p2 = x + 3 * (size_t)tri[2];
+	const double e1[3] = { p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2] };
+	const double e2[3] = { p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2] };
+	a[0] = e1[1] * e2[2] - e1[2] * e2[1];
+	a[1] = e1[2] * e2[0] - e1[0] * e2[2];
+	a[2] = e1[0] * e2[1] - e1[1] * e2[0];
 }
 
 // Place the pseudo-particles of [begin, end) on their meshes and collect their fluid neighbours.
@@ -716,12 +769,76 @@ static void place_range(void *context, size_t begin, size_t end, int chunk)
 		}
 		c->rec_pos[4 * b + 3] = c->density_share[b];
 		c->rec_vel[4 * b + 3] = 0.0f;
+		// The unit normal here, out of the tissue: its triangle's; on an edge the mean of the two
+		// triangles' unit normals (edge_faces); on a corner the node's (node_normals).
+		double nrm[3] = { 0.0, 0.0, 0.0 };
+		const uint32_t *nb = c->nodes + 3 * b, *faces = c->edge_face + 2 * b;
+		if (nb[0] == nb[1] && nb[1] == nb[2]) {
+			const double *nn = c->node_normal + 3 * ((size_t)c->node_offset_of[c->mesh[b]] + nb[0]);
+			nrm[0] = nn[0], nrm[1] = nn[1], nrm[2] = nn[2];
+		} else if (nb[0] == nb[2]) {
+			for (int q = 0; q < 2; ++q)
+				if (faces[q] != UINT32_MAX) {
+					double a[3];
+					triangle_area_vector(m->x, m->triangles + 3 * (size_t)faces[q], a);
+					const double la = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+					for (int d = 0; d < 3; ++d)
+						nrm[d] += la > 0.0 ? a[d] / la : 0.0;
+				}
+		} else {
+			triangle_area_vector(m->x, nb, nrm);
+		}
+		const double len = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+		for (int a = 0; a < 3; ++a)
+			c->normal[3 * b + (size_t)a] = len > 0.0 ? (float)(m->cfg->normal_sign * nrm[a] / len) : 0.0f;
 	}
 	c->place_max[(size_t)chunk * PLACE_STRIDE] = moved2;
 }
 
+// Each surface's node normals now: the sum of the area vectors (x1 - x0) x (x2 - x0) of the triangles
+// around the node, in triangle order (the same for any thread count), not normalized (place_range
+// normalizes what it interpolates).
+static int node_normals(coupling_state *c)
+{
+	size_t total = 0;
+	for (uint32_t k = 0; k < c->ref_count; ++k) {
+		c->node_offset_of[k] = (uint32_t)total;
+		total += c->refs[k].node_count;
+	}
+	if (3 * total > c->node_normal_capacity) {
+		double *grown = hsph__mem_realloc(c->node_normal, 3 * total * sizeof *grown);
+		if (grown == NULL)
+			return 0;
+		c->node_normal = grown;
+		c->node_normal_capacity = 3 * total;
+	}
+	memset(c->node_normal, 0, 3 * total * sizeof *c->node_normal);
+	for (uint32_t k = 0; k < c->ref_count; ++k) {
+		const surface_ref *m = &c->refs[k];
+		double *nn = c->node_normal + 3 * (size_t)c->node_offset_of[k];
+		for (uint32_t t = 0; t < m->triangle_count; ++t) {
+			const uint32_t *tri = m->triangles + 3 * (size_t)t;
+			double a[3];
+			triangle_area_vector(m->x, tri, a);
+			for (int q = 0; q < 3; ++q)
+				for (int d = 0; d < 3; ++d)
+					nn[3 * (size_t)tri[q] + (size_t)d] += a[d];
+		}
+	}
+	return 1;
+}
+
 hsph_result hsph__coupling_place(hsph_world *w, coupling_state *c)
 {
+	if (c->ref_count > c->node_offset_capacity) {
+		uint32_t *grown = hsph__mem_realloc(c->node_offset_of, c->ref_count * sizeof *grown);
+		if (grown == NULL)
+			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
+		c->node_offset_of = grown;
+		c->node_offset_capacity = c->ref_count;
+	}
+	if (!node_normals(c))
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling's surface normals");
 	int place_chunks = hsph__parallel_chunk_count(c->count, w->workers);
 	if (place_chunks > c->place_chunks) {
 		float *pm = hsph__mem_realloc(c->place_max, (size_t)place_chunks * PLACE_STRIDE * sizeof *pm);

@@ -403,6 +403,43 @@ static void merge_range(void *context, size_t begin, size_t end, int chunk)
 	memcpy(c->pair_i + pb->offset, pb->i, pb->count * sizeof *pb->i);
 }
 
+// dfsph: the step's pairs grouped by fluid particle for the pressure solves (world.h, boundary_view),
+// by a stable counting sort of the pair list (already in fluid order from the cells; in pseudo-
+// particle order from the fallback), so each particle's pairs keep the list's order.
+static hsph_result publish_boundary(hsph_world *w, coupling_state *c)
+{
+	boundary_view *bv = &w->boundary;
+	bv->valid = 0;
+	if (w->def.solver != HSPH_SOLVER_DFSPH)
+		return HSPH_OK;
+	const size_t n = w->particles.count, pairs = c->pair_count;
+	if (!hsph__mem_reserve_u32(&bv->first, &bv->first_capacity, n + 1))
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the dfsph boundary pairs");
+	void *arrays[] = { bv->point, bv->force };
+	const size_t sizes[] = { sizeof *bv->point, 3 * sizeof *bv->force };
+	const int ok = hsph__arrays_grow(&bv->pair_capacity, pairs, 1024, 2, arrays, sizes);
+	bv->point = arrays[0], bv->force = arrays[1];
+	if (!ok)
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %zu dfsph boundary pairs", pairs);
+	memset(bv->first, 0, (n + 1) * sizeof *bv->first);
+	for (size_t p = 0; p < pairs; ++p)
+		bv->first[c->pair_i[p] + 1]++;
+	for (size_t i = 0; i < n; ++i)
+		bv->first[i + 1] += bv->first[i];
+	for (size_t p = 0; p < pairs; ++p) {
+		const uint32_t e = bv->first[c->pair_i[p]]++; // first[i] runs up to first[i + 1] ...
+		bv->point[e] = c->pair_b[p];
+	}
+	for (size_t i = n; i > 0; --i) // ... and is moved back one particle
+		bv->first[i] = bv->first[i - 1];
+	bv->first[0] = 0;
+	bv->pairs = pairs;
+	bv->pos = c->rec_pos;
+	bv->vel = c->rec_vel;
+	bv->valid = 1;
+	return HSPH_OK;
+}
+
 hsph_result hsph__coupling_prepare(hsph_world *w)
 {
 	w->coupling_density = 0;
@@ -457,21 +494,12 @@ hsph_result hsph__coupling_prepare(hsph_world *w)
 			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling pairs");
 		total += c->chunk_pairs[k].count;
 	}
-	if (total > c->pair_capacity) {
-		size_t cap = hsph__grown_capacity(c->pair_capacity, total, 1024, SIZE_MAX);
-		uint32_t *pb = hsph__mem_realloc(c->pair_b, cap * sizeof *pb);
-		if (pb)
-			c->pair_b = pb;
-		uint32_t *pi = hsph__mem_realloc(c->pair_i, cap * sizeof *pi);
-		if (pi)
-			c->pair_i = pi;
-		float *pf = hsph__mem_realloc(c->pair_force, 3 * cap * sizeof *pf);
-		if (pf)
-			c->pair_force = pf;
-		if (!pb || !pi || !pf)
-			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %zu coupling pairs", total);
-		c->pair_capacity = cap;
-	}
+	void *arrays[] = { c->pair_b, c->pair_i, c->pair_force };
+	const size_t sizes[] = { sizeof *c->pair_b, sizeof *c->pair_i, 3 * sizeof *c->pair_force };
+	const int ok = hsph__arrays_grow(&c->pair_capacity, total, 1024, 3, arrays, sizes);
+	c->pair_b = arrays[0], c->pair_i = arrays[1], c->pair_force = arrays[2];
+	if (!ok)
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %zu coupling pairs", total);
 	// Chunk order = fluid (or pseudo-particle) order: the same list for any thread count.
 	c->pair_count = 0;
 	c->searched = 0;
@@ -490,7 +518,7 @@ hsph_result hsph__coupling_prepare(hsph_world *w)
 		c->cache_count = w->particles.count;
 		c->cache_valid = 1;
 		w->coupling_density = any;
-		return HSPH_OK;
+		return publish_boundary(w, c);
 	}
 	// The pseudo-particles' share of the fluid density (summed in pair order), from the density share
 	// of their records (0 on surfaces without wall_density), as fluid_find_range takes it.
@@ -508,5 +536,5 @@ hsph_result hsph__coupling_prepare(hsph_world *w)
 		any = 1;
 	}
 	w->coupling_density = any;
-	return HSPH_OK;
+	return publish_boundary(w, c);
 }

@@ -33,9 +33,6 @@ hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, cons
                                         hsph_host_surface_id *out_surface)
 {
 	GUARD_MUTABLE(w);
-	hsph_result refused = hsph__world_refuse_dfsph(w, __func__, "host surfaces");
-	if (refused != HSPH_OK)
-		return refused;
 	if (vertex_count == 0 || vertex_count > UINT32_MAX / 3 || triangle_count == 0 || triangle_count > UINT32_MAX / 3 ||
 	    positions == NULL || triangles == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "host surface: %zu vertices and %zu triangles, or NULL arrays",

@@ -17,6 +17,11 @@
 // free surface (where rho* < rho0 the error counts as 0), and an over-pressure left by the warm start
 // can relax.
 //
+// The gradients m_j grad W_ij of the step's neighbours within h are computed once, with alpha, into
+// w->dfsph (world.h) and every sweep reads them. Tissue and host surfaces enter through the boundary
+// pairs of the coupling (w->boundary) as Akinci boundary particles (docs/physics.md, "DFSPH and its
+// boundaries"); the pressure force of each pair goes back to the coupling for the wall.
+//
 // Box walls (walls.h): an image carries its particle's mass, density, kappa and mirrored velocity
 // (the reflected axes' components flipped: the walls are impermeable; their no-slip part is the
 // viscosity's), and enters alpha and every sum like a fluid neighbour; the density pass already
@@ -28,6 +33,7 @@
 
 #include "fluid/dfsph.h"
 #include "fluid/neighbours.h"
+#include "base/alloc.h"
 #include "base/parallel.h"
 #include "world/world.h"
 
@@ -86,12 +92,51 @@ static inline unsigned entry_at(const particle_store *ps, const float face[3], c
 	return code;
 }
 
+// The cache's room (world.h, dfsph_cache): particle i's entries from first[i], at most its whole
+// list (fluid entries and images) and its boundary pairs, so every particle writes its own part and
+// the layout does not depend on the chunks.
+static hsph_result reserve_cache(hsph_world *w)
+{
+	particle_store *ps = &w->particles;
+	dfsph_cache *dc = &w->dfsph;
+	const boundary_view *bv = &w->boundary;
+	const size_t n = ps->count;
+	void *per_particle[] = { dc->first, dc->count, dc->boundary };
+	const size_t particle_sizes[] = { sizeof *dc->first, sizeof *dc->count, sizeof *dc->boundary };
+	const int particles_ok = hsph__arrays_grow(&dc->particle_capacity, n, 1024, 3, per_particle, particle_sizes);
+	dc->first = per_particle[0], dc->count = per_particle[1], dc->boundary = per_particle[2];
+	if (!particles_ok)
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the dfsph gradients of %zu particles", n);
+	size_t total = 0;
+	for (size_t i = 0; i < n; ++i) {
+		dc->first[i] = (uint32_t)total;
+		total += (size_t)ps->nbr_count[i] + ps->nbr_images[i];
+		total += bv->valid ? (size_t)(bv->first[i + 1] - bv->first[i]) : 0;
+	}
+	if (total >= UINT32_MAX)
+		return hsph__world_fail(w, HSPH_ERROR_LIMIT, "the dfsph gradients would hold %zu entries, more than %u", total,
+		                       UINT32_MAX - 1u);
+	void *per_entry[] = { dc->entry, dc->grad, dc->hydro };
+	const size_t entry_sizes[] = { sizeof *dc->entry, 3 * sizeof *dc->grad, sizeof *dc->hydro };
+	const int entries_ok = hsph__arrays_grow(&dc->entry_capacity, total, 4096, 3, per_entry, entry_sizes);
+	dc->entry = per_entry[0], dc->grad = per_entry[1], dc->hydro = per_entry[2];
+	if (!entries_ok)
+		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %zu dfsph gradients", total);
+	return HSPH_OK;
+}
+
+// alpha_i, and the gradients of every sweep to come into the cache: the neighbours within h from the
+// lists (fluid and images), then the boundary pairs (Akinci et al. 2012: Psi_b grad W_ib enters the
+// sum of the first term of alpha's denominator, not the second, as a boundary has no factor of its
+// own).
 static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 {
 	const dfsph_context *c = context;
 	hsph_world *w = c->w;
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
+	dfsph_cache *dc = &w->dfsph;
+	const boundary_view *bv = &w->boundary;
 	neighbour_walk walk = neighbour_walk_of(w, chunk);
 	for (size_t i = begin; i < end; ++i) {
 		uint32_t fluid, images;
@@ -100,17 +145,48 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 		float sum[3] = { 0.0f, 0.0f, 0.0f }, sum2 = 0.0f;
 		float face[3];
 		wall_faces(&s->walls, ps->wall_sides[i], face);
+		uint32_t *restrict entry = dc->entry + dc->first[i];
+		float *restrict grad = dc->grad + 3 * (size_t)dc->first[i];
+		float *restrict hydro = dc->hydro + dc->first[i];
+		uint32_t kept = 0;
 		for (uint32_t e = 0; e < fluid + images; ++e) {
 			uint32_t j;
 			float xj[3];
-			entry_at(ps, face, list, e, fluid, xj, &j);
+			const unsigned code = entry_at(ps, face, list, e, fluid, xj, &j);
 			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
 			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
 			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
-			for (int a = 0; a < 3; ++a)
+			if (mg == 0.0f)
+				continue;
+			entry[kept] = j | (uint32_t)code << WALL_IMAGE_SHIFT;
+			hydro[kept] = code ? s->gravity[0] * (xj[0] - ps->x[j]) + s->gravity[1] * (xj[1] - ps->y[j]) +
+			                         s->gravity[2] * (xj[2] - ps->z[j])
+			                   : 0.0f;
+			for (int a = 0; a < 3; ++a) {
+				grad[3 * kept + (uint32_t)a] = mg * d[a];
 				sum[a] += mg * d[a];
+			}
 			sum2 += mg * mg * r2;
+			++kept;
 		}
+		dc->count[i] = kept;
+		uint32_t pairs = 0;
+		if (bv->valid) {
+			const float m_i = s->phase_mass[ps->phase[i]];
+			pairs = bv->first[i + 1] - bv->first[i];
+			float *restrict gb = grad + 3 * (size_t)kept;
+			for (uint32_t e = 0; e < pairs; ++e) {
+				const float *pb = bv->pos + 4 * (size_t)bv->point[bv->first[i] + e];
+				const float d[3] = { xi[0] - pb[0], xi[1] - pb[1], xi[2] - pb[2] };
+				const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+				const float psi_g = m_i * pb[3] * grad_factor(&s->kern, r2);
+				for (int a = 0; a < 3; ++a) {
+					gb[3 * e + (uint32_t)a] = psi_g * d[a];
+					sum[a] += psi_g * d[a];
+				}
+			}
+		}
+		dc->boundary[i] = pairs;
 		const float denom = sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2] + sum2;
 		// A particle alone (no neighbour within h) has no factor. A splash of a few particles has a
 		// small denominator and a huge factor, which gave a dam break's spray 10 x the sound speed
@@ -123,86 +199,122 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 }
 
 // Residual of particle i: the relative density change over the step, dt sum_j m_j (v_i - v_j) . grad W_ij / rho0
-// (the divergence solve) or (rho_i + dt sum ... - rho0) / rho0 (the constant-density solve).
+// (the divergence solve) or (rho_i + dt sum ... - rho0) / rho0 (the constant-density solve); the
+// boundary pairs with their pseudo-particles' velocities (the wall moves with the tissue).
 static void residual_range(void *context, size_t begin, size_t end, int chunk)
 {
+	(void)chunk;
 	const dfsph_context *c = context;
 	hsph_world *w = c->w;
 	particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
-	neighbour_walk walk = neighbour_walk_of(w, chunk);
+	const dfsph_cache *dc = &w->dfsph;
+	const boundary_view *bv = &w->boundary;
+	const float *restrict vx = ps->vx, *restrict vy = ps->vy, *restrict vz = ps->vz;
 	for (size_t i = begin; i < end; ++i) {
-		uint32_t fluid, images;
-		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
-		const float xi[3] = { ps->x[i], ps->y[i], ps->z[i] };
-		const float vi[3] = { ps->vx[i], ps->vy[i], ps->vz[i] };
+		const uint32_t *restrict entry = dc->entry + dc->first[i];
+		const float *restrict grad = dc->grad + 3 * (size_t)dc->first[i];
+		const uint32_t count = dc->count[i];
+		const float vi[3] = { vx[i], vy[i], vz[i] };
 		float rate = 0.0f; // D rho / Dt, kg/m^3/s
-		float face[3];
-		wall_faces(&s->walls, ps->wall_sides[i], face);
-		for (uint32_t e = 0; e < fluid + images; ++e) {
-			uint32_t j;
-			float xj[3];
-			const unsigned code = entry_at(ps, face, list, e, fluid, xj, &j);
-			const float vj[3] = { code & 1u ? -ps->vx[j] : ps->vx[j], code & 2u ? -ps->vy[j] : ps->vy[j],
-			                      code & 4u ? -ps->vz[j] : ps->vz[j] };
-			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
-			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
-			rate += mg * ((vi[0] - vj[0]) * d[0] + (vi[1] - vj[1]) * d[1] + (vi[2] - vj[2]) * d[2]);
+		for (uint32_t e = 0; e < count; ++e) {
+			const uint32_t j = entry[e] & WALL_INDEX_MASK, code = entry[e] >> WALL_IMAGE_SHIFT;
+			const float vj[3] = { code & 1u ? -vx[j] : vx[j], code & 2u ? -vy[j] : vy[j], code & 4u ? -vz[j] : vz[j] };
+			const float *g = grad + 3 * e;
+			rate += (vi[0] - vj[0]) * g[0] + (vi[1] - vj[1]) * g[1] + (vi[2] - vj[2]) * g[2];
+		}
+		const uint32_t pairs = dc->boundary[i];
+		if (pairs > 0) {
+			const float *restrict gb = grad + 3 * (size_t)count;
+			const uint32_t *restrict point = bv->point + bv->first[i];
+			for (uint32_t e = 0; e < pairs; ++e) {
+				const float *vb = bv->vel + 4 * (size_t)point[e];
+				const float *g = gb + 3 * e;
+				rate += (vi[0] - vb[0]) * g[0] + (vi[1] - vb[1]) * g[1] + (vi[2] - vb[2]) * g[2];
+			}
 		}
 		const float rho0 = s->phase_rho0[ps->phase[i]];
 		ps->dfsph_rho_adv[i] = c->density ? (ps->rho[i] + c->dt * rate - rho0) / rho0 : c->dt * rate / rho0;
 	}
 }
 
-// v_i -= dt sum_j m_j (k_i + k_j) grad W_ij with k = kappa / rho of the sweep: the warm start's kappa
-// (and, for the density, the images' hydrostatic part), or this iteration's correction (dfsph_rho_adv).
+// v_i -= dt (sum_j (k_i + k_j) m_j grad W_ij + sum_b k_i Psi_b grad W_ib) with k = kappa / rho of the
+// sweep: the warm start's kappa (and, for the density, the images' hydrostatic part), or this
+// iteration's correction (dfsph_rho_adv). A boundary pair pushes with the particle's own k: the
+// pressure mirrored onto the wall (Akinci et al. 2012), once, as alpha's denominator assumes.
 static void velocity_range(void *context, size_t begin, size_t end, int chunk)
 {
+	(void)chunk;
 	const dfsph_context *c = context;
 	hsph_world *w = c->w;
 	particle_store *ps = &w->particles;
-	const sph_settings *s = &w->sph;
+	const dfsph_cache *dc = &w->dfsph;
 	const float *k = c->sweep == SWEEP_CORRECTION ? ps->dfsph_rho_adv : NULL;
 	const float *kappa = c->sweep == SWEEP_WARM_DENSITY ? ps->kappa : ps->kappa_v;
 	const float inv_dt = 1.0f / c->dt;
+	// kappa^v is stored times its step's dt (dfsph.h): the warm start divides by this dt.
+	const float scale = c->sweep == SWEEP_WARM_DIVERGENCE ? inv_dt : 1.0f;
+	const int hydrostatic = c->sweep == SWEEP_WARM_DENSITY;
 	// The gradient correction of the density pass (sph_density.c, 1 when off), as in the WCSPH force:
 	// the spiky gradient of a linear field is tr(A) / 3 of the truth (~0.76 in a settled column), so
 	// uncorrected the solve finds a kappa that much too large (+31 % at the floor of a 20 cm column).
 	const float dt_scaled = c->dt * w->gradient_scale;
-	neighbour_walk walk = neighbour_walk_of(w, chunk);
 	for (size_t i = begin; i < end; ++i) {
-		uint32_t fluid, images;
-		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
-		const float xi[3] = { ps->x[i], ps->y[i], ps->z[i] };
-		// kappa^v is stored times its step's dt (dfsph.h): the warm start divides by this dt.
-		const float scale_i = c->sweep == SWEEP_WARM_DIVERGENCE ? inv_dt : 1.0f;
-		const float ki = k ? k[i] : kappa[i] * scale_i * ps->inv_rho[i];
+		const uint32_t *restrict entry = dc->entry + dc->first[i];
+		const float *restrict grad = dc->grad + 3 * (size_t)dc->first[i];
+		const float *restrict hydro = dc->hydro + dc->first[i];
+		const uint32_t count = dc->count[i];
+		const float ki = k ? k[i] : kappa[i] * scale * ps->inv_rho[i];
 		float acc[3] = { 0.0f, 0.0f, 0.0f };
-		float face[3];
-		wall_faces(&s->walls, ps->wall_sides[i], face);
-		for (uint32_t e = 0; e < fluid + images; ++e) {
-			uint32_t j;
-			float xj[3];
-			const int image = entry_at(ps, face, list, e, fluid, xj, &j) != 0;
+		for (uint32_t e = 0; e < count; ++e) {
+			const uint32_t j = entry[e] & WALL_INDEX_MASK;
 			float kj;
 			if (k)
 				kj = k[j];
-			else if (image && c->sweep == SWEEP_WARM_DENSITY) {
-				float kg = kappa[j] + s->gravity[0] * (xj[0] - ps->x[j]) + s->gravity[1] * (xj[1] - ps->y[j]) +
-				           s->gravity[2] * (xj[2] - ps->z[j]);
+			else if (hydrostatic && (entry[e] >> WALL_IMAGE_SHIFT) != 0) {
+				const float kg = kappa[j] + hydro[e];
 				kj = (kg > 0.0f ? kg : 0.0f) * ps->inv_rho[j];
 			} else
-				kj = kappa[j] * scale_i * ps->inv_rho[j];
-			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
-			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-			const float coef = s->phase_mass[ps->phase[j]] * (ki + kj) * grad_factor(&s->kern, r2);
-			for (int a = 0; a < 3; ++a)
-				acc[a] += coef * d[a];
+				kj = kappa[j] * scale * ps->inv_rho[j];
+			const float *g = grad + 3 * e, sum_k = ki + kj;
+			acc[0] += sum_k * g[0];
+			acc[1] += sum_k * g[1];
+			acc[2] += sum_k * g[2];
+		}
+		const uint32_t pairs = dc->boundary[i];
+		const float *restrict gb = grad + 3 * (size_t)count;
+		for (uint32_t e = 0; e < pairs; ++e) {
+			acc[0] += ki * gb[3 * e];
+			acc[1] += ki * gb[3 * e + 1];
+			acc[2] += ki * gb[3 * e + 2];
 		}
 		ps->vx[i] -= dt_scaled * acc[0];
 		ps->vy[i] -= dt_scaled * acc[1];
 		ps->vz[i] -= dt_scaled * acc[2];
+	}
+}
+
+// The pressure force of both solves on each boundary pair (world.h, boundary_view.force): the
+// velocity change they made through the pair, m_i dt gs (kappa_i / rho_i) Psi_b grad W_ib for the
+// density and its divergence counterpart, over dt; with p_i = (kappa_i + kappa^v_i / dt) rho_i,
+// -gs m_i p_i / rho_i^2 Psi_b grad W_ib. The coupling applies it equal and opposite to the wall.
+static void boundary_force_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)chunk;
+	const dfsph_context *c = context;
+	hsph_world *w = c->w;
+	particle_store *ps = &w->particles;
+	const dfsph_cache *dc = &w->dfsph;
+	const boundary_view *bv = &w->boundary;
+	for (size_t i = begin; i < end; ++i) {
+		const uint32_t pairs = dc->boundary[i];
+		if (pairs == 0)
+			continue;
+		const float *restrict gb = dc->grad + 3 * ((size_t)dc->first[i] + dc->count[i]);
+		float *restrict f = bv->force + 3 * (size_t)bv->first[i];
+		const float scale = -w->gradient_scale * w->sph.phase_mass[ps->phase[i]] * ps->p[i] * ps->inv_rho[i] * ps->inv_rho[i];
+		for (uint32_t e = 0; e < 3 * pairs; ++e)
+			f[e] = scale * gb[e];
 	}
 }
 
@@ -290,6 +402,9 @@ hsph_result hsph__dfsph_prepare(hsph_world *w, dfsph_solve_result *divergence)
 {
 	particle_store *ps = &w->particles;
 	dfsph_context c = { w, (float)w->dt_prev, 0, 0, lattice_denominator(&w->sph) };
+	hsph_result r = reserve_cache(w);
+	if (r != HSPH_OK)
+		return r;
 	hsph__parallel_for(&w->exec, ps->count, alpha_range, &c);
 	divergence->iterations = 0;
 	divergence->error_mean = divergence->error_max = 0.0f;
@@ -314,7 +429,10 @@ void hsph__dfsph_advance(hsph_world *w, double dt, const dfsph_solve_result *div
 	const float inv_dt = (float)(1.0 / dt);
 	for (size_t i = 0; i < ps->count; ++i)
 		ps->p[i] = (ps->kappa[i] + ps->kappa_v[i] * inv_dt) * ps->rho[i];
-	hsph__integrate_drift(w, dt);
+	if (w->boundary.valid) {
+		dfsph_context c = { w, (float)dt, 0, 0, 0.0f };
+		hsph__parallel_for(&w->exec, ps->count, boundary_force_range, &c);
+	}
 	st->density_iterations = density.iterations;
 	st->density_error_mean = density.error_mean;
 	st->density_error_max = density.error_max;

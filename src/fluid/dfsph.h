@@ -20,7 +20,9 @@ typedef struct dfsph_solve_result {
 // last step's dt; none before the first step), and the force pass's packed records again.
 hsph_result hsph__dfsph_prepare(hsph_world *w, dfsph_solve_result *divergence);
 // After the force pass and the choice of dt: the statistics at t_n, v* = v + dt a, the constant-
-// density solve, p = kappa rho, x += dt v*, and the solves' statistics.
+// density solve, p = kappa rho, the pressure force of each boundary pair (w->boundary.force) and the
+// solves' statistics. The step driver then applies the contact constraint and drifts, x += dt v*
+// (hsph__integrate_drift).
 void hsph__dfsph_advance(hsph_world *w, double dt, const dfsph_solve_result *divergence);
 
 #endif

@@ -268,8 +268,6 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 		memset(out_id, 0, sizeof *out_id);
 	hsph_mesh_def d;
 	hsph_result r = widen_def(w, "hsph_world_add_mesh", def, &d);
-	if (r == HSPH_OK) // every mesh couples with the fluid unless the host turns it off later
-		r = hsph__world_refuse_dfsph(w, __func__, "tissue meshes (the coupling)");
 	if (r != HSPH_OK)
 		return r;
 	const char *name = d.name ? d.name : "mesh";

@@ -154,6 +154,11 @@ void hsph_world_destroy(hsph_world *w)
 	hsph__mem_free(w->kept_before);
 	hsph__mem_free(w->chunk_results);
 	hsph__mem_free(w->blocks);
+	void *dfsph_arrays[] = { w->boundary.first, w->boundary.point, w->boundary.force,
+		                     w->dfsph.first, w->dfsph.count, w->dfsph.boundary, w->dfsph.entry,
+		                     w->dfsph.grad, w->dfsph.hydro };
+	for (size_t k = 0; k < sizeof dfsph_arrays / sizeof *dfsph_arrays; ++k)
+		hsph__mem_free(dfsph_arrays[k]);
 	w->magic = WORLD_DEAD_MAGIC;
 	hsph__mem_free(w);
 }
@@ -468,6 +473,7 @@ static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int
 	*source = RECOVERY_SOURCE_FLUID;
 	*a_max = *v_max = 0.0f;
 	w->coupling_density = 0; // set again by whoever writes this step's ps->wall_delta
+	w->boundary.valid = 0;   // and the boundary pairs of dfsph by the coupling's prepare
 	if (hsph__neighbours_stale(w))
 		r = hsph__neighbours_build(w);
 	if (r == HSPH_OK && (w->mesh_count > 0 || w->coupling != NULL)) {
@@ -550,9 +556,21 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 		limit = HSPH_DT_LIMIT_TARGET;
 	}
 
-	if (ps->count > 0 && w->def.solver == HSPH_SOLVER_DFSPH)
+	if (ps->count > 0 && w->def.solver == HSPH_SOLVER_DFSPH) {
 		hsph__dfsph_advance(w, dt, &tm.divergence);
-	else if (ps->count > 0)
+		double t_contact = now_ms();
+		const uint32_t contacts = hsph__coupling_contact(w, dt);
+		tm.coupling_ms += now_ms() - t_contact; // inside integrate_ms too
+		hsph__integrate_drift(w, dt);
+		st->surface_contacts = contacts;
+		double t_reaction = now_ms();
+		r = hsph__coupling_pressure_reaction(w);
+		tm.coupling_ms += now_ms() - t_reaction;
+		if (r != HSPH_OK) {
+			w->in_step = 0;
+			return r;
+		}
+	} else if (ps->count > 0)
 		hsph__integrate_pass(w, dt);
 	else
 		memset(st, 0, sizeof *st);

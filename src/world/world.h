@@ -75,6 +75,37 @@ typedef struct neighbour_buffer {
 	char pad[PARALLEL_CACHE_LINE];
 } neighbour_buffer;
 
+// The boundary samples of a step as the dfsph solve sees them (docs/physics.md, "DFSPH and its
+// boundaries"): the tissue's and the host surfaces' pseudo-particles within h (1 + skin) of each
+// fluid particle, written by the coupling's prepare (boundary/coupling_search.c) after the lists and
+// read by the pressure solves (fluid/dfsph.c), which write back the pressure force of each pair for
+// the coupling's reaction on the nodes. A pseudo-particle b enters as an Akinci et al. (2012)
+// boundary particle of mass Psi_b = m_i share_b (share_b: the fluid particles it stands for in the
+// density, the same number that fills wall_delta). Valid for the step when `valid` is set.
+typedef struct boundary_view {
+	int valid;
+	size_t pairs;
+	uint32_t *first;        // count + 1 per fluid particle: its pairs [first[i], first[i + 1])
+	uint32_t *point;        // per pair: the pseudo-particle
+	const float *pos;       // 4 per pseudo-particle: x y z (m) and share_b
+	const float *vel;       // 4 per pseudo-particle: vx vy vz (m/s) and 0
+	float *force;           // 3 per pair: the solves' pressure force on the fluid particle, N (dfsph.c)
+	size_t first_capacity, pair_capacity;
+} boundary_view;
+
+// The dfsph solves' kernel gradients, computed once per step with alpha (dfsph.c) and read by every
+// sweep: per particle i, from first[i], `count[i]` entries of its neighbours within h (fluid, then
+// wall images, as in its list: the list's entry, images tagged) and then `boundary[i]` of its
+// boundary pairs within h (the pair in boundary_view), each with m_j grad W_ij (or Psi_b grad W_ib),
+// kg/m^4, in `grad` (3 per entry). `hydro` per entry: for an image, g . (x_image - x_j), the
+// hydrostatic part of its kappa in the warm start (m^2/s^2); 0 for the others.
+typedef struct dfsph_cache {
+	uint32_t *first, *count, *boundary; // per particle
+	uint32_t *entry;        // per entry
+	float *grad, *hydro;
+	size_t particle_capacity, entry_capacity;
+} dfsph_cache;
+
 // Per-chunk results of the force pass (reduced in chunk order).
 typedef struct chunk_result {
 	float a_max2;           // largest |a|^2
@@ -92,6 +123,7 @@ typedef struct block_stats {
 	uint32_t moment_count;
 	float rho_min, rho_max, v_max2;
 	uint32_t wall_clamps;
+	uint32_t surface_contacts; // dfsph: particles the contact constraint stopped (coupling_contact.c)
 	uint64_t neighbours;    // density pass: fluid neighbours within h
 	float displacement2;    // integrator: largest squared displacement since the list build
 	double tension_force[3]; // force pass: net surface-tension force, N
@@ -147,6 +179,8 @@ struct hsph_world {
 	struct source_set *sources;    // emitters, outlets, suction tools (sources.c); NULL when none
 	phase_ledger ledger[HSPH_MAX_PHASES]; // per-phase particle counts in and out
 	struct coupling_state *coupling; // pseudo-particles of the meshes (coupling.c); NULL when no mesh couples
+	boundary_view boundary;        // dfsph: the boundary pairs of the step (above)
+	dfsph_cache dfsph;             // dfsph: the solves' gradients of the step (above)
 	struct fem_mesh **meshes;      // tissue meshes (fem.c), stepped after the fluid
 	uint32_t mesh_count;
 	size_t mesh_capacity;
