@@ -35,6 +35,7 @@
 #include "fluid/neighbours.h"
 #include "base/alloc.h"
 #include "base/parallel.h"
+#include "base/simd.h"
 #include "world/world.h"
 
 
@@ -93,42 +94,54 @@ static inline unsigned entry_at(const particle_store *ps, const float face[3], c
 }
 
 // The cache's room (world.h, dfsph_cache): particle i's entries from first[i], at most its whole
-// list (fluid entries and images) and its boundary pairs, so every particle writes its own part and
-// the layout does not depend on the chunks.
+// list (fluid entries and images) and its boundary pairs, each padded run up to SIMD_LANES - 1 more,
+// so every particle writes its own part and the layout does not depend on the chunks.
 static hsph_result reserve_cache(hsph_world *w)
 {
 	particle_store *ps = &w->particles;
 	dfsph_cache *dc = &w->dfsph;
 	const boundary_view *bv = &w->boundary;
 	const size_t n = ps->count;
-	void *per_particle[] = { dc->first, dc->count, dc->boundary };
-	const size_t particle_sizes[] = { sizeof *dc->first, sizeof *dc->count, sizeof *dc->boundary };
-	const int particles_ok = hsph__arrays_grow(&dc->particle_capacity, n, 1024, 3, per_particle, particle_sizes);
-	dc->first = per_particle[0], dc->count = per_particle[1], dc->boundary = per_particle[2];
+	void *per_particle[] = { dc->first, dc->fluid, dc->images, dc->boundary };
+	const size_t particle_sizes[] = { sizeof *dc->first, sizeof *dc->fluid, sizeof *dc->images, sizeof *dc->boundary };
+	const int particles_ok = hsph__arrays_grow(&dc->particle_capacity, n, 1024, 4, per_particle, particle_sizes);
+	dc->first = per_particle[0], dc->fluid = per_particle[1], dc->images = per_particle[2], dc->boundary = per_particle[3];
 	if (!particles_ok)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the dfsph gradients of %zu particles", n);
 	size_t total = 0;
 	for (size_t i = 0; i < n; ++i) {
 		dc->first[i] = (uint32_t)total;
-		total += (size_t)ps->nbr_count[i] + ps->nbr_images[i];
+		total += (size_t)ps->nbr_count[i] + ps->nbr_images[i] + 2 * (SIMD_LANES - 1);
 		total += bv->valid ? (size_t)(bv->first[i + 1] - bv->first[i]) : 0;
 	}
 	if (total >= UINT32_MAX)
 		return hsph__world_fail(w, HSPH_ERROR_LIMIT, "the dfsph gradients would hold %zu entries, more than %u", total,
 		                       UINT32_MAX - 1u);
-	void *per_entry[] = { dc->entry, dc->grad, dc->hydro };
-	const size_t entry_sizes[] = { sizeof *dc->entry, 3 * sizeof *dc->grad, sizeof *dc->hydro };
-	const int entries_ok = hsph__arrays_grow(&dc->entry_capacity, total, 4096, 3, per_entry, entry_sizes);
-	dc->entry = per_entry[0], dc->grad = per_entry[1], dc->hydro = per_entry[2];
+	void *per_entry[] = { dc->entry, dc->gx, dc->gy, dc->gz, dc->hydro };
+	const size_t entry_sizes[] = { sizeof *dc->entry, sizeof *dc->gx, sizeof *dc->gy, sizeof *dc->gz, sizeof *dc->hydro };
+	const int entries_ok = hsph__arrays_grow(&dc->entry_capacity, total, 4096, 5, per_entry, entry_sizes);
+	dc->entry = per_entry[0], dc->gx = per_entry[1], dc->gy = per_entry[2], dc->gz = per_entry[3], dc->hydro = per_entry[4];
 	if (!entries_ok)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %zu dfsph gradients", total);
 	return HSPH_OK;
 }
 
+// Entries [from, to) of the cache padded up to a multiple of SIMD_LANES after `from` with zero
+// gradients on `neighbour`; returns the padded end.
+static uint32_t pad_run(dfsph_cache *dc, uint32_t from, uint32_t to, uint32_t neighbour)
+{
+	while ((to - from) % SIMD_LANES != 0) {
+		dc->entry[to] = neighbour;
+		dc->gx[to] = dc->gy[to] = dc->gz[to] = dc->hydro[to] = 0.0f;
+		++to;
+	}
+	return to;
+}
+
 // alpha_i, and the gradients of every sweep to come into the cache: the neighbours within h from the
-// lists (fluid and images), then the boundary pairs (Akinci et al. 2012: Psi_b grad W_ib enters the
-// sum of the first term of alpha's denominator, not the second, as a boundary has no factor of its
-// own).
+// lists (fluid, then images), then the boundary pairs (Akinci et al. 2012: Psi_b grad W_ib enters
+// the sum of the first term of alpha's denominator, not the second, as a boundary has no factor of
+// its own).
 static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 {
 	const dfsph_context *c = context;
@@ -145,11 +158,14 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 		float sum[3] = { 0.0f, 0.0f, 0.0f }, sum2 = 0.0f;
 		float face[3];
 		wall_faces(&s->walls, ps->wall_sides[i], face);
-		uint32_t *restrict entry = dc->entry + dc->first[i];
-		float *restrict grad = dc->grad + 3 * (size_t)dc->first[i];
-		float *restrict hydro = dc->hydro + dc->first[i];
-		uint32_t kept = 0;
+		const uint32_t start = dc->first[i];
+		uint32_t at = start, image_start = start;
 		for (uint32_t e = 0; e < fluid + images; ++e) {
+			if (e == fluid) { // the fluid run ends: padded
+				at = pad_run(dc, start, at, (uint32_t)i);
+				dc->fluid[i] = at - start;
+				image_start = at;
+			}
 			uint32_t j;
 			float xj[3];
 			const unsigned code = entry_at(ps, face, list, e, fluid, xj, &j);
@@ -158,35 +174,45 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
 			if (mg == 0.0f)
 				continue;
-			entry[kept] = j | (uint32_t)code << WALL_IMAGE_SHIFT;
-			hydro[kept] = code ? s->gravity[0] * (xj[0] - ps->x[j]) + s->gravity[1] * (xj[1] - ps->y[j]) +
-			                         s->gravity[2] * (xj[2] - ps->z[j])
-			                   : 0.0f;
-			for (int a = 0; a < 3; ++a) {
-				grad[3 * kept + (uint32_t)a] = mg * d[a];
+			dc->entry[at] = j | (uint32_t)code << WALL_IMAGE_SHIFT;
+			dc->hydro[at] = code ? s->gravity[0] * (xj[0] - ps->x[j]) + s->gravity[1] * (xj[1] - ps->y[j]) +
+			                           s->gravity[2] * (xj[2] - ps->z[j])
+			                     : 0.0f;
+			dc->gx[at] = mg * d[0];
+			dc->gy[at] = mg * d[1];
+			dc->gz[at] = mg * d[2];
+			for (int a = 0; a < 3; ++a)
 				sum[a] += mg * d[a];
-			}
 			sum2 += mg * mg * r2;
-			++kept;
+			++at;
 		}
-		dc->count[i] = kept;
-		uint32_t pairs = 0;
-		if (bv->valid) {
+		if (images == 0) {
+			at = pad_run(dc, start, at, (uint32_t)i);
+			dc->fluid[i] = at - start;
+			image_start = at;
+		}
+		dc->images[i] = at - image_start;
+		const uint32_t boundary_start = at;
+		if (bv->valid && bv->first[i + 1] > bv->first[i]) {
 			const float m_i = s->phase_mass[ps->phase[i]];
-			pairs = bv->first[i + 1] - bv->first[i];
-			float *restrict gb = grad + 3 * (size_t)kept;
+			const uint32_t *point = bv->point + bv->first[i], pairs = bv->first[i + 1] - bv->first[i];
 			for (uint32_t e = 0; e < pairs; ++e) {
-				const float *pb = bv->pos + 4 * (size_t)bv->point[bv->first[i] + e];
+				const float *pb = bv->pos + 4 * (size_t)point[e];
 				const float d[3] = { xi[0] - pb[0], xi[1] - pb[1], xi[2] - pb[2] };
 				const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
 				const float psi_g = m_i * pb[3] * grad_factor(&s->kern, r2);
-				for (int a = 0; a < 3; ++a) {
-					gb[3 * e + (uint32_t)a] = psi_g * d[a];
+				dc->entry[at] = point[e];
+				dc->hydro[at] = 0.0f;
+				dc->gx[at] = psi_g * d[0];
+				dc->gy[at] = psi_g * d[1];
+				dc->gz[at] = psi_g * d[2];
+				for (int a = 0; a < 3; ++a)
 					sum[a] += psi_g * d[a];
-				}
+				++at;
 			}
+			at = pad_run(dc, boundary_start, at, point[0]);
 		}
-		dc->boundary[i] = pairs;
+		dc->boundary[i] = at - boundary_start;
 		const float denom = sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2] + sum2;
 		// A particle alone (no neighbour within h) has no factor. A splash of a few particles has a
 		// small denominator and a huge factor, which gave a dam break's spray 10 x the sound speed
@@ -200,7 +226,8 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 
 // Residual of particle i: the relative density change over the step, dt sum_j m_j (v_i - v_j) . grad W_ij / rho0
 // (the divergence solve) or (rho_i + dt sum ... - rho0) / rho0 (the constant-density solve); the
-// boundary pairs with their pseudo-particles' velocities (the wall moves with the tissue).
+// boundary pairs with their pseudo-particles' velocities (the wall moves with the tissue). The fluid
+// and boundary runs four entries at a time (simd.h: lanes added as (l0 + l1) + (l2 + l3)).
 static void residual_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)chunk;
@@ -211,37 +238,55 @@ static void residual_range(void *context, size_t begin, size_t end, int chunk)
 	const dfsph_cache *dc = &w->dfsph;
 	const boundary_view *bv = &w->boundary;
 	const float *restrict vx = ps->vx, *restrict vy = ps->vy, *restrict vz = ps->vz;
+	const float *restrict gx = dc->gx, *restrict gy = dc->gy, *restrict gz = dc->gz;
 	for (size_t i = begin; i < end; ++i) {
-		const uint32_t *restrict entry = dc->entry + dc->first[i];
-		const float *restrict grad = dc->grad + 3 * (size_t)dc->first[i];
-		const uint32_t count = dc->count[i];
-		const float vi[3] = { vx[i], vy[i], vz[i] };
-		float rate = 0.0f; // D rho / Dt, kg/m^3/s
-		for (uint32_t e = 0; e < count; ++e) {
-			const uint32_t j = entry[e] & WALL_INDEX_MASK, code = entry[e] >> WALL_IMAGE_SHIFT;
+		uint32_t e = dc->first[i];
+		const uint32_t fluid_end = e + dc->fluid[i], image_end = fluid_end + dc->images[i],
+		               boundary_end = image_end + dc->boundary[i];
+		const f4 vix = f4_set1(vx[i]), viy = f4_set1(vy[i]), viz = f4_set1(vz[i]);
+		f4 rate4 = f4_zero(); // D rho / Dt, kg/m^3/s
+		for (; e < fluid_end; e += SIMD_LANES) {
+			const uint32_t *j = dc->entry + e;
+			const f4 dvx = f4_sub(vix, f4_gather(vx, j)), dvy = f4_sub(viy, f4_gather(vy, j)), dvz = f4_sub(viz, f4_gather(vz, j));
+			rate4 = f4_add(rate4, f4_add(f4_add(f4_mul(dvx, f4_load(gx + e)), f4_mul(dvy, f4_load(gy + e))),
+			                             f4_mul(dvz, f4_load(gz + e))));
+		}
+		float rate = 0.0f;
+		for (; e < image_end; ++e) {
+			const uint32_t j = dc->entry[e] & WALL_INDEX_MASK, code = dc->entry[e] >> WALL_IMAGE_SHIFT;
 			const float vj[3] = { code & 1u ? -vx[j] : vx[j], code & 2u ? -vy[j] : vy[j], code & 4u ? -vz[j] : vz[j] };
-			const float *g = grad + 3 * e;
-			rate += (vi[0] - vj[0]) * g[0] + (vi[1] - vj[1]) * g[1] + (vi[2] - vj[2]) * g[2];
+			rate += (vx[i] - vj[0]) * gx[e] + (vy[i] - vj[1]) * gy[e] + (vz[i] - vj[2]) * gz[e];
 		}
-		const uint32_t pairs = dc->boundary[i];
-		if (pairs > 0) {
-			const float *restrict gb = grad + 3 * (size_t)count;
-			const uint32_t *restrict point = bv->point + bv->first[i];
-			for (uint32_t e = 0; e < pairs; ++e) {
-				const float *vb = bv->vel + 4 * (size_t)point[e];
-				const float *g = gb + 3 * e;
-				rate += (vi[0] - vb[0]) * g[0] + (vi[1] - vb[1]) * g[1] + (vi[2] - vb[2]) * g[2];
-			}
+		for (; e < boundary_end; e += SIMD_LANES) {
+			f4 bx, by, bz, unused;
+			f4_gather4(bv->vel, dc->entry + e, &bx, &by, &bz, &unused);
+			rate4 = f4_add(rate4, f4_add(f4_add(f4_mul(f4_sub(vix, bx), f4_load(gx + e)), f4_mul(f4_sub(viy, by), f4_load(gy + e))),
+			                             f4_mul(f4_sub(viz, bz), f4_load(gz + e))));
 		}
+		rate += f4_sum(rate4);
 		const float rho0 = s->phase_rho0[ps->phase[i]];
 		ps->dfsph_rho_adv[i] = c->density ? (ps->rho[i] + c->dt * rate - rho0) / rho0 : c->dt * rate / rho0;
 	}
 }
 
+// The warm start's k_i = kappa_i / rho_i (kappa^v_i / (dt rho_i): it is stored times its step's dt,
+// dfsph.h) into dfsph_rho_adv, where velocity_range reads every sweep's k.
+static void warm_k_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)chunk;
+	const dfsph_context *c = context;
+	particle_store *ps = &c->w->particles;
+	const float *kappa = c->sweep == SWEEP_WARM_DENSITY ? ps->kappa : ps->kappa_v;
+	const float scale = c->sweep == SWEEP_WARM_DIVERGENCE ? 1.0f / c->dt : 1.0f;
+	for (size_t i = begin; i < end; ++i)
+		ps->dfsph_rho_adv[i] = kappa[i] * scale * ps->inv_rho[i];
+}
+
 // v_i -= dt (sum_j (k_i + k_j) m_j grad W_ij + sum_b k_i Psi_b grad W_ib) with k = kappa / rho of the
-// sweep: the warm start's kappa (and, for the density, the images' hydrostatic part), or this
-// iteration's correction (dfsph_rho_adv). A boundary pair pushes with the particle's own k: the
-// pressure mirrored onto the wall (Akinci et al. 2012), once, as alpha's denominator assumes.
+// sweep in dfsph_rho_adv: the warm start's (warm_k_range; for the density, an image's kappa also
+// carries the hydrostatic part), or this iteration's correction. A boundary pair pushes with the
+// particle's own k: the pressure mirrored onto the wall (Akinci et al. 2012), once, as alpha's
+// denominator assumes.
 static void velocity_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)chunk;
@@ -249,48 +294,47 @@ static void velocity_range(void *context, size_t begin, size_t end, int chunk)
 	hsph_world *w = c->w;
 	particle_store *ps = &w->particles;
 	const dfsph_cache *dc = &w->dfsph;
-	const float *k = c->sweep == SWEEP_CORRECTION ? ps->dfsph_rho_adv : NULL;
-	const float *kappa = c->sweep == SWEEP_WARM_DENSITY ? ps->kappa : ps->kappa_v;
-	const float inv_dt = 1.0f / c->dt;
-	// kappa^v is stored times its step's dt (dfsph.h): the warm start divides by this dt.
-	const float scale = c->sweep == SWEEP_WARM_DIVERGENCE ? inv_dt : 1.0f;
+	const float *restrict k = ps->dfsph_rho_adv;
 	const int hydrostatic = c->sweep == SWEEP_WARM_DENSITY;
+	const float *restrict gx = dc->gx, *restrict gy = dc->gy, *restrict gz = dc->gz;
 	// The gradient correction of the density pass (sph_density.c, 1 when off), as in the WCSPH force:
 	// the spiky gradient of a linear field is tr(A) / 3 of the truth (~0.76 in a settled column), so
 	// uncorrected the solve finds a kappa that much too large (+31 % at the floor of a 20 cm column).
 	const float dt_scaled = c->dt * w->gradient_scale;
 	for (size_t i = begin; i < end; ++i) {
-		const uint32_t *restrict entry = dc->entry + dc->first[i];
-		const float *restrict grad = dc->grad + 3 * (size_t)dc->first[i];
-		const float *restrict hydro = dc->hydro + dc->first[i];
-		const uint32_t count = dc->count[i];
-		const float ki = k ? k[i] : kappa[i] * scale * ps->inv_rho[i];
+		uint32_t e = dc->first[i];
+		const uint32_t fluid_end = e + dc->fluid[i], image_end = fluid_end + dc->images[i],
+		               boundary_end = image_end + dc->boundary[i];
+		const float ki = k[i];
+		const f4 ki4 = f4_set1(ki);
+		f4 ax = f4_zero(), ay = f4_zero(), az = f4_zero();
+		for (; e < fluid_end; e += SIMD_LANES) {
+			const f4 sum_k = f4_add(ki4, f4_gather(k, dc->entry + e));
+			ax = f4_add(ax, f4_mul(sum_k, f4_load(gx + e)));
+			ay = f4_add(ay, f4_mul(sum_k, f4_load(gy + e)));
+			az = f4_add(az, f4_mul(sum_k, f4_load(gz + e)));
+		}
 		float acc[3] = { 0.0f, 0.0f, 0.0f };
-		for (uint32_t e = 0; e < count; ++e) {
-			const uint32_t j = entry[e] & WALL_INDEX_MASK;
-			float kj;
-			if (k)
-				kj = k[j];
-			else if (hydrostatic && (entry[e] >> WALL_IMAGE_SHIFT) != 0) {
-				const float kg = kappa[j] + hydro[e];
+		for (; e < image_end; ++e) {
+			const uint32_t j = dc->entry[e] & WALL_INDEX_MASK;
+			float kj = k[j];
+			if (hydrostatic) {
+				const float kg = ps->kappa[j] + dc->hydro[e];
 				kj = (kg > 0.0f ? kg : 0.0f) * ps->inv_rho[j];
-			} else
-				kj = kappa[j] * scale * ps->inv_rho[j];
-			const float *g = grad + 3 * e, sum_k = ki + kj;
-			acc[0] += sum_k * g[0];
-			acc[1] += sum_k * g[1];
-			acc[2] += sum_k * g[2];
+			}
+			const float sum_k = ki + kj;
+			acc[0] += sum_k * gx[e];
+			acc[1] += sum_k * gy[e];
+			acc[2] += sum_k * gz[e];
 		}
-		const uint32_t pairs = dc->boundary[i];
-		const float *restrict gb = grad + 3 * (size_t)count;
-		for (uint32_t e = 0; e < pairs; ++e) {
-			acc[0] += ki * gb[3 * e];
-			acc[1] += ki * gb[3 * e + 1];
-			acc[2] += ki * gb[3 * e + 2];
+		for (; e < boundary_end; e += SIMD_LANES) {
+			ax = f4_add(ax, f4_mul(ki4, f4_load(gx + e)));
+			ay = f4_add(ay, f4_mul(ki4, f4_load(gy + e)));
+			az = f4_add(az, f4_mul(ki4, f4_load(gz + e)));
 		}
-		ps->vx[i] -= dt_scaled * acc[0];
-		ps->vy[i] -= dt_scaled * acc[1];
-		ps->vz[i] -= dt_scaled * acc[2];
+		ps->vx[i] -= dt_scaled * (acc[0] + f4_sum(ax));
+		ps->vy[i] -= dt_scaled * (acc[1] + f4_sum(ay));
+		ps->vz[i] -= dt_scaled * (acc[2] + f4_sum(az));
 	}
 }
 
@@ -307,14 +351,15 @@ static void boundary_force_range(void *context, size_t begin, size_t end, int ch
 	const dfsph_cache *dc = &w->dfsph;
 	const boundary_view *bv = &w->boundary;
 	for (size_t i = begin; i < end; ++i) {
-		const uint32_t pairs = dc->boundary[i];
-		if (pairs == 0)
-			continue;
-		const float *restrict gb = dc->grad + 3 * ((size_t)dc->first[i] + dc->count[i]);
+		const uint32_t pairs = bv->first[i + 1] - bv->first[i];
+		const uint32_t b0 = dc->first[i] + dc->fluid[i] + dc->images[i];
 		float *restrict f = bv->force + 3 * (size_t)bv->first[i];
 		const float scale = -w->gradient_scale * w->sph.phase_mass[ps->phase[i]] * ps->p[i] * ps->inv_rho[i] * ps->inv_rho[i];
-		for (uint32_t e = 0; e < 3 * pairs; ++e)
-			f[e] = scale * gb[e];
+		for (uint32_t e = 0; e < pairs; ++e) {
+			f[3 * e] = scale * dc->gx[b0 + e];
+			f[3 * e + 1] = scale * dc->gy[b0 + e];
+			f[3 * e + 2] = scale * dc->gz[b0 + e];
+		}
 	}
 }
 
@@ -332,6 +377,7 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 	const float warm = density ? DFSPH_WARM_DENSITY : DFSPH_WARM_DIVERGENCE;
 	for (size_t i = 0; i < n; ++i)
 		kappa[i] *= warm;
+	hsph__parallel_for(&w->exec, n, warm_k_range, &c);
 	hsph__parallel_for(&w->exec, n, velocity_range, &c);
 	if (!density)
 		for (size_t i = 0; i < n; ++i)

@@ -155,8 +155,8 @@ void hsph_world_destroy(hsph_world *w)
 	hsph__mem_free(w->chunk_results);
 	hsph__mem_free(w->blocks);
 	void *dfsph_arrays[] = { w->boundary.first, w->boundary.point, w->boundary.force,
-		                     w->dfsph.first, w->dfsph.count, w->dfsph.boundary, w->dfsph.entry,
-		                     w->dfsph.grad, w->dfsph.hydro };
+		                     w->dfsph.first, w->dfsph.fluid, w->dfsph.images, w->dfsph.boundary, w->dfsph.entry,
+		                     w->dfsph.gx, w->dfsph.gy, w->dfsph.gz, w->dfsph.hydro };
 	for (size_t k = 0; k < sizeof dfsph_arrays / sizeof *dfsph_arrays; ++k)
 		hsph__mem_free(dfsph_arrays[k]);
 	w->magic = WORLD_DEAD_MAGIC;

@@ -94,15 +94,18 @@ typedef struct boundary_view {
 } boundary_view;
 
 // The dfsph solves' kernel gradients, computed once per step with alpha (dfsph.c) and read by every
-// sweep: per particle i, from first[i], `count[i]` entries of its neighbours within h (fluid, then
-// wall images, as in its list: the list's entry, images tagged) and then `boundary[i]` of its
-// boundary pairs within h (the pair in boundary_view), each with m_j grad W_ij (or Psi_b grad W_ib),
-// kg/m^4, in `grad` (3 per entry). `hydro` per entry: for an image, g . (x_image - x_j), the
-// hydrostatic part of its kappa in the warm start (m^2/s^2); 0 for the others.
+// sweep. Per particle i, from first[i], three runs of entries: `fluid[i]` fluid neighbours within h,
+// then `images[i]` wall images within h, then `boundary[i]` of its boundary pairs (boundary_view, in
+// its order). Each entry has the neighbour (a particle, an image's particle with its reflected axes in
+// the high bits as in the lists, or a pseudo-particle) and m_j grad W_ij (Psi_b grad W_ib), kg/m^4, in
+// gx, gy, gz. The fluid and boundary runs are padded to a multiple of SIMD_LANES with entries of zero
+// gradient (the particle itself, or the run's first pseudo-particle), so the sweeps read them four at
+// a time without masks; `hydro` per entry: for an image, g . (x_image - x_j), the hydrostatic part of
+// its kappa in the warm start (m^2/s^2), else 0.
 typedef struct dfsph_cache {
-	uint32_t *first, *count, *boundary; // per particle
+	uint32_t *first, *fluid, *images, *boundary; // per particle
 	uint32_t *entry;        // per entry
-	float *grad, *hydro;
+	float *gx, *gy, *gz, *hydro;
 	size_t particle_capacity, entry_capacity;
 } dfsph_cache;
 
