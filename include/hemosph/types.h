@@ -86,7 +86,7 @@ typedef struct hsph_world_def {
 	float spacing;            ///< initial lattice spacing dx, m; sets the particle mass; default 0.001
 	float support;            ///< kernel support radius h, m; 0 means 2 x spacing (default)
 
-	float cfl;                ///< lambda in dt <= lambda h / (c + v_max) for adaptive steps; default 0.4
+	float cfl;                ///< lambda of the adaptive step: wcsph dt <= lambda h / (c + v_max), dfsph dt <= lambda dx / v*_max; default 0.4
 	float max_dt;             ///< s; upper bound on an adaptive step; default 1e-3
 
 	int32_t clamp_negative_pressure; ///< nonzero: p = max(0, k (rho - rho0)), no tension at free surfaces; default 1
@@ -208,7 +208,7 @@ typedef struct hsph_world_info {
 	float support;            ///< h, m
 	float sound_speed;        ///< c = sqrt(k), m/s
 	float expected_neighbours;///< lattice neighbours within h, self excluded (26 at h = 2 dx)
-	double dt_cfl_at_rest;    ///< s; cfl h / c
+	double dt_cfl_at_rest;    ///< s; cfl h / c (wcsph; dfsph's CFL limit is cfl dx / v_max, none at rest)
 	double dt_viscous;        ///< s; 0.125 h^2 rho0 / mu of the most viscous phase or particle
 	double max_dt;            ///< s
 	double time;              ///< s; simulated time

@@ -57,7 +57,10 @@ int hsph_cli_info(int argc, char **argv)
 	printf("spacing: %.6g m\n", (double)info.spacing);
 	printf("sound_speed: %.6g m/s\n", (double)info.sound_speed);
 	printf("expected_neighbours: %.6g\n", (double)info.expected_neighbours);
-	printf("dt_cfl: %.6g s\n", info.dt_cfl_at_rest);
+	if (info.solver == HSPH_SOLVER_DFSPH) // its CFL limit follows the flow: none at rest
+		printf("dt_cfl: %.6g s per (m/s) of the fastest particle (cfl dx / v_max)\n", (double)def->cfl * info.spacing);
+	else
+		printf("dt_cfl: %.6g s\n", info.dt_cfl_at_rest);
 	if (isfinite(info.dt_viscous))
 		printf("dt_viscous: %.6g s\n", info.dt_viscous);
 	else
