@@ -250,6 +250,56 @@ START_TEST(test_dfsph_emitter_and_refusals)
 }
 END_TEST
 
+// The step budget (hsph_world_def.step_budget_ms) caps the solves at their 2 sweeps once the step
+// has run past it, and says so: a resting column at 22 x the WCSPH step needs ~28 density sweeps
+// (test_dfsph_hydrostatic_column), so a budget of 1 us stops every density solve at 2 with bit 2 of
+// solver_capped set and an error above the tolerance, and the same column without a budget does
+// not stop early. The run is not reproducible with a budget; the checks do not depend on timing
+// beyond "1 us has passed before the third sweep".
+START_TEST(test_dfsph_step_budget)
+{
+	hsph_scene *scene = NULL;
+	char path[1024], error[512];
+	ck_assert_int_eq(hsph_scene_load(test_scene_path("hydrostatic.ini", path, sizeof path), &scene, error, sizeof error),
+	                 HSPH_OK);
+	hsph_world_def def = *hsph_scene_world_def(scene);
+	hsph_block_def column;
+	ck_assert_int_eq(hsph_scene_get_block(scene, 0, &column, sizeof column, NULL), HSPH_OK);
+	hsph_scene_destroy(scene);
+	def.solver = HSPH_SOLVER_DFSPH;
+	def.max_dt = 4.9e-3f;
+	def.num_threads = 1;
+	uint32_t iterations[2] = { 0, 0 }, flagged[2] = { 0, 0 };
+	float error_left[2] = { 0.0f, 0.0f };
+	for (int budgeted = 0; budgeted < 2; ++budgeted) {
+		def.step_budget_ms = budgeted ? 1e-3f : 0.0f;
+		hsph_world *w = world_with_block(&def, &column);
+		for (int k = 0; k < 10; ++k) {
+			ck_assert_msg(hsph_world_step(w, 4.9e-3) == HSPH_OK, "%s", hsph_world_last_error(w));
+			hsph_step_stats st;
+			hsph_world_get_step_stats(w, &st, sizeof st);
+			iterations[budgeted] = st.density_iterations > iterations[budgeted] ? st.density_iterations : iterations[budgeted];
+			flagged[budgeted] += (st.solver_capped & 4u) != 0;
+			error_left[budgeted] = st.density_error_mean > error_left[budgeted] ? st.density_error_mean : error_left[budgeted];
+		}
+		hsph_world_destroy(w);
+	}
+	printf("dfsph step budget: density sweeps at most %u without a budget, %u with 1 us (%u of 10 steps flagged, "
+	       "error left up to %.2g against the tolerance %.2g)\n",
+	       iterations[0], iterations[1], flagged[1], (double)error_left[1], (double)def.density_tolerance);
+	ck_assert_uint_gt(iterations[0], 2);
+	ck_assert_uint_eq(flagged[0], 0);
+	ck_assert_uint_eq(iterations[1], 2);
+	ck_assert_uint_gt(flagged[1], 0);
+	ck_assert(error_left[1] > def.density_tolerance);
+	// The range of the field, from the one table.
+	def.step_budget_ms = -1.0f;
+	hsph_world *bad = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &bad, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_msg(strstr(error, "step_budget_ms") != NULL, "%s", error);
+}
+END_TEST
+
 // scenes/vessel_flow.ini with solver = dfsph (the trainer scene at its resolution): the tissue's
 // pseudo-particles in the pressure solve with the contact constraint (coupling_contact.c), no
 // repulsion. Checked: the same bits on 1 and 2 threads, the volume ledger adds up, the steps are
@@ -359,6 +409,7 @@ Suite *dfsph_suite(void)
 	tcase_add_test(tc, test_dfsph_dam_break_energy);
 	tcase_add_test(tc, test_dfsph_emitter_and_refusals);
 	tcase_add_test(tc, test_dfsph_vessel);
+	tcase_add_test(tc, test_dfsph_step_budget);
 	suite_add_tcase(s, tc);
 	return s;
 }

@@ -107,6 +107,7 @@ typedef struct hsph_world_def {
 	float density_tolerance;  ///< dfsph: average |rho - rho0| / rho0 the constant-density solve stops at; default 5e-4
 	float divergence_tolerance; ///< dfsph: average |D rho / Dt| dt / rho0 the divergence-free solve stops at; default 1e-3
 	uint32_t max_solver_iterations; ///< dfsph: iteration cap of each solve (at least 2 are always done); default 100
+	float step_budget_ms;     ///< wall-clock ms a step may take before dfsph stops its solves early (after their 2 sweeps), flagged in hsph_step_stats.solver_capped; 0 (default) = none. With a budget the iteration counts depend on the machine's speed, so results are no longer reproducible run to run (docs/embedding.md)
 } hsph_world_def;
 
 /// A box of fluid filled on a cubic lattice with the world's spacing. Initialise with
@@ -196,7 +197,7 @@ typedef struct hsph_step_stats {
 	uint32_t divergence_iterations; ///< dfsph: iterations of the divergence-free solve
 	float divergence_error_mean;    ///< dfsph: its final average |D rho / Dt| dt / rho0
 	float divergence_error_max;     ///< dfsph: its final largest |D rho / Dt| dt / rho0
-	uint32_t solver_capped;         ///< dfsph: bit 0 the density solve, bit 1 the divergence solve stopped at max_solver_iterations
+	uint32_t solver_capped;         ///< dfsph: bit 0 the density solve, bit 1 the divergence solve stopped at max_solver_iterations; bits 2 and 3 the same solves stopped by step_budget_ms (their errors above are what was left)
 	uint32_t surface_contacts;      ///< dfsph: fluid particles the contact constraint stopped at a tissue or host surface (docs/physics.md)
 } hsph_step_stats;
 
@@ -317,7 +318,8 @@ typedef enum hsph_param {
 	HSPH_PARAM_DENSITY_TOLERANCE = 53,
 	HSPH_PARAM_DIVERGENCE_TOLERANCE = 54,
 	HSPH_PARAM_MAX_SOLVER_ITERATIONS = 55,
-	HSPH_PARAM_COUNT = 56
+	HSPH_PARAM_STEP_BUDGET = 56,             ///< ms, 0: none
+	HSPH_PARAM_COUNT = 57
 } hsph_param;
 
 /// Name, unit and accepted range of a tunable; the bounds are included unless hsph_param_get_flags()

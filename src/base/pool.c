@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "base/alloc.h"
+#include "base/clock.h"
 
 // How long a thread spins before it sleeps, ns. Measured on the 2-core development machine
 // (docs/performance.md): the gap between two loops of a step is a few microseconds, between steps
@@ -53,12 +54,6 @@ static void cpu_relax(void)
 #endif
 }
 
-static uint64_t now_ns(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return (uint64_t)t.tv_sec * 1000000000u + (uint64_t)t.tv_nsec;
-}
 
 // Spin until ready(pool, arg) holds or POOL_SPIN_NS have passed; 1 if it holds.
 static int spin_until(parallel_pool *p, int (*ready)(parallel_pool *, uint64_t), uint64_t arg)
@@ -69,7 +64,7 @@ static int spin_until(parallel_pool *p, int (*ready)(parallel_pool *, uint64_t),
 			return 1;
 		cpu_relax();
 		if ((k & 63) == 63) {
-			uint64_t t = now_ns();
+			uint64_t t = hsph__clock_ns();
 			if (start == 0)
 				start = t;
 			else if (t - start > POOL_SPIN_NS)

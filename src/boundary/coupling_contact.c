@@ -28,7 +28,7 @@
 #include <math.h>
 #include <stdint.h>
 
-#define CONTACT_PATCH 1.0f
+#define CONTACT_PATCH 2.0f
 
 typedef struct contact_context {
 	hsph_world *w;

@@ -34,6 +34,7 @@
 #include "fluid/dfsph.h"
 #include "fluid/neighbours.h"
 #include "base/alloc.h"
+#include "base/clock.h"
 #include "base/parallel.h"
 #include "base/simd.h"
 #include "world/world.h"
@@ -385,6 +386,8 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 	// alpha_i's prediction with the corrected gradient (velocity_range): gradient_scale times the effect.
 	const float inv_dt2 = 1.0f / (dt * dt * w->gradient_scale);
 	uint32_t iterations = 0;
+	const double budget = w->def.step_budget_ms;
+	int over_budget = 0;
 	double mean = 0.0;
 	float worst = 0.0f;
 	for (;;) {
@@ -407,6 +410,11 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 		mean = n > 0 ? sum / (double)n : 0.0;
 		if ((iterations >= 2 && mean <= tol && worst <= DFSPH_MAX_ERROR_FACTOR * tol) || iterations >= cap)
 			break;
+		// The host's step budget (hsph_world_def.step_budget_ms): past it, the errors left are reported.
+		if (iterations >= 2 && budget > 0.0 && hsph__clock_ms() - w->step_started_ms > budget) {
+			over_budget = 1;
+			break;
+		}
 		for (size_t i = 0; i < n; ++i) {
 			const float rho0 = s->phase_rho0[ps->phase[i]];
 			float dk = DFSPH_RELAXATION * ps->dfsph_rho_adv[i] * rho0 * ps->dfsph_alpha[i] * inv_dt2;
@@ -424,6 +432,7 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 	out->error_mean = (float)mean;
 	out->error_max = worst;
 	out->capped = (mean > tol || worst > DFSPH_MAX_ERROR_FACTOR * tol) && iterations >= cap;
+	out->over_budget = over_budget;
 }
 
 // The denominator of alpha inside the starting lattice of phase 0: there sum_j m grad W_ij = 0, so it is
@@ -454,7 +463,7 @@ hsph_result hsph__dfsph_prepare(hsph_world *w, dfsph_solve_result *divergence)
 	hsph__parallel_for(&w->exec, ps->count, alpha_range, &c);
 	divergence->iterations = 0;
 	divergence->error_mean = divergence->error_max = 0.0f;
-	divergence->capped = 0;
+	divergence->capped = divergence->over_budget = 0;
 	// The divergence of v_n, which the last step (of dt_prev) left: none to remove before the first.
 	if (w->dt_prev > 0.0)
 		solve(w, (float)w->dt_prev, 0, w->def.divergence_tolerance, divergence);
@@ -485,5 +494,6 @@ void hsph__dfsph_advance(hsph_world *w, double dt, const dfsph_solve_result *div
 	st->divergence_iterations = divergence->iterations;
 	st->divergence_error_mean = divergence->error_mean;
 	st->divergence_error_max = divergence->error_max;
-	st->solver_capped = (uint32_t)density.capped | (uint32_t)divergence->capped << 1;
+	st->solver_capped = (uint32_t)density.capped | (uint32_t)divergence->capped << 1 | (uint32_t)density.over_budget << 2 |
+	                    (uint32_t)divergence->over_budget << 3;
 }

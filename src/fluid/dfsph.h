@@ -14,6 +14,7 @@ typedef struct dfsph_solve_result {
 	uint32_t iterations;
 	float error_mean, error_max; // relative density errors (dimensionless)
 	int capped;                  // stopped at max_solver_iterations above the tolerance
+	int over_budget;             // stopped by the step budget (hsph_world_def.step_budget_ms)
 } dfsph_solve_result;
 
 // After the density pass: alpha, p = 0 for the force pass, the divergence-free solve on v_n (with the

@@ -553,6 +553,7 @@ static const key_spec simulation_keys[] = {
 	  NULL },
 	{ "max_solver_iterations", hsph__scene_apply_uint, DEF(max_solver_iterations), PARAM(HSPH_PARAM_MAX_SOLVER_ITERATIONS),
 	  NULL },
+	{ "step_budget_ms", hsph__scene_apply_float, DEF(step_budget_ms), PARAM(HSPH_PARAM_STEP_BUDGET), NULL },
 };
 
 static const key_spec fluid_keys[FLUID_KEY_COUNT] = {

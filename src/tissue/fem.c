@@ -10,16 +10,14 @@
 // Every mesh is solved before any is committed, so a failed step leaves every mesh as it was.
 // The FEM is serial: a 560-tet vessel takes well under a millisecond, and a serial loop is bitwise
 // the same for any thread count.
-#define _POSIX_C_SOURCE 199309L
-
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "tissue/fem.h"
 #include "base/alloc.h"
+#include "base/clock.h"
 #include "base/hooks.h"
 #include "tissue/fem_math.h"
 #include "world/params.h"
@@ -29,12 +27,6 @@
 #define FEM_MAX_NODES (1u << 26)
 #define FEM_MAX_NAME 64
 
-static double now_ms(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
-}
 
 // ---------------------------------------------------------------------------------------------
 // Definitions
@@ -553,12 +545,12 @@ static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, int mesh_index, double
 	const int plastic = p->plastic_yield > 0.0 && p->plastic_creep > 0.0 && p->plastic_max > 0.0;
 	hsph_mesh_stats *st = &m->stats;
 
-	double t0 = now_ms();
+	double t0 = hsph__clock_ms();
 	// Element rotations at x were computed with the energy at the end of the last step (commit_mesh);
 	// x has not moved since (hosts move fixed nodes through their targets).
 	if (!(p->rotation == HSPH_FEM_ROTATION_ELEMENT && m->rot_current))
 		hsph__fem_rotations(m, m->x);
-	double t1 = now_ms();
+	double t1 = hsph__clock_ms();
 	hsph__fem_elastic_forces(m, m->x, m->rot, p->rotation, plastic ? m->eps_pl : NULL, m->force);
 	hsph__fem_assemble(m, m->rot, p->rotation, dt);
 	// b = M v + dt (f_el + f_ext + M g); the force scale is the reference of the CG tolerance where
@@ -576,10 +568,10 @@ static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, int mesh_index, double
 			v[a] = m->fixed[i] ? (m->target[3 * i + a] - xi[a]) / dt : vi[a];
 		}
 	}
-	double t2 = now_ms();
+	double t2 = hsph__clock_ms();
 	double residual = 0.0;
 	uint32_t iterations = hsph__fem_solve(m, m->v_new, force2, &residual);
-	double t3 = now_ms();
+	double t3 = hsph__clock_ms();
 
 	uint32_t inverted = 0, first_inverted = 0, runaway = 0;
 	size_t first_runaway = 0, last_runaway = 0;
@@ -658,12 +650,12 @@ static void commit_mesh(fem_mesh *m)
 	m->stats.kinetic_energy = kinetic;
 	// The energy needs each element's rotation at the new positions, which element mode needs at the
 	// start of the next step as well: compute them once, here.
-	double t0 = now_ms();
+	double t0 = hsph__clock_ms();
 	const int element = m->params.rotation == HSPH_FEM_ROTATION_ELEMENT;
 	if (element)
 		hsph__fem_element_rotations(m, m->x, m->rot);
 	m->rot_current = element;
-	m->stats.rotation_ms += now_ms() - t0;
+	m->stats.rotation_ms += hsph__clock_ms() - t0;
 	m->stats.elastic_energy = hsph__fem_elastic_energy(m, m->x, element ? m->rot : NULL, m->params.rotation);
 	update_view(m);
 }

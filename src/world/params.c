@@ -322,6 +322,8 @@ static const param_entry param_table[HSPH_PARAM_COUNT] = {
 	[HSPH_PARAM_DIVERGENCE_TOLERANCE] = CLOSED("divergence_tolerance", "1", 1e-6, 0.1),
 	// At least the 2 iterations always done.
 	[HSPH_PARAM_MAX_SOLVER_ITERATIONS] = CLOSED("max_solver_iterations", "1", 2.0, 100000.0),
+	// 0: none; up to a minute (a step that may take longer needs no budget).
+	[HSPH_PARAM_STEP_BUDGET] = CLOSED("step_budget_ms", "ms", 0.0, 60000.0),
 };
 
 hsph_result hsph_param_get_info(hsph_param param, hsph_param_info *info)
@@ -399,7 +401,8 @@ hsph_result hsph__world_def_copy(const hsph_world_def *in, hsph_world_def *out, 
 	          hsph__param_check(HSPH_PARAM_SURFACE_THRESHOLD, out->surface_threshold, error, size) ||
 	          hsph__param_check(HSPH_PARAM_DENSITY_TOLERANCE, out->density_tolerance, error, size) ||
 	          hsph__param_check(HSPH_PARAM_DIVERGENCE_TOLERANCE, out->divergence_tolerance, error, size) ||
-	          hsph__param_check(HSPH_PARAM_MAX_SOLVER_ITERATIONS, out->max_solver_iterations, error, size);
+	          hsph__param_check(HSPH_PARAM_MAX_SOLVER_ITERATIONS, out->max_solver_iterations, error, size) ||
+	          hsph__param_check(HSPH_PARAM_STEP_BUDGET, out->step_budget_ms, error, size);
 	for (int a = 0; a < 3 && !bad; ++a)
 		bad = hsph__param_check(HSPH_PARAM_GRAVITY, out->gravity[a], error, size) ||
 		      hsph__param_check(HSPH_PARAM_DOMAIN, out->domain_min[a], error, size) ||

@@ -1,12 +1,9 @@
 // World life cycle, particle management and the step driver (the public functions of hemosph.h).
 // The order of a step is fixed: grid sort -> density -> forces -> integrate.
-#define _POSIX_C_SOURCE 199309L
-
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "boundary/coupling.h"
 #include "boundary/tools.h"
@@ -17,18 +14,13 @@
 #include "sources/sources.h"
 #include "fluid/dfsph.h"
 #include "fluid/neighbours.h"
+#include "base/clock.h"
 #include "base/parallel.h"
 #include "world/params.h"
 #include "world/recovery.h"
 #include "fluid/sph_tension.h"
 #include "world/world.h"
 
-static double now_ms(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
-}
 
 static float density_kernel_at(const kernel_coeffs *k, int density_kernel, float r)
 {
@@ -477,24 +469,24 @@ static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int
 	if (hsph__neighbours_stale(w))
 		r = hsph__neighbours_build(w);
 	if (r == HSPH_OK && (w->mesh_count > 0 || w->coupling != NULL)) {
-		double t_prepare = now_ms();
+		double t_prepare = hsph__clock_ms();
 		r = hsph__coupling_prepare(w);
-		tm->coupling_ms += now_ms() - t_prepare; // inside grid_ms too: the bench subtracts it once
+		tm->coupling_ms += hsph__clock_ms() - t_prepare; // inside grid_ms too: the bench subtracts it once
 	}
 	if (r == HSPH_OK && w->tools != NULL)
 		r = hsph__tools_prepare_density(w);
-	tm->t_grid = now_ms();
+	tm->t_grid = hsph__clock_ms();
 	if (r == HSPH_OK)
 		r = hsph__density_pass(w);
 	// dfsph: alpha, the divergence-free velocities and no pressure in the force pass (dfsph.h).
 	if (r == HSPH_OK && w->def.solver == HSPH_SOLVER_DFSPH)
 		r = hsph__dfsph_prepare(w, &tm->divergence);
-	tm->t_density = now_ms();
+	tm->t_density = hsph__clock_ms();
 	// With surface tension the force pass also sums the colour-field normals in its neighbour loop
 	// and then runs the curvature of the surface particles (sph_tension.h), so its time includes them.
 	if (r == HSPH_OK)
 		r = hsph__force_pass(w, a_max, v_max);
-	double t_coupling = now_ms();
+	double t_coupling = hsph__clock_ms();
 	if (r == HSPH_OK && w->coupling != NULL) {
 		r = hsph__coupling_forces(w, a_max);
 		*source = RECOVERY_SOURCE_COUPLING;
@@ -503,7 +495,7 @@ static hsph_result compute_forces(hsph_world *w, float *a_max, float *v_max, int
 		r = hsph__host_forces(w, a_max);
 		*source = RECOVERY_SOURCE_COUPLING;
 	}
-	tm->coupling_ms += now_ms() - t_coupling;
+	tm->coupling_ms += hsph__clock_ms() - t_coupling;
 	return r;
 }
 
@@ -513,7 +505,8 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 	particle_store *ps = &w->particles;
 	hsph_step_stats *st = &w->stats;
 	hsph__host_pre_step(w, w->time, dt);
-	double t0 = now_ms();
+	double t0 = hsph__clock_ms();
+	w->step_started_ms = t0;
 	w->in_step = 1;
 	force_timing tm;
 	memset(&tm, 0, sizeof tm);
@@ -534,7 +527,7 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 		if (r != HSPH_OK)
 			break;
 	}
-	double t_forces = now_ms();
+	double t_forces = hsph__clock_ms();
 	uint32_t recovered_removed = st->recovered_removed, recovered_clamped = st->recovered_clamped;
 	if (r != HSPH_OK) {
 		w->in_step = 0;
@@ -558,14 +551,14 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 
 	if (ps->count > 0 && w->def.solver == HSPH_SOLVER_DFSPH) {
 		hsph__dfsph_advance(w, dt, &tm.divergence);
-		double t_contact = now_ms();
+		double t_contact = hsph__clock_ms();
 		const uint32_t contacts = hsph__coupling_contact(w, dt);
-		tm.coupling_ms += now_ms() - t_contact; // inside integrate_ms too
+		tm.coupling_ms += hsph__clock_ms() - t_contact; // inside integrate_ms too
 		hsph__integrate_drift(w, dt);
 		st->surface_contacts = contacts;
-		double t_reaction = now_ms();
+		double t_reaction = hsph__clock_ms();
 		r = hsph__coupling_pressure_reaction(w);
-		tm.coupling_ms += now_ms() - t_reaction;
+		tm.coupling_ms += hsph__clock_ms() - t_reaction;
 		if (r != HSPH_OK) {
 			w->in_step = 0;
 			return r;
@@ -574,7 +567,7 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 		hsph__integrate_pass(w, dt);
 	else
 		memset(st, 0, sizeof *st);
-	double t_fluid = now_ms();
+	double t_fluid = hsph__clock_ms();
 	// Tissue after the fluid (the data flow of a step: fluid -> FEM/coupling -> sources/sinks).
 	if (w->mesh_count > 0) {
 		r = hsph__fem_step(w, dt);
@@ -583,7 +576,7 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 			return r;
 		}
 	}
-	double t_fem = now_ms();
+	double t_fem = hsph__clock_ms();
 	// Sources and sinks last: what they add or remove is what the host sees after the step.
 	if (w->sources != NULL) {
 		r = hsph__sources_step(w, dt);
@@ -592,7 +585,7 @@ static hsph_result world_step(hsph_world *w, double dt, double remaining)
 			return r;
 		}
 	}
-	double t_end = now_ms();
+	double t_end = hsph__clock_ms();
 
 	st->step = w->step_count;
 	st->time = w->time;

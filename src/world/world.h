@@ -200,6 +200,7 @@ struct hsph_world {
 	float tension_correction[3];   // N/m^2: sph_tension.h, applied by the integrator
 	hsph_step_stats stats;
 	int in_step;
+	double step_started_ms;        // hsph__clock_ms() at the start of the running step (the step budget)
 
 	char last_error[WORLD_ERROR_SIZE];
 	hsph_failure_info failure;     // the last blow-up (recovery.c); result HSPH_OK when none

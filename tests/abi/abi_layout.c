@@ -358,6 +358,7 @@ int main(void)
 	FIELD(hsph_world_def, density_tolerance);
 	FIELD(hsph_world_def, divergence_tolerance);
 	FIELD(hsph_world_def, max_solver_iterations);
+	FIELD(hsph_world_def, step_budget_ms);
 	STRUCT(hsph_block_def, GROW);
 	FIELD(hsph_block_def, struct_size);
 	FIELD(hsph_block_def, internal_cookie);
@@ -418,6 +419,7 @@ int main(void)
 	FIELD(hsph_step_stats, divergence_error_mean);
 	FIELD(hsph_step_stats, divergence_error_max);
 	FIELD(hsph_step_stats, solver_capped);
+	FIELD(hsph_step_stats, surface_contacts);
 	STRUCT(hsph_world_info, GROW);
 	FIELD(hsph_world_info, particles);
 	FIELD(hsph_world_info, particle_mass);

@@ -406,12 +406,18 @@ int hsph_cli_run(int argc, char **argv)
 		particle_steps += st.particles;
 		if (st.solver_capped != 0 && !warned_cap) {
 			progress_clear(&s.bar);
-			hsph_cli_error("warning: at t = %.6g s the %s solve stopped at max_solver_iterations = %u with an "
-			               "average density error of %.3g (more steps may do the same; this is said once per run, "
-			               "the statistics' solver_capped column has every one)",
-			               st.time, st.solver_capped & 1u ? "constant-density" : "divergence-free",
-			               (unsigned)hsph_scene_world_def(scene)->max_solver_iterations,
-			               (double)(st.solver_capped & 1u ? st.density_error_mean : st.divergence_error_mean));
+			const int density = (st.solver_capped & 5u) != 0, budget = (st.solver_capped & 12u) != 0;
+			char why[96];
+			if (budget)
+				snprintf(why, sizeof why, "by step_budget_ms = %g ms", (double)hsph_scene_world_def(scene)->step_budget_ms);
+			else
+				snprintf(why, sizeof why, "at max_solver_iterations = %u",
+				         (unsigned)hsph_scene_world_def(scene)->max_solver_iterations);
+			hsph_cli_error("warning: at t = %.6g s the %s solve was stopped %s with an average density error of %.3g "
+			               "(more steps may do the same; this is said once per run, the statistics' solver_capped "
+			               "column has every one)",
+			               st.time, density ? "constant-density" : "divergence-free", why,
+			               (double)(density ? st.density_error_mean : st.divergence_error_mean));
 			warned_cap = 1;
 		}
 		if (csv != NULL && hsph_stats_csv_write(csv, &st) != HSPH_OK) {
