@@ -6,11 +6,24 @@
 #   make demo          the built-in dam break into build/demo/
 #   make bench         the timing harness
 #   make fuzz          libFuzzer harnesses of the parsers (clang); make soak, make valgrind (long runs)
-#   make install PREFIX=/usr/local
+#   make install PREFIX=/usr/local   (and LIBDIR, PLUGINDIR...: below); make uninstall with the same
 #   make deps          install the Debian packages the build needs (as root) or print the command
 
-PREFIX  ?= /usr/local
+# Where `make install` puts things (README, "Installing"). LIBDIR for Debian multiarch:
+# make install PREFIX=/usr LIBDIR=/usr/lib/x86_64-linux-gnu. PLUGINDIR is compiled into the library
+# (scenes search it for plugins, docs/embedding.md): changing it rebuilds the scene loader.
+PREFIX     ?= /usr/local
+BINDIR     ?= $(PREFIX)/bin
+LIBDIR     ?= $(PREFIX)/lib
+INCLUDEDIR ?= $(PREFIX)/include
+PLUGINDIR  ?= $(LIBDIR)/hemosph/plugins
+PKGCONFIGDIR ?= $(LIBDIR)/pkgconfig
+CMAKEDIR   ?= $(LIBDIR)/cmake/hemosph
+DATADIR    ?= $(PREFIX)/share/hemosph
 BUILD   ?= build
+# The library's, the CLI's and the renderer's objects. The staged install of `make check-install`
+# builds in a folder of its own but takes them from the main build (OBJ), all but the scene loader's.
+OBJ     ?= $(BUILD)/obj
 CC      ?= cc
 OPT     ?= -O3
 SONAME_MAJOR := 1
@@ -57,13 +70,15 @@ TEST_SRC  := $(wildcard tests/*.c)
 RENDER_SRC := $(wildcard src/render/*.c)
 RENDER_TEST_SRC := $(wildcard tests/render/*.c)
 
-LIB_OBJ   := $(LIB_SRC:%.c=$(BUILD)/obj/%.o)
-CLI_OBJ   := $(CLI_SRC:%.c=$(BUILD)/obj/%.o)
+# The one object that depends on the install's paths (PLUGINDIR is compiled in) is always this build's.
+PATHS_OBJ := $(BUILD)/obj/src/io/scene_plugin.o
+LIB_OBJ   := $(filter-out $(OBJ)/src/io/scene_plugin.o,$(LIB_SRC:%.c=$(OBJ)/%.o)) $(PATHS_OBJ)
+CLI_OBJ   := $(CLI_SRC:%.c=$(OBJ)/%.o)
 EXAMPLES  := $(EXAMPLE_SRC:tools/examples/%.c=$(BUILD)/bin/%) $(EXAMPLE_CXX_SRC:tools/examples/%.cpp=$(BUILD)/bin/%)
 PLUGINS   := $(PLUGIN_SRC:plugins/%.c=$(BUILD)/plugins/%.so)
 TEST_PLUGINS := $(TEST_PLUGIN_SRC:tests/plugins/%.c=$(BUILD)/test-plugins/%.so)
 TEST_OBJ  := $(TEST_SRC:%.c=$(BUILD)/obj/%.o)
-RENDER_OBJ := $(RENDER_SRC:%.c=$(BUILD)/obj/%.o)
+RENDER_OBJ := $(RENDER_SRC:%.c=$(OBJ)/%.o)
 RENDER_TEST_OBJ := $(RENDER_TEST_SRC:%.c=$(BUILD)/obj/%.o)
 
 LIB_A   := $(BUILD)/lib/libhemosph.a
@@ -84,7 +99,8 @@ RENDER_TARGETS :=
 CLI_RENDER :=
 endif
 
-.PHONY: all check check-sanitize check-layers demo bench install deps deps-test clean abi-check abi-baseline
+.PHONY: all check check-sanitize check-layers check-install demo bench install uninstall deps deps-test clean \
+	abi-check abi-baseline
 
 all: $(LIB_A) $(LIB_SO) $(RENDER_TARGETS) $(CLI) $(EXAMPLES) $(PLUGINS)
 
@@ -121,12 +137,23 @@ $(LAYER_STAMP): Makefile
 	    $(foreach d,$(INCLUDES_$(s)),ln -s $(abspath src/$(d)) $(BUILD)/layers/$(s)/$(d) &&) true;)
 	@touch $@
 
-$(BUILD)/obj/src/%.o: src/%.c | $(LAYER_STAMP)
+$(OBJ)/src/%.o: src/%.c | $(LAYER_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -Iinclude -I$(BUILD)/layers/$(call layer_of,$<) -c $< -o $@
 
+# The scene loader, with the plugin directory compiled in. $(PATHS_STAMP) holds the PLUGINDIR of the last
+# build and changes only when it does, so `make install PREFIX=/usr` after `make` rebuilds this object.
+PATHS_STAMP := $(BUILD)/plugindir
+ifeq ($(filter clean uninstall,$(MAKECMDGOALS)),)
+$(shell mkdir -p $(BUILD) && { [ "$$(cat $(PATHS_STAMP) 2>/dev/null)" = '$(PLUGINDIR)' ] || \
+    printf '%s\n' '$(PLUGINDIR)' > $(PATHS_STAMP); })
+endif
+$(PATHS_OBJ): src/io/scene_plugin.c $(PATHS_STAMP) | $(LAYER_STAMP) deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -DHSPH_PLUGINDIR='"$(PLUGINDIR)"' -Iinclude -I$(BUILD)/layers/io -c $< -o $@
+
 # The CLI uses only the public headers.
-$(BUILD)/obj/tools/%.o: tools/%.c
+$(OBJ)/tools/%.o: tools/%.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -Iinclude -c $< -o $@
 
@@ -234,6 +261,7 @@ endif
 	$(BUILD)/bin/minimal_host > $(BUILD)/minimal_host.out && tail -n 1 $(BUILD)/minimal_host.out
 	$(BUILD)/bin/trainer_host $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host.out && tail -n 2 $(BUILD)/trainer_host.out
 	$(BUILD)/bin/trainer_host_cpp $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host_cpp.out && tail -n 2 $(BUILD)/trainer_host_cpp.out
+	$(MAKE) --no-print-directory check-install
 	$(MAKE) --no-print-directory abi-check
 	$(MAKE) --no-print-directory check-layers
 	$(MAKE) --no-print-directory fuzz-replay
@@ -255,26 +283,84 @@ demo: all
 bench: all
 	$(CLI) bench
 
-install: all
-	install -d $(DESTDIR)$(PREFIX)/include/hemosph $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin
-	install -m 644 include/hemosph/*.h $(DESTDIR)$(PREFIX)/include/hemosph/
-	install -m 644 $(LIB_A) $(DESTDIR)$(PREFIX)/lib/
-	install -m 755 $(LIB_SO) $(DESTDIR)$(PREFIX)/lib/
-	ln -sf libhemosph.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libhemosph.so.$(SONAME_MAJOR)
-	ln -sf libhemosph.so.$(SONAME_MAJOR) $(DESTDIR)$(PREFIX)/lib/libhemosph.so
-	install -m 755 $(CLI) $(DESTDIR)$(PREFIX)/bin/
-	install -d $(DESTDIR)$(PREFIX)/lib/hemosph/plugins
-	install -m 755 $(PLUGINS) $(DESTDIR)$(PREFIX)/lib/hemosph/plugins/
-	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' tools/hemosph.pc.in \
-	    > $(DESTDIR)$(PREFIX)/lib/pkgconfig/hemosph.pc
+# `make install` (README, "Installing"): headers, libraries, the CLI, the plugins in PLUGINDIR, the
+# pkg-config and CMake package files, and the scenes and docs in DATADIR. The installed scenes name
+# their plugins by name (`path = ../build/plugins/NAME.so` becomes `path = NAME`), found on the plugin
+# search path: PLUGINDIR (docs/embedding.md, "Where scenes find plugins"). `make uninstall` with the
+# same PREFIX (LIBDIR, ...) removes exactly these files, and the folders of hemosph's own once empty.
+PC_PATH = $(patsubst $(PREFIX)/%,$${prefix}/%,$(1))
+SIZEOF_VOID_P = $(shell echo __SIZEOF_POINTER__ | $(CC) -E -P - 2>/dev/null | tail -n 1)
+SUBST = sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' -e 's|@SONAME_MAJOR@|$(SONAME_MAJOR)|g' \
+    -e 's|@VERSION_MAJOR@|$(firstword $(subst ., ,$(VERSION)))|g' -e 's|@SIZEOF_VOID_P@|$(SIZEOF_VOID_P)|g' \
+    -e 's|@PC_LIBDIR@|$(call PC_PATH,$(LIBDIR))|g' -e 's|@PC_INCLUDEDIR@|$(call PC_PATH,$(INCLUDEDIR))|g' \
+    -e 's|@PC_PLUGINDIR@|$(call PC_PATH,$(PLUGINDIR))|g' -e 's|@PC_DATADIR@|$(call PC_PATH,$(DATADIR))|g' \
+    -e 's|@LIBDIR@|$(LIBDIR)|g' -e 's|@INCLUDEDIR@|$(INCLUDEDIR)|g' -e 's|@PLUGINDIR@|$(PLUGINDIR)|g' \
+    -e 's|@DATADIR@|$(DATADIR)|g'
+INSTALL_HEADERS := $(notdir $(wildcard include/hemosph/*.h))
+INSTALL_SCENES  := $(notdir $(wildcard scenes/*.ini))
+INSTALL_DOCS    := $(patsubst docs/%,%,$(wildcard docs/*.md docs/images/* docs/data/*))
+INSTALL_LIBS    := libhemosph.a libhemosph.so.$(VERSION) libhemosph.so.$(SONAME_MAJOR) libhemosph.so
+INSTALL_RENDER_LIBS := libhemosph_render.a libhemosph_render.so.$(VERSION) libhemosph_render.so.$(SONAME_MAJOR) \
+    libhemosph_render.so
+D := $(DESTDIR)
+install: $(LIB_A) $(LIB_SO) $(RENDER_TARGETS) $(CLI) $(PLUGINS)
+	install -d $(D)$(BINDIR) $(D)$(INCLUDEDIR)/hemosph $(D)$(LIBDIR) $(D)$(PLUGINDIR) $(D)$(PKGCONFIGDIR) \
+	    $(D)$(CMAKEDIR) $(D)$(DATADIR)/scenes $(D)$(DATADIR)/docs/images $(D)$(DATADIR)/docs/data
+	install -m 644 include/hemosph/*.h $(D)$(INCLUDEDIR)/hemosph/
+	install -m 644 $(LIB_A) $(D)$(LIBDIR)/
+	install -m 755 $(LIB_SO) $(D)$(LIBDIR)/
+	ln -sf libhemosph.so.$(VERSION) $(D)$(LIBDIR)/libhemosph.so.$(SONAME_MAJOR)
+	ln -sf libhemosph.so.$(SONAME_MAJOR) $(D)$(LIBDIR)/libhemosph.so
+	install -m 755 $(CLI) $(D)$(BINDIR)/
+	install -m 755 $(PLUGINS) $(D)$(PLUGINDIR)/
+	$(SUBST) tools/hemosph.pc.in > $(D)$(PKGCONFIGDIR)/hemosph.pc
+	$(SUBST) tools/cmake/hemosphConfig.cmake.in > $(D)$(CMAKEDIR)/hemosphConfig.cmake
+	$(SUBST) tools/cmake/hemosphConfigVersion.cmake.in > $(D)$(CMAKEDIR)/hemosphConfigVersion.cmake
+	for f in $(INSTALL_SCENES); do \
+	    sed -e 's|^path = \.\./build/plugins/\([A-Za-z0-9_-]*\)\.so|path = \1|' scenes/$$f > $(D)$(DATADIR)/scenes/$$f \
+	    || exit 1; done
+	for f in $(INSTALL_DOCS); do install -m 644 docs/$$f $(D)$(DATADIR)/docs/$$f || exit 1; done
+	install -m 644 README.md $(D)$(DATADIR)/
 ifeq ($(HAVE_OSMESA),1)
-	install -m 644 $(RENDER_A) $(DESTDIR)$(PREFIX)/lib/
-	install -m 755 $(RENDER_SO) $(DESTDIR)$(PREFIX)/lib/
-	ln -sf libhemosph_render.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libhemosph_render.so.$(SONAME_MAJOR)
-	ln -sf libhemosph_render.so.$(SONAME_MAJOR) $(DESTDIR)$(PREFIX)/lib/libhemosph_render.so
-	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' tools/hemosph-render.pc.in \
-	    > $(DESTDIR)$(PREFIX)/lib/pkgconfig/hemosph-render.pc
+	install -m 644 $(RENDER_A) $(D)$(LIBDIR)/
+	install -m 755 $(RENDER_SO) $(D)$(LIBDIR)/
+	ln -sf libhemosph_render.so.$(VERSION) $(D)$(LIBDIR)/libhemosph_render.so.$(SONAME_MAJOR)
+	ln -sf libhemosph_render.so.$(SONAME_MAJOR) $(D)$(LIBDIR)/libhemosph_render.so
+	$(SUBST) tools/hemosph-render.pc.in > $(D)$(PKGCONFIGDIR)/hemosph-render.pc
 endif
+
+uninstall:
+	rm -f $(D)$(BINDIR)/hemosph $(INSTALL_HEADERS:%=$(D)$(INCLUDEDIR)/hemosph/%) \
+	    $(INSTALL_LIBS:%=$(D)$(LIBDIR)/%) $(INSTALL_RENDER_LIBS:%=$(D)$(LIBDIR)/%) \
+	    $(PLUGIN_SRC:plugins/%.c=$(D)$(PLUGINDIR)/%.so) $(D)$(PKGCONFIGDIR)/hemosph.pc \
+	    $(D)$(PKGCONFIGDIR)/hemosph-render.pc $(D)$(CMAKEDIR)/hemosphConfig.cmake \
+	    $(D)$(CMAKEDIR)/hemosphConfigVersion.cmake $(INSTALL_SCENES:%=$(D)$(DATADIR)/scenes/%) \
+	    $(INSTALL_DOCS:%=$(D)$(DATADIR)/docs/%) $(D)$(DATADIR)/README.md
+	for d in $(D)$(INCLUDEDIR)/hemosph $(D)$(PLUGINDIR) $(D)$(LIBDIR)/hemosph $(D)$(CMAKEDIR) \
+	    $(D)$(DATADIR)/scenes $(D)$(DATADIR)/docs/images $(D)$(DATADIR)/docs/data $(D)$(DATADIR)/docs \
+	    $(D)$(DATADIR); do [ ! -d $$d ] || rmdir $$d 2>/dev/null || true; done
+
+# The install as a host sees it (tests/install_test.sh): a staged install into a prefix of its own,
+# built with that prefix's PLUGINDIR (from the main build's objects, all but the scene loader), then
+# the installed CLI on an installed scene from another folder, a pkg-config host, the CMake consumer
+# (tests/cmake_consumer/; skipped without cmake), and uninstall.
+INSTALL_TEST := $(abspath $(BUILD))/install-test
+INSTALL_TEST_VARS = BUILD=$(INSTALL_TEST)/build OBJ=$(abspath $(OBJ)) DESTDIR= PREFIX=$(INSTALL_TEST)/prefix \
+    BINDIR=$(INSTALL_TEST)/prefix/bin LIBDIR=$(INSTALL_TEST)/prefix/lib INCLUDEDIR=$(INSTALL_TEST)/prefix/include \
+    PLUGINDIR=$(INSTALL_TEST)/prefix/lib/hemosph/plugins PKGCONFIGDIR=$(INSTALL_TEST)/prefix/lib/pkgconfig \
+    CMAKEDIR=$(INSTALL_TEST)/prefix/lib/cmake/hemosph DATADIR=$(INSTALL_TEST)/prefix/share/hemosph
+check-install: all
+	@sh tools/deps.sh optional cmake
+	@rm -rf $(INSTALL_TEST) && mkdir -p $(INSTALL_TEST)
+	@sh tests/install_test.sh prepare $(INSTALL_TEST)/prefix $(INSTALL_TEST)/work
+	@$(MAKE) --no-print-directory $(INSTALL_TEST_VARS) install > $(INSTALL_TEST)/install.log 2>&1 || \
+	    { cat $(INSTALL_TEST)/install.log; exit 1; }
+	CC="$(CC)" CXX="$(CXX)" CFLAGS="$(OPT)" LDFLAGS="$(LDFLAGS)" HAVE_OSMESA=$(HAVE_OSMESA) \
+	    LSAN_OPTIONS=suppressions=$(abspath tests/render/lsan.supp) \
+	    sh tests/install_test.sh installed $(INSTALL_TEST)/prefix $(INSTALL_TEST)/work
+	@$(MAKE) --no-print-directory $(INSTALL_TEST_VARS) uninstall > $(INSTALL_TEST)/uninstall.log 2>&1 || \
+	    { cat $(INSTALL_TEST)/uninstall.log; exit 1; }
+	sh tests/install_test.sh uninstalled $(INSTALL_TEST)/prefix $(INSTALL_TEST)/work
 
 clean:
 	rm -rf build

@@ -208,6 +208,8 @@ START_TEST(test_bare_name_refused)
 	*slash = '\0';
 	ck_assert_int_eq(chdir(path), 0); // Check runs each test in its own process
 	ck_assert(access("windkessel.so", R_OK) == 0);
+	// Only scenes search for plugins (test_scene_plugin_search): the API does not, whatever the path says.
+	ck_assert_int_eq(setenv("HEMOSPH_PLUGIN_PATH", path, 1), 0);
 	const char *parts[] = { "windkessel.so", "not an explicit path", "./windkessel.so" };
 	expect_refusal(w, "windkessel.so", HSPH_ERROR_INVALID_ARGUMENT, parts, 3);
 	load_ok(w, "./windkessel.so", NULL); // the explicit spelling of the same file
@@ -731,6 +733,89 @@ START_TEST(test_scene_plugin_section)
 }
 END_TEST
 
+// A bare `path = NAME` is searched for as NAME.so (NAME.so also works): the scene's directory first,
+// then the install's plugin directory, then $HEMOSPH_PLUGIN_PATH in order, skipping empty entries. The
+// first file found is the one loaded, even when it is broken; a miss names the scene, the line and every
+// place searched. A path with a '/' is never searched.
+START_TEST(test_scene_plugin_search)
+{
+	char dir[] = "/tmp/hsph-search-XXXXXX";
+	ck_assert_ptr_nonnull(mkdtemp(dir));
+	char buf[4096], link[1100], scene_path[1100], env[3000];
+	char *plugins = realpath(test_plugin_path("no_entry", buf, sizeof buf), NULL);
+	ck_assert_ptr_nonnull(plugins);
+	*strrchr(plugins, '/') = '\0';
+	snprintf(scene_path, sizeof scene_path, "%s/search.ini", dir);
+	char error[2048];
+	hsph_scene *scene = NULL;
+	hsph_world *w = NULL;
+
+	// Found on HEMOSPH_PLUGIN_PATH after a missing and an empty entry: the broken test plugin's own
+	// refusal, naming the file the search found.
+	snprintf(env, sizeof env, "/nonexistent/a::%s", plugins);
+	ck_assert_int_eq(setenv("HEMOSPH_PLUGIN_PATH", env, 1), 0);
+	const char *names[] = { "no_entry", "no_entry.so" };
+	for (int k = 0; k < 2; ++k) {
+		snprintf(buf, sizeof buf, "[plugin p]\npath = %s\n", names[k]);
+		write_file(scene_path, buf);
+		ck_assert_msg(hsph_scene_load(scene_path, &scene, error, sizeof error) == HSPH_OK, "%s", error);
+		ck_assert_int_eq(hsph_scene_create_world(scene, &w, error, sizeof error), HSPH_ERROR_NOT_FOUND);
+		hsph_scene_destroy(scene);
+		ck_assert_ptr_null(w);
+		snprintf(buf, sizeof buf, "%s:2: [plugin p] path = no_entry.so: plugin %s/no_entry.so: no symbol", scene_path,
+		         plugins);
+		ck_assert_msg(strstr(error, buf) != NULL, "\"%s\" lacks \"%s\"", error, buf);
+	}
+
+	// The scene's directory comes first: a working plugin of the same name beside the scene wins.
+	char *target = realpath(plugin_path("clotting", buf, sizeof buf), NULL);
+	ck_assert_ptr_nonnull(target);
+	snprintf(link, sizeof link, "%s/no_entry.so", dir);
+	ck_assert_int_eq(symlink(target, link), 0);
+	free(target);
+	ck_assert_msg(hsph_scene_load(scene_path, &scene, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_msg(hsph_scene_create_world(scene, &w, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_uint_eq(hsph_world_plugin_count(w), 1);
+	hsph_world_destroy(w);
+	hsph_scene_destroy(scene);
+	remove(link);
+
+	// Nowhere: the message names the scene, the line and every place, in the order searched.
+	ck_assert_int_eq(setenv("HEMOSPH_PLUGIN_PATH", "/nonexistent/a::/nonexistent/b", 1), 0);
+	write_file(scene_path, "[plugin p]\n\npath = hsph_nowhere\n");
+	ck_assert_msg(hsph_scene_load(scene_path, &scene, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_int_eq(hsph_scene_create_world(scene, &w, error, sizeof error), HSPH_ERROR_IO);
+	printf("scene plugin search: %s\n", error);
+	snprintf(buf, sizeof buf, "%s:3: [plugin p] path = hsph_nowhere.so: not on the plugin search path; looked for "
+	         "%s/hsph_nowhere.so, ", scene_path, dir);
+	ck_assert_msg(strstr(error, buf) == error, "\"%s\" does not start with \"%s\"", error, buf);
+	const char *install = strstr(error, "/hsph_nowhere.so, /nonexistent/a/hsph_nowhere.so, "
+	                                    "/nonexistent/b/hsph_nowhere.so (the scene's directory, the install's plugin "
+	                                    "directory, then $HEMOSPH_PLUGIN_PATH)");
+	ck_assert_msg(install != NULL && install > error + strlen(buf), "%s", error);
+	ck_assert_int_eq(unsetenv("HEMOSPH_PLUGIN_PATH"), 0);
+	ck_assert_int_eq(hsph_scene_create_world(scene, &w, error, sizeof error), HSPH_ERROR_IO);
+	ck_assert_msg(strstr(error, "(the scene's directory, the install's plugin directory, then $HEMOSPH_PLUGIN_PATH, "
+	                            "which is not set)") != NULL, "%s", error);
+	hsph_scene_destroy(scene);
+
+	// A path with a '/' is the scene's, relative to its directory: not searched, even where it would be found.
+	snprintf(env, sizeof env, "%s", plugins);
+	ck_assert_int_eq(setenv("HEMOSPH_PLUGIN_PATH", env, 1), 0);
+	write_file(scene_path, "[plugin p]\npath = sub/no_entry.so\n");
+	ck_assert_msg(hsph_scene_load(scene_path, &scene, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_int_eq(hsph_scene_create_world(scene, &w, error, sizeof error), HSPH_ERROR_IO);
+	snprintf(buf, sizeof buf, "path = %s/sub/no_entry.so: plugin %s/sub/no_entry.so", dir, dir);
+	ck_assert_msg(strstr(error, buf) != NULL && strstr(error, "search path") == NULL, "%s", error);
+	hsph_scene_destroy(scene);
+	unsetenv("HEMOSPH_PLUGIN_PATH");
+
+	free(plugins);
+	remove(scene_path);
+	rmdir(dir);
+}
+END_TEST
+
 Suite *plugin_suite(void)
 {
 	Suite *s = suite_create("plugin");
@@ -753,6 +838,7 @@ Suite *plugin_suite(void)
 	tcase_add_test(tc, test_clotting_viscosity_follows_age);
 	tcase_add_test(tc, test_clotting_exponential);
 	tcase_add_test(tc, test_scene_plugin_section);
+	tcase_add_test(tc, test_scene_plugin_search);
 	suite_add_tcase(s, tc);
 	return s;
 }

@@ -1,25 +1,31 @@
 #!/bin/sh
 # Install the Debian packages the build needs, or print the command that would.
-# usage: deps.sh build|test|optional PKGCONFIG_NAME...
-# `optional` packages (OSMesa for rendering) are installed as root like the others; without root the
-# build goes on without them and this prints how to add them.
+# usage: deps.sh build|test|optional NAME...   (pkg-config names, or cmake: the command)
+# `optional` packages (OSMesa for rendering, CMake for the check of the installed CMake package) are
+# installed as root like the others; without root the build goes on without them and this prints how
+# to add them.
 # Called by `make` so that `make demo` and `make check` work on a fresh Debian machine.
 set -u
 mode=$1; shift
 missing=""
+what=""
 need() { missing="$missing $1"; }
 
 command -v pkg-config >/dev/null 2>&1 || need pkg-config
 command -v cc >/dev/null 2>&1 || need gcc
 command -v make >/dev/null 2>&1 || need make
+without=""
 for pc in "$@"; do
 	case $pc in
 	inih)   deb=libinih-dev ;;
 	check)  deb="check libsubunit-dev" ;;
-	osmesa) deb=libosmesa6-dev ;;
+	osmesa) deb=libosmesa6-dev what=rendering ;;
+	cmake)  command -v cmake >/dev/null 2>&1 || { need cmake; without="$without, the CMake package check"; }
+	        continue ;;
 	*)      deb=$pc ;;
 	esac
-	pkg-config --exists "$pc" 2>/dev/null || need "$deb"
+	pkg-config --exists "$pc" 2>/dev/null || { need "$deb"; without="$without, ${what:-$pc}"; }
+	what=""
 done
 [ -z "$missing" ] && exit 0
 
@@ -31,7 +37,7 @@ if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
 	exit 0
 fi
 if [ "$mode" = optional ]; then
-	echo "deps: optional packages missing ($missing ); building without rendering. For it: sudo $cmd" >&2
+	echo "deps: optional packages missing ($missing ); going on without ${without#, }. For it: sudo $cmd" >&2
 	exit 0
 fi
 echo "deps: missing packages for the $mode. Install them with:" >&2

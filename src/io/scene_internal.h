@@ -68,13 +68,15 @@ typedef struct scene_suction {
 	int line;
 } scene_suction;
 
-// A [plugin NAME] section: the shared object (`path`, resolved against the scene's directory) and
-// every other key as a string with its line, for the plugin to validate (plugin.h). Loaded last.
+// A [plugin NAME] section: the shared object (`path`: with a '/', resolved against the scene's
+// directory; without, a plugin name looked for on the search path when the world loads it) and every
+// other key as a string with its line, for the plugin to validate (plugin.h). Loaded last.
 typedef struct scene_plugin {
 	char *name;
 	int line;                 // of the [plugin NAME] header
-	char *path;
+	char *path;               // the resolved path, or (search) the file name NAME.so to look for
 	int path_line;
+	int search;               // 1: `path` had no '/': search the plugin path (scene_plugin.c)
 	hsph_plugin_setting *settings; // key and value strings owned here
 	size_t setting_count, setting_capacity;
 } scene_plugin;
