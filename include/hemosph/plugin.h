@@ -53,7 +53,8 @@
 /// @warning A plugin is native code: it runs in the host's process with the host's privileges and can
 /// do anything the host can. Load only plugins you would link into the host yourself. The loader takes
 /// explicit paths only (it never searches the current directory, LD_LIBRARY_PATH or the system paths),
-/// so that a file planted beside a scene or in the working directory is not picked up by name.
+/// so that a file planted in the working directory is not picked up by name. Only the scene loader
+/// searches, for a scene's bare plugin names, along a short path of its own (scene.h).
 #ifndef HEMOSPH_PLUGIN_H
 #define HEMOSPH_PLUGIN_H
 
