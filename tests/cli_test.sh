@@ -84,7 +84,7 @@ EOF
 fixed=$out/fixed.ini
 sed -e 's/^dt = auto/dt = 0.0002/' -e 's/^end_time = 0.01/end_time = 0.0021/' "$small" >"$fixed"
 
-header='step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,recovered_meshes,density_iterations,density_error_mean,density_error_max,divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped'
+header='step,time,dt,particles,rho_mean,rho_min,rho_max,v_max,e_kin,wall_ms,e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,recovered_meshes,density_iterations,density_error_mean,density_error_max,divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped,surface_contacts'
 
 # --- version, help ---------------------------------------------------------------------------
 expect "--version" 0 --version

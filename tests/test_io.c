@@ -672,7 +672,7 @@ static const char csv_header[] = "step,time,dt,particles,rho_mean,rho_min,rho_ma
                                  "e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,"
                                  "grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,"
                                  "recovered_meshes,density_iterations,density_error_mean,density_error_max,"
-                                 "divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped";
+                                 "divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped,surface_contacts";
 
 static hsph_step_stats sample_stats(int k)
 {
@@ -708,7 +708,8 @@ static hsph_step_stats sample_stats(int k)
 	s.divergence_iterations = 100000u;
 	s.divergence_error_mean = 1e-38f;
 	s.divergence_error_max = 0.1f * (float)k;
-	s.solver_capped = (uint32_t)(k % 4);
+	s.solver_capped = (uint32_t)(k % 16);
+	s.surface_contacts = 3000000000u + (uint32_t)k;
 	return s;
 }
 
@@ -790,6 +791,7 @@ START_TEST(csv_round_trip)
 		FIELD_AS(float, strtof, s.divergence_error_mean);
 		FIELD_AS(float, strtof, s.divergence_error_max);
 		FIELD_AS(uint32_t, to_ull, s.solver_capped);
+		FIELD_AS(uint32_t, to_ull, s.surface_contacts);
 		++k;
 	}
 	ck_assert_int_eq(k, 3);

@@ -26,7 +26,7 @@ static const char header[] = "step,time,dt,particles,rho_mean,rho_min,rho_max,v_
                              "e_pot,e_int,mass,dt_limit,neighbours_mean,gradient_scale,wall_clamps,"
                              "grid_ms,density_ms,forces_ms,integrate_ms,recovered_removed,recovered_clamped,"
                              "recovered_meshes,density_iterations,density_error_mean,density_error_max,"
-                             "divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped\n";
+                             "divergence_iterations,divergence_error_mean,divergence_error_max,solver_capped,surface_contacts\n";
 
 hsph_result hsph_stats_csv_open(const char *path, hsph_stats_csv **out_writer, char *error, size_t error_size)
 {
@@ -138,7 +138,8 @@ hsph_result hsph_stats_csv_write(hsph_stats_csv *w, const hsph_step_stats *st)
 	field(&b, ',', "%" PRIu32, st->divergence_iterations);
 	field(&b, ',', "%.9g", (double)st->divergence_error_mean);
 	field(&b, ',', "%.9g", (double)st->divergence_error_max);
-	field(&b, '\n', "%" PRIu32, st->solver_capped);
+	field(&b, ',', "%" PRIu32, st->solver_capped);
+	field(&b, '\n', "%" PRIu32, st->surface_contacts);
 	if (b.overflow || fwrite(b.text, 1, b.len, w->f) != b.len) {
 		w->failed = 1;
 		return HSPH_ERROR_IO;
