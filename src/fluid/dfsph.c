@@ -67,6 +67,7 @@ typedef struct dfsph_context {
 	int sweep;     // for velocity sweeps: which kappa (enum above)
 	int density;   // residual: 1 the predicted density, 0 the divergence
 	float denom_floor; // alpha_range: the denominator of alpha inside a full lattice, m^-1 kg^2 / m^6
+	float inv_dt2;     // update_range: 1 / (dt^2 gradient_scale)
 } dfsph_context;
 
 // The pair (i, j or j's image at xj with velocity vj): grad W_ij = g (x_i - x_j) with the spiky
@@ -240,6 +241,7 @@ static void residual_range(void *context, size_t begin, size_t end, int chunk)
 	const boundary_view *bv = &w->boundary;
 	const float *restrict vx = ps->vx, *restrict vy = ps->vy, *restrict vz = ps->vz;
 	const float *restrict gx = dc->gx, *restrict gy = dc->gy, *restrict gz = dc->gz;
+	const float *restrict kappa = c->density ? ps->kappa : ps->kappa_v;
 	for (size_t i = begin; i < end; ++i) {
 		uint32_t e = dc->first[i];
 		const uint32_t fluid_end = e + dc->fluid[i], image_end = fluid_end + dc->images[i],
@@ -266,21 +268,57 @@ static void residual_range(void *context, size_t begin, size_t end, int chunk)
 		}
 		rate += f4_sum(rate4);
 		const float rho0 = s->phase_rho0[ps->phase[i]];
-		ps->dfsph_rho_adv[i] = c->density ? (ps->rho[i] + c->dt * rate - rho0) / rho0 : c->dt * rate / rho0;
+		const float error = c->density ? (ps->rho[i] + c->dt * rate - rho0) / rho0 : c->dt * rate / rho0;
+		ps->dfsph_rho_adv[i] = error;
+		// The residual of the complementarity kappa >= 0, rho* <= rho0, kappa (rho* - rho0) = 0: an
+		// expansion counts where the particle still has pressure to release. Counting only
+		// compression, a warm-started over-pressure stopped after 2 sweeps with the interior
+		// expanding, and a resting column bounced at 0.1 m/s. Summed per block in particle order
+		// (the chunks are whole blocks): the same sums for any thread count.
+		const float compression = error > 0.0f || kappa[i] > 0.0f ? fabsf(error) : 0.0f;
+		block_stats *bs = &w->blocks[i / PARALLEL_BLOCK];
+		if (i % PARALLEL_BLOCK == 0 || i == begin) {
+			bs->solve_error_sum = 0.0;
+			bs->solve_error_max = 0.0f;
+		}
+		bs->solve_error_sum += compression;
+		bs->solve_error_max = compression > bs->solve_error_max ? compression : bs->solve_error_max;
 	}
 }
 
-// The warm start's k_i = kappa_i / rho_i (kappa^v_i / (dt rho_i): it is stored times its step's dt,
-// dfsph.h) into dfsph_rho_adv, where velocity_range reads every sweep's k.
+// This sweep's correction of kappa, kappa_i += relaxation (rho*_i - rho0) alpha_i / (dt^2 gs), never
+// below 0, stored as k_i = delta kappa_i / rho_i for velocity_range.
+static void update_range(void *context, size_t begin, size_t end, int chunk)
+{
+	(void)chunk;
+	const dfsph_context *c = context;
+	particle_store *ps = &c->w->particles;
+	const sph_settings *s = &c->w->sph;
+	float *restrict kappa = c->density ? ps->kappa : ps->kappa_v;
+	for (size_t i = begin; i < end; ++i) {
+		const float rho0 = s->phase_rho0[ps->phase[i]];
+		float dk = DFSPH_RELAXATION * ps->dfsph_rho_adv[i] * rho0 * ps->dfsph_alpha[i] * c->inv_dt2;
+		dk = dk < -kappa[i] ? -kappa[i] : dk;
+		kappa[i] += dk;
+		ps->dfsph_rho_adv[i] = dk * ps->inv_rho[i];
+	}
+}
+
+// The warm start: the share of the last step's kappa it applies (DFSPH_WARM_*), and k_i = kappa_i /
+// rho_i into dfsph_rho_adv, where velocity_range reads every sweep's k. kappa^v is stored times its
+// step's dt (dfsph.h): here it becomes kappa^v itself for the solve (times dt again at its end).
 static void warm_k_range(void *context, size_t begin, size_t end, int chunk)
 {
 	(void)chunk;
 	const dfsph_context *c = context;
 	particle_store *ps = &c->w->particles;
-	const float *kappa = c->sweep == SWEEP_WARM_DENSITY ? ps->kappa : ps->kappa_v;
-	const float scale = c->sweep == SWEEP_WARM_DIVERGENCE ? 1.0f / c->dt : 1.0f;
-	for (size_t i = begin; i < end; ++i)
-		ps->dfsph_rho_adv[i] = kappa[i] * scale * ps->inv_rho[i];
+	const int density = c->sweep == SWEEP_WARM_DENSITY;
+	float *restrict kappa = density ? ps->kappa : ps->kappa_v;
+	const float warm = density ? DFSPH_WARM_DENSITY : DFSPH_WARM_DIVERGENCE / c->dt;
+	for (size_t i = begin; i < end; ++i) {
+		kappa[i] *= warm;
+		ps->dfsph_rho_adv[i] = kappa[i] * ps->inv_rho[i];
+	}
 }
 
 // v_i -= dt (sum_j (k_i + k_j) m_j grad W_ij + sum_b k_i Psi_b grad W_ib) with k = kappa / rho of the
@@ -370,21 +408,14 @@ static void boundary_force_range(void *context, size_t begin, size_t end, int ch
 static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_result *out)
 {
 	particle_store *ps = &w->particles;
-	const sph_settings *s = &w->sph;
 	const size_t n = ps->count;
 	const uint32_t cap = w->def.max_solver_iterations;
 	float *kappa = density ? ps->kappa : ps->kappa_v;
-	dfsph_context c = { w, dt, density ? SWEEP_WARM_DENSITY : SWEEP_WARM_DIVERGENCE, density, 0.0f };
-	const float warm = density ? DFSPH_WARM_DENSITY : DFSPH_WARM_DIVERGENCE;
-	for (size_t i = 0; i < n; ++i)
-		kappa[i] *= warm;
+	// alpha_i's prediction with the corrected gradient (velocity_range): gradient_scale times the effect.
+	dfsph_context c = { w, dt, density ? SWEEP_WARM_DENSITY : SWEEP_WARM_DIVERGENCE, density, 0.0f,
+		                1.0f / (dt * dt * w->gradient_scale) };
 	hsph__parallel_for(&w->exec, n, warm_k_range, &c);
 	hsph__parallel_for(&w->exec, n, velocity_range, &c);
-	if (!density)
-		for (size_t i = 0; i < n; ++i)
-			kappa[i] /= dt; // stored times dt (dfsph.h); kappa^v itself while solving
-	// alpha_i's prediction with the corrected gradient (velocity_range): gradient_scale times the effect.
-	const float inv_dt2 = 1.0f / (dt * dt * w->gradient_scale);
 	uint32_t iterations = 0;
 	const double budget = w->def.step_budget_ms;
 	int over_budget = 0;
@@ -393,19 +424,12 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 	for (;;) {
 		c.sweep = SWEEP_CORRECTION;
 		hsph__parallel_for(&w->exec, n, residual_range, &c);
-		// The errors in particle order (the same sum for any thread count), and this sweep's
-		// correction of kappa, stored as k = delta kappa / rho for velocity_range.
+		// The errors' sums of the blocks in block order (residual_range).
 		double sum = 0.0;
 		worst = 0.0f;
-		for (size_t i = 0; i < n; ++i) {
-			const float e = ps->dfsph_rho_adv[i];
-			// The residual of the complementarity kappa >= 0, rho* <= rho0, kappa (rho* - rho0) = 0:
-			// an expansion counts where the particle still has pressure to release. Counting only
-			// compression, a warm-started over-pressure stopped after 2 sweeps with the interior
-			// expanding, and a resting column bounced at 0.1 m/s.
-			const float compression = e > 0.0f || kappa[i] > 0.0f ? fabsf(e) : 0.0f;
-			sum += compression;
-			worst = compression > worst ? compression : worst;
+		for (size_t b = 0; b * PARALLEL_BLOCK < n; ++b) {
+			sum += w->blocks[b].solve_error_sum;
+			worst = w->blocks[b].solve_error_max > worst ? w->blocks[b].solve_error_max : worst;
 		}
 		mean = n > 0 ? sum / (double)n : 0.0;
 		if ((iterations >= 2 && mean <= tol && worst <= DFSPH_MAX_ERROR_FACTOR * tol) || iterations >= cap)
@@ -415,13 +439,7 @@ static void solve(hsph_world *w, float dt, int density, float tol, dfsph_solve_r
 			over_budget = 1;
 			break;
 		}
-		for (size_t i = 0; i < n; ++i) {
-			const float rho0 = s->phase_rho0[ps->phase[i]];
-			float dk = DFSPH_RELAXATION * ps->dfsph_rho_adv[i] * rho0 * ps->dfsph_alpha[i] * inv_dt2;
-			dk = dk < -kappa[i] ? -kappa[i] : dk;
-			kappa[i] += dk;
-			ps->dfsph_rho_adv[i] = dk * ps->inv_rho[i];
-		}
+		hsph__parallel_for(&w->exec, n, update_range, &c);
 		hsph__parallel_for(&w->exec, n, velocity_range, &c);
 		++iterations;
 	}
@@ -456,7 +474,7 @@ static float lattice_denominator(const sph_settings *s)
 hsph_result hsph__dfsph_prepare(hsph_world *w, dfsph_solve_result *divergence)
 {
 	particle_store *ps = &w->particles;
-	dfsph_context c = { w, (float)w->dt_prev, 0, 0, lattice_denominator(&w->sph) };
+	dfsph_context c = { w, (float)w->dt_prev, 0, 0, lattice_denominator(&w->sph), 0.0f };
 	hsph_result r = reserve_cache(w);
 	if (r != HSPH_OK)
 		return r;
@@ -485,7 +503,7 @@ void hsph__dfsph_advance(hsph_world *w, double dt, const dfsph_solve_result *div
 	for (size_t i = 0; i < ps->count; ++i)
 		ps->p[i] = (ps->kappa[i] + ps->kappa_v[i] * inv_dt) * ps->rho[i];
 	if (w->boundary.valid) {
-		dfsph_context c = { w, (float)dt, 0, 0, 0.0f };
+		dfsph_context c = { w, (float)dt, 0, 0, 0.0f, 0.0f };
 		hsph__parallel_for(&w->exec, ps->count, boundary_force_range, &c);
 	}
 	st->density_iterations = density.iterations;

@@ -127,6 +127,8 @@ typedef struct block_stats {
 	float rho_min, rho_max, v_max2;
 	uint32_t wall_clamps;
 	uint32_t surface_contacts; // dfsph: particles the contact constraint stopped (coupling_contact.c)
+	double solve_error_sum;   // dfsph: the block's sum of the running solve's errors (dfsph.c, residual_range)
+	float solve_error_max;    // and their largest
 	uint64_t neighbours;    // density pass: fluid neighbours within h
 	float displacement2;    // integrator: largest squared displacement since the list build
 	double tension_force[3]; // force pass: net surface-tension force, N
