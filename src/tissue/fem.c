@@ -99,6 +99,7 @@ static void mesh_free(fem_mesh *m)
 	if (m == NULL)
 		return;
 	hsph__fem_free_pattern(m);
+	hsph__fem_factor_free(&m->factor);
 	void *arrays[] = { m->name, m->tets, m->x0, m->grad, m->vol0, m->mass, m->vertex_sinv, m->x, m->v,
 	                   m->f_ext, m->target, m->fixed, m->eps_pl, m->eps_new, m->rot, m->rhs, m->res, m->dir,
 	                   m->aux, m->zvec, m->pre, m->x_new, m->v_new, m->xf, m->vf, m->x0f, m->triangles,
@@ -562,6 +563,14 @@ static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, int mesh_index, double
 		hsph__fem_rotations(m, m->x);
 	double t1 = now_ms();
 	hsph__fem_elastic_forces(m, m->x, m->rot, p->rotation, plastic ? m->eps_pl : NULL, m->force);
+	// The CG's preconditioner factors the system at rest, refactored only when the fixed set, the
+	// material or dt (beyond a drift) changed; it counts into assembly_ms. Out of memory it stays with
+	// block Jacobi, which solves the same system.
+	if (m->precond == FEM_PRECOND_FACTORED && hsph__fem_factor_due(m, dt)) {
+		hsph__fem_assemble(m, NULL, HSPH_FEM_ROTATION_NONE, dt);
+		if (hsph__fem_factor(m, dt) != 0)
+			hsph__log(HSPH_LOG_WARNING, "out of memory for the CG preconditioner of a mesh: block Jacobi instead");
+	}
 	hsph__fem_assemble(m, m->rot, p->rotation, dt);
 	// b = M v + dt (f_el + f_ext + M g); the force scale is the reference of the CG tolerance where
 	// b itself vanishes (a mesh at rest under balanced loads).
@@ -580,7 +589,7 @@ static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, int mesh_index, double
 	}
 	double t2 = now_ms();
 	double residual = 0.0;
-	uint32_t iterations = hsph__fem_solve(m, m->v_new, force2, &residual);
+	uint32_t iterations = hsph__fem_solve(m, m->rot, p->rotation, m->v_new, force2, &residual);
 	double t3 = now_ms();
 
 	uint32_t inverted = 0, first_inverted = 0, runaway = 0;

@@ -3,7 +3,8 @@
 //
 // Files: fem.c (mesh life cycle, the public functions of mesh.h, the step driver; fem.h), fem_element.c
 // (rest shape, element stiffness, strains and forces), polar.c (the polar decomposition), fem_rotation.c
-// (per-element and per-vertex rotations), fem_solver.c (sparsity pattern, assembly, conjugate gradients), mesh.c
+// (per-element and per-vertex rotations), fem_solver.c (sparsity pattern, assembly, conjugate gradients),
+// fem_factor.c (the warped Cholesky preconditioner of the conjugate gradients), mesh.c
 // (generators, boundary triangles), io/mesh_tetgen.c (the TetGen reader).
 //
 // The state is double precision: a cantilever's tip deflection is ~1e-3 of its length and the
@@ -26,6 +27,41 @@ typedef struct fem_csr {
 	uint32_t *diag;       // rows: index of the diagonal block
 	double *val;          // 9 * nnz, each block row-major
 } fem_csr;
+
+// The warped preconditioner (fem_factor.c): a Cholesky factor of the system at rest over the free
+// nodes, in a profile (envelope) of rows in reverse Cuthill-McKee order.
+enum fem_factor_state {
+	FEM_FACTOR_NONE = 0,         // not computed yet
+	FEM_FACTOR_READY = 1,
+	FEM_FACTOR_TOO_LARGE = 2,    // the profile would be too large: block Jacobi
+	FEM_FACTOR_NOT_DEFINITE = 3, // a non-positive pivot (a degenerate mesh): block Jacobi
+	FEM_FACTOR_NO_MEMORY = 4     // block Jacobi
+};
+
+// Which preconditioner the CG uses. FACTORED falls back to block Jacobi while the factor is not READY;
+// the other two are for tests and comparisons.
+enum fem_precond {
+	FEM_PRECOND_FACTORED = 0,
+	FEM_PRECOND_BLOCK_JACOBI = 1,
+	FEM_PRECOND_NONE = 2
+};
+
+typedef struct fem_factor {
+	int state;            // fem_factor_state
+	uint32_t n;           // rows: 3 per free node
+	uint32_t *order;      // free nodes in factor order (n / 3)
+	uint32_t *pos;        // per node: its place in order, UINT32_MAX for a fixed node
+	uint32_t *first;      // per row: first column of the profile
+	size_t *start;        // n + 1: offset in val of each row (column first[row] onwards, to the diagonal)
+	double *val;          // L, row by row
+	double *inv_diag;     // per row: 1 / L_ii
+	double *work;         // n: the permuted vector of an application
+	double *node_rot;     // 9 per node: the rotations that warp the factor this step
+	uint64_t count;       // factorizations so far (tests)
+	// What the factor was made for: a change of any refactors it (hsph__fem_factor_due).
+	double dt, lambda, mu, alpha, beta, density;
+	uint8_t *fixed;       // per node: the fixed flags
+} fem_factor;
 
 // Material and solver settings of one mesh, copied and checked from an hsph_mesh_def.
 typedef struct fem_params {
@@ -80,6 +116,8 @@ typedef struct fem_mesh {
 	uint32_t *tet_slot;   // 16 per tet: index in K of block (a, b), a, b = 0..3
 	double *rhs, *res, *dir, *aux, *zvec; // 3 per node: right-hand side and CG vectors
 	double *pre;            // 9 per node: inverse of the node's 3 x 3 diagonal block (0 on fixed nodes)
+	int precond;          // fem_precond; FACTORED unless a test sets another
+	fem_factor factor;
 	double *x_new, *v_new;
 	double *force;        // 3 per node, N: elastic forces at the start of the step
 
@@ -143,12 +181,29 @@ void hsph__fem_free_pattern(fem_mesh *m);
 void hsph__fem_assemble(fem_mesh *m, const double *rot, int rotation, double dt);
 // y = K x over all nodes.
 void hsph__fem_multiply(const fem_csr *K, const double *x, double *y);
-// Solve K v = rhs for the free nodes by Jacobi-preconditioned CG, v holding the start (warm) on
-// free nodes and the prescribed values on fixed nodes. The tolerance is relative to the larger of
+// Solve K v = rhs for the free nodes by preconditioned CG (m->precond: the warped factor, falling back to
+// block Jacobi while it is not ready), v holding the start (warm) on free nodes and the prescribed
+// values on fixed nodes; rot and rotation are those K was assembled with (they warp the factor). The tolerance is relative to the larger of
 // the reduced right-hand side and sqrt(force_scale2) (|dt f| of the forces acting, so that a mesh
 // at rest under balanced loads does not chase round-off). Returns the iterations; *residual is the
 // relative residual reached.
-uint32_t hsph__fem_solve(fem_mesh *m, double *v, double force_scale2, double *residual);
+uint32_t hsph__fem_solve(fem_mesh *m, const double *rot, int rotation, double *v, double force_scale2,
+                         double *residual);
+
+// --- fem_factor.c -----------------------------------------------------------------------------
+
+// Whether the factor must be (re)computed for a step of dt: never computed, the fixed set or the
+// material changed, or dt moved by more than 10 % from the factor's.
+int hsph__fem_factor_due(const fem_mesh *m, double dt);
+// Factor the rest system that K holds now (assembled with rotation NONE for dt) over the free nodes.
+// 0, also when the factor is given up (too large, not definite: m->factor.state says); -1 when out of
+// memory (block Jacobi then too).
+int hsph__fem_factor(fem_mesh *m, double dt);
+void hsph__fem_factor_free(fem_factor *f);
+// The per-node rotations of the step that warp the factor, from the rotations K was assembled with.
+void hsph__fem_factor_rotations(fem_mesh *m, const double *rot, int rotation);
+// z = R (L L^T)^-1 R^T r on the free nodes, 0 on fixed nodes (state READY only).
+void hsph__fem_factor_apply(const fem_mesh *m, int rotation, const double *r, double *z);
 
 // --- mesh.c -----------------------------------------------------------------------------------
 

@@ -1,7 +1,8 @@
 // The implicit Euler system of a mesh (Mueller et al. 2002):
 // (M + dt C + dt^2 K') v+ = M v + dt (f_el(x) + f_ext), C = alpha M + beta K',
-// assembled as a block-sparse matrix and solved by Jacobi-preconditioned conjugate gradients with the
-// fixed nodes' velocities prescribed.
+// assembled as a block-sparse matrix and solved by conjugate gradients with the fixed nodes' velocities
+// prescribed, preconditioned by the warped Cholesky factor of the system at rest (fem_factor.c), or by
+// block Jacobi where there is none.
 //
 // K' for each rotation mode:
 // - ELEMENT: K' = sum_e R_e K_e R_e^T, the exact Jacobian of the corotated force at fixed rotations;
@@ -231,19 +232,47 @@ static void apply_blocks(const double *pre, const double *r, double *z, size_t n
 	}
 }
 
-uint32_t hsph__fem_solve(fem_mesh *m, double *v, double force_scale2, double *residual)
+// z = P r for the preconditioner of the solve (fixed nodes: 0). The factor's rotations are computed at
+// its first application, so that a solve that is done at its warm start skips them.
+typedef struct precond {
+	fem_mesh *m;
+	const double *rot;
+	int rotation, kind, rotated;
+} precond;
+
+static void precondition(precond *pc, const double *r, double *z)
+{
+	fem_mesh *m = pc->m;
+	if (pc->kind == FEM_PRECOND_FACTORED) {
+		if (!pc->rotated)
+			hsph__fem_factor_rotations(m, pc->rot, pc->rotation);
+		pc->rotated = 1;
+		hsph__fem_factor_apply(m, pc->rotation, r, z);
+	} else if (pc->kind == FEM_PRECOND_BLOCK_JACOBI) {
+		apply_blocks(m->pre, r, z, m->node_count);
+	} else {
+		memcpy(z, r, 3 * (size_t)m->node_count * sizeof *z); // r is 0 on fixed nodes
+	}
+}
+
+uint32_t hsph__fem_solve(fem_mesh *m, const double *rot, int rotation, double *v, double force_scale2,
+                         double *residual)
 {
 	const fem_csr *K = &m->K;
 	const size_t n = 3 * (size_t)m->node_count;
-	double *b = m->rhs, *r = m->res, *p = m->dir, *q = m->aux, *z = m->zvec, *pre = m->pre;
+	double *b = m->rhs, *r = m->res, *p = m->dir, *q = m->aux, *z = m->zvec;
 	const fem_params *par = &m->params;
 	int moving_fixed = 0;
-	// Block-Jacobi preconditioner: the inverse of each node's 3 x 3 diagonal block, 0 on fixed nodes
-	// (applying it also removes them from the system). At a fluid's time step (~50 us) the stiffness
-	// damping dt beta K outweighs the mass, and the scalar diagonal left the CG of
-	// scenes/vessel_flow.ini at ~55 iterations per step.
+	precond pc = { m, rot, rotation, m->precond, 0 };
+	if (pc.kind == FEM_PRECOND_FACTORED && m->factor.state != FEM_FACTOR_READY)
+		pc.kind = FEM_PRECOND_BLOCK_JACOBI;
+	// Block Jacobi: the inverse of each node's 3 x 3 diagonal block, 0 on fixed nodes (applying it also
+	// removes them from the system). At a haptic step (1 ms) the stiffness damping dt beta K outweighs
+	// the mass by far, and it left the CG of scenes/vessel_flow.ini at ~120 iterations per step, where
+	// the warped factor takes a few.
 	for (uint32_t i = 0; i < m->node_count; ++i) {
-		invert_block(K->val + 9 * (size_t)K->diag[i], m->fixed[i], pre + 9 * (size_t)i);
+		if (pc.kind == FEM_PRECOND_BLOCK_JACOBI)
+			invert_block(K->val + 9 * (size_t)K->diag[i], m->fixed[i], m->pre + 9 * (size_t)i);
 		if (m->fixed[i] && (v[3 * (size_t)i] != 0.0 || v[3 * (size_t)i + 1] != 0.0 || v[3 * (size_t)i + 2] != 0.0))
 			moving_fixed = 1;
 	}
@@ -277,7 +306,7 @@ uint32_t hsph__fem_solve(fem_mesh *m, double *v, double force_scale2, double *re
 	double rr = dot(r, r, n);
 	uint32_t it = 0;
 	if (rr > tol2) {
-		apply_blocks(pre, r, z, m->node_count);
+		precondition(&pc, r, z);
 		for (size_t k = 0; k < n; ++k)
 			p[k] = z[k];
 		double rz = dot(r, z, n);
@@ -298,7 +327,7 @@ uint32_t hsph__fem_solve(fem_mesh *m, double *v, double force_scale2, double *re
 			rr = dot(r, r, n);
 			if (!(rr > tol2))
 				break;
-			apply_blocks(pre, r, z, m->node_count);
+			precondition(&pc, r, z);
 			double rz_new = dot(r, z, n), beta = rz_new / rz;
 			rz = rz_new;
 			for (size_t k = 0; k < n; ++k)
