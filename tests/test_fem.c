@@ -753,6 +753,218 @@ START_TEST(test_plasticity_keeps_a_permanent_set)
 }
 END_TEST
 
+// The vessel of scenes/vessel_flow.ini (12 x 8 x 1 cells, E = 50 kPa, both end rings held) at its
+// haptic step of 1 ms, loaded as the blood loads it: a pressure of ~1 kPa on the inner wall, pulsing
+// with the heart beat and uneven from node to node and step to step as the pseudo-particles' forces are.
+typedef struct pulsed_vessel {
+	hsph_world *w;
+	hsph_mesh_id id;
+	fem_mesh *m;
+	uint32_t inner[512];
+	float normal[3 * 512];
+	size_t inner_count;
+	uint32_t noise;
+} pulsed_vessel;
+
+static void pulsed_vessel_make(pulsed_vessel *pv, int rotation)
+{
+	memset(pv, 0, sizeof *pv);
+	pv->w = empty_world(-9.81f);
+	hsph_tube_mesh_params tube = { { 0.0f, 0.005f, 0.005f }, 0.003f, 0.0015f, 0.024f, 12, 8, 1 };
+	hsph_mesh_data data;
+	char error[256];
+	ck_assert_msg(hsph_mesh_generate_tube(&tube, &data, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_mesh_def def;
+	hsph_mesh_def_init(&def, sizeof def);
+	def.young = 5e4f;
+	def.rotation = rotation;
+	pv->id = add(pv->w, &data, &def);
+	hsph_mesh_data_free(&data);
+	const float lo0[3] = { -1, -1, -1 }, hi0[3] = { 0.0001f, 1, 1 }, lo1[3] = { 0.0239f, -1, -1 }, hi1[3] = { 1, 1, 1 };
+	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(pv->w, pv->id, lo0, hi0, 1, NULL), HSPH_OK);
+	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(pv->w, pv->id, lo1, hi1, 1, NULL), HSPH_OK);
+	pv->m = mesh_of(pv->w, pv->id);
+	for (uint32_t i = 0; i < pv->m->node_count; ++i) {
+		const double *p = pv->m->x0 + 3 * (size_t)i;
+		double y = p[1] - 0.005, z = p[2] - 0.005, r = sqrt(y * y + z * z);
+		if (r < 0.0031 && pv->inner_count < 512) {
+			pv->inner[pv->inner_count] = i;
+			pv->normal[3 * pv->inner_count + 1] = (float)(y / r);
+			pv->normal[3 * pv->inner_count + 2] = (float)(z / r);
+			pv->inner_count++;
+		}
+	}
+	ck_assert_uint_eq(pv->inner_count, 12 * 9); // the inner ring of every cross-section
+	pv->noise = 12345u;
+}
+
+// One world step of dt under the pulsing pressure at time t.
+static void pulsed_vessel_step(pulsed_vessel *pv, double t, double dt)
+{
+	// 1 kPa +- 50 % at 72 beats/min, on the node's share of the inner wall (2 pi r L / 108), +- 20 %.
+	const double area = 2.0 * M_PI * 0.003 * 0.024 / 108.0, pressure = 1e3 * (1.0 + 0.5 * sin(2.0 * M_PI * 1.2 * t));
+	float force[3 * 512];
+	for (size_t k = 0; k < pv->inner_count; ++k) {
+		pv->noise = pv->noise * 1664525u + 1013904223u;
+		double uneven = 1.0 + 0.4 * ((double)(pv->noise >> 8) / 16777216.0 - 0.5);
+		for (int a = 0; a < 3; ++a)
+			force[3 * k + a] = (float)(pressure * area * uneven * pv->normal[3 * k + a]);
+	}
+	ck_assert_int_eq(hsph_mesh_add_node_forces(pv->w, pv->id, pv->inner_count, pv->inner, force), HSPH_OK);
+	test_step_ok(pv->w, dt);
+}
+
+// The implicit Euler system of the mesh's next step of dt, as solve_mesh builds it (fem.c), with the
+// free nodes' warm start v and the fixed nodes' prescribed velocity (0: they stay) in m->v_new.
+static void build_system(fem_mesh *m, double dt)
+{
+	hsph__fem_rotations(m, m->x);
+	hsph__fem_elastic_forces(m, m->x, m->rot, m->params.rotation, NULL, m->force);
+	hsph__fem_assemble(m, m->rot, m->params.rotation, dt);
+	for (size_t k = 0; k < 3 * (size_t)m->node_count; ++k) {
+		double load = (k % 3 == 1 ? -9.81 : 0.0) * m->mass[k / 3];
+		m->rhs[k] = m->mass[k / 3] * m->v[k] + dt * (m->force[k] + load);
+		m->v_new[k] = m->fixed[k / 3] ? 0.0 : m->v[k];
+	}
+}
+
+// |b - A v| over the free nodes relative to |b| there (the fixed nodes' velocities are 0).
+static double true_residual(fem_mesh *m, const double *v)
+{
+	const size_t n = 3 * (size_t)m->node_count;
+	double *Av = malloc(n * sizeof *Av), rr = 0.0, bb = 0.0;
+	hsph__fem_multiply(&m->K, v, Av);
+	for (size_t k = 0; k < n; ++k)
+		if (!m->fixed[k / 3]) {
+			rr += (m->rhs[k] - Av[k]) * (m->rhs[k] - Av[k]);
+			bb += m->rhs[k] * m->rhs[k];
+		}
+	free(Av);
+	return sqrt(rr / bb);
+}
+
+START_TEST(test_warped_factor_converges_in_few_iterations)
+{
+	// P = R A0^-1 R^T (fem_factor.c). In vertex and plain mode A = R A0 R^T exactly, so P A = I and CG
+	// stops after one iteration. In element mode P A = I + E, with E of the order of the spread of the
+	// element rotations around a node theta, here ~1e-2 rad at most (the hoop strain p r / (E t) = 4 %
+	// bulges the wall by ~0.1 mm over its 12 mm half-length): kappa(P A) <= (1 + 2 theta) / (1 - 2 theta),
+	// so CG gains about two digits an iteration, and the 1e-4 tolerance takes ~3 (with CG's factor 2 of
+	// its bound); 8 leaves room.
+	// Block Jacobi needs ~100: kappa ~ dt beta |K| / m ~ 1e4 at dt = 1 ms.
+	const int modes[3] = { HSPH_FEM_ROTATION_ELEMENT, HSPH_FEM_ROTATION_VERTEX, HSPH_FEM_ROTATION_NONE };
+	const char *names[3] = { "element", "vertex", "none" };
+	const uint32_t most[3] = { 8, 1, 1 };
+	const double dt = 0.001;
+	for (int mode = 0; mode < 3; ++mode) {
+		pulsed_vessel pv;
+		pulsed_vessel_make(&pv, modes[mode]);
+		fem_mesh *m = pv.m;
+		uint32_t worst = 0, total = 0;
+		for (int s = 0; s < 200; ++s) {
+			pulsed_vessel_step(&pv, s * dt, dt);
+			worst = m->stats.cg_iterations > worst ? m->stats.cg_iterations : worst;
+			total += m->stats.cg_iterations;
+		}
+		ck_assert_uint_eq(m->factor.state, FEM_FACTOR_READY);
+		ck_assert_uint_eq(m->factor.count, 1); // dt, the material and the fixed set never changed
+
+		// The next step's system, solved from the same warm start by the factor, block Jacobi and plain CG.
+		const size_t n = 3 * (size_t)m->node_count;
+		double *v_factor = malloc(n * sizeof *v_factor), *v_tight = malloc(n * sizeof *v_tight), residual;
+		build_system(m, dt);
+		uint32_t it_factor = hsph__fem_solve(m, m->rot, modes[mode], m->v_new, 0.0, &residual);
+		memcpy(v_factor, m->v_new, n * sizeof *v_factor);
+		double r_factor = true_residual(m, v_factor);
+		m->precond = FEM_PRECOND_BLOCK_JACOBI;
+		build_system(m, dt);
+		uint32_t it_jacobi = hsph__fem_solve(m, m->rot, modes[mode], m->v_new, 0.0, &residual);
+		double r_jacobi = true_residual(m, m->v_new), size = 0.0, jacobi_diff = 0.0, diff = 0.0;
+		for (size_t k = 0; k < n; ++k) {
+			size = fmax(size, fabs(v_factor[k]));
+			jacobi_diff = fmax(jacobi_diff, fabs(v_factor[k] - m->v_new[k]));
+		}
+		m->params.cg_tolerance = 1e-12;
+		m->params.cg_max_iterations = 100000;
+		m->precond = FEM_PRECOND_FACTORED;
+		build_system(m, dt);
+		uint32_t it_tight = hsph__fem_solve(m, m->rot, modes[mode], m->v_new, 0.0, &residual);
+		memcpy(v_tight, m->v_new, n * sizeof *v_tight);
+		m->precond = FEM_PRECOND_NONE;
+		build_system(m, dt);
+		uint32_t it_plain = hsph__fem_solve(m, m->rot, modes[mode], m->v_new, 0.0, &residual);
+		for (size_t k = 0; k < n; ++k)
+			diff = fmax(diff, fabs(v_tight[k] - m->v_new[k]));
+		printf("warped factor, %-7s rotations, 200 steps of 1 ms: CG iterations at most %u (mean %.2f); next "
+		       "step to 1e-4: factor %u (residual %.1e), block Jacobi %u (%.1e, |dv| %.1e); to 1e-12: factor %u, "
+		       "unpreconditioned %u, |dv| %.1e of %.1e m/s\n",
+		       names[mode], worst, total / 200.0, it_factor, r_factor, it_jacobi, r_jacobi, jacobi_diff, it_tight,
+		       it_plain, diff, size);
+		ck_assert_msg(worst <= most[mode], "%s: %u CG iterations in a step, expected at most %u", names[mode], worst,
+		              most[mode]);
+		ck_assert_msg(it_jacobi > 10 * most[mode], "%s: block Jacobi took only %u iterations", names[mode],
+		              it_jacobi);
+		// Converged within the tolerance (the true residual, not CG's recurrence), as block Jacobi is, and
+		// to the solution unpreconditioned CG finds when both are driven to round-off.
+		ck_assert_msg(r_factor <= 1e-4 && r_jacobi <= 1e-4, "%s: residuals %g (factor), %g (Jacobi) above 1e-4",
+		              names[mode], r_factor, r_jacobi);
+		ck_assert_msg(diff <= 1e-8 * size, "%s: factored and plain CG differ by %g m/s (of %g)", names[mode], diff,
+		              size);
+		free(v_factor);
+		free(v_tight);
+		hsph_world_destroy(pv.w);
+	}
+}
+END_TEST
+
+START_TEST(test_factor_follows_dt_material_and_fixed_nodes)
+{
+	// The factor is of the rest system for one dt, material and fixed set: each change refactors it (a
+	// stale one would still converge, slower), a small drift of dt does not.
+	pulsed_vessel pv;
+	pulsed_vessel_make(&pv, HSPH_FEM_ROTATION_ELEMENT);
+	fem_mesh *m = pv.m;
+	double t = 0.0;
+	pulsed_vessel_step(&pv, t, 0.001);
+	ck_assert_uint_eq(m->factor.count, 1);
+	uint32_t free_rows = m->factor.n;
+	pulsed_vessel_step(&pv, t += 0.001, 0.00105); // 5 %: kept
+	ck_assert_uint_eq(m->factor.count, 1);
+	pulsed_vessel_step(&pv, t += 0.00105, 0.0005); // half: refactored
+	ck_assert_uint_eq(m->factor.count, 2);
+	ck_assert_uint_le(m->stats.cg_iterations, 8);
+	// A middle ring held as well (a clamp): fewer free rows, and they stay put.
+	const float lo[3] = { 0.0119f, -1, -1 }, hi[3] = { 0.0121f, 1, 1 };
+	size_t clamped = 0;
+	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(pv.w, pv.id, lo, hi, 1, &clamped), HSPH_OK);
+	ck_assert_uint_eq(clamped, 24);
+	double held[3 * 24];
+	size_t h = 0;
+	for (uint32_t i = 0; i < m->node_count; ++i)
+		if (fabs(m->x0[3 * (size_t)i] - 0.012) < 1e-4)
+			for (int a = 0; a < 3; ++a)
+				held[h++] = m->x[3 * (size_t)i + a];
+	pulsed_vessel_step(&pv, t += 0.0005, 0.0005);
+	ck_assert_uint_eq(m->factor.count, 3);
+	ck_assert_uint_eq(m->factor.n, free_rows - 3 * 24);
+	ck_assert_uint_le(m->stats.cg_iterations, 8);
+	h = 0;
+	for (uint32_t i = 0; i < m->node_count; ++i)
+		if (fabs(m->x0[3 * (size_t)i] - 0.012) < 1e-4)
+			for (int a = 0; a < 3; ++a, ++h)
+				ck_assert_msg(m->x[3 * (size_t)i + a] == held[h], "clamped node %u moved", i);
+	// A stiffer wall.
+	hsph_mesh_def def;
+	hsph_mesh_def_init(&def, sizeof def);
+	def.young = 1e5f;
+	ck_assert_int_eq(hsph_mesh_set_parameters(pv.w, pv.id, &def), HSPH_OK);
+	pulsed_vessel_step(&pv, t += 0.0005, 0.0005);
+	ck_assert_uint_eq(m->factor.count, 4);
+	ck_assert_uint_le(m->stats.cg_iterations, 8);
+	hsph_world_destroy(pv.w);
+}
+END_TEST
+
 // One case per test, so that `check_hemosph fem NAME` runs one of them.
 static void add_case(Suite *s, const char *name, const TTest *test)
 {
@@ -777,5 +989,7 @@ Suite *fem_suite(void)
 	add_case(s, "failed_step", test_failed_step_names_mesh_and_element);
 	add_case(s, "threads", test_meshes_are_deterministic_across_thread_counts);
 	add_case(s, "plasticity", test_plasticity_keeps_a_permanent_set);
+	add_case(s, "warped_factor", test_warped_factor_converges_in_few_iterations);
+	add_case(s, "factor_refresh", test_factor_follows_dt_material_and_fixed_nodes);
 	return s;
 }
