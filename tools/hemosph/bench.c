@@ -330,9 +330,12 @@ fail:
 }
 
 // The tissue FEM (mesh.h) on the vessel of scenes/vessel.ini: a tube of 12 x 8 x 1 cells = 576
-// tetrahedra (the paper's vessel had 560), both ends fixed, sagging under gravity at dt = 10 ms and no
-// fluid. Mean ms per step of each phase (hsph_mesh_stats) and of the whole FEM (hsph_step_stats.fem_ms),
-// the median FEM step, CG iterations per step, and the volume at the end against the rest volume.
+// tetrahedra (the paper's vessel had 560), both ends fixed, no fluid. Two cases: sagging under gravity
+// at dt = 10 ms (scenes/vessel.ini), and the wall of scenes/vessel_flow.ini (E = 50 kPa) at its haptic
+// step of 1 ms under a pressure on its inner wall as the blood's (1 kPa +- 50 % at 72 beats/min, +- 20 %
+// from node to node and step to step), which keeps the solver busy as the coupled scene does. Mean ms
+// per step of each phase (hsph_mesh_stats) and of the whole FEM (hsph_step_stats.fem_ms), the median
+// FEM step, CG iterations per step, and the volume at the end against the rest volume.
 typedef struct fem_row {
 	size_t tets;
 	int rotation;
@@ -340,7 +343,27 @@ typedef struct fem_row {
 	double rotation_ms, assembly_ms, solve_ms, fem_ms, fem_median, iterations, volume_ratio;
 } fem_row;
 
-static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *row)
+typedef struct fem_case {
+	const char *name;
+	double dt;       // s
+	float young;     // Pa
+	int pulsing;     // the pressure load on the inner wall
+} fem_case;
+
+// The pressure of the pulsing case at step s on the inner nodes (normal: their outward unit normals).
+static void fem_pressure(uint64_t s, double dt, size_t count, const float *normal, uint32_t *noise, float *force)
+{
+	const double pi = 3.14159265358979323846;
+	const double area = 2.0 * pi * 0.003 * 0.024 / (double)count, p = 1e3 * (1.0 + 0.5 * sin(2.0 * pi * 1.2 * s * dt));
+	for (size_t k = 0; k < count; ++k) {
+		*noise = *noise * 1664525u + 1013904223u;
+		double uneven = 1.0 + 0.4 * ((double)(*noise >> 8) / 16777216.0 - 0.5);
+		for (int a = 0; a < 3; ++a)
+			force[3 * k + a] = (float)(p * area * uneven * normal[3 * k + a]);
+	}
+}
+
+static int measure_fem(const fem_case *fc, int rotation, uint64_t warmup, uint64_t steps, fem_row *row)
 {
 	char error[512];
 	hsph_world_def def;
@@ -362,6 +385,7 @@ static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *r
 	hsph_mesh_def_init(&md, sizeof md);
 	md.name = "vessel";
 	md.rotation = rotation;
+	md.young = fc->young;
 	md.node_count = data.node_count;
 	md.nodes = data.nodes;
 	md.tet_count = data.tet_count;
@@ -376,9 +400,35 @@ static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *r
 	if (r == HSPH_OK)
 		r = hsph_mesh_fix_nodes_in_box(w, id, lo1, hi1, 1, NULL);
 	double *ms = malloc(steps * sizeof *ms);
-	if (r != HSPH_OK || ms == NULL) {
-		hsph_cli_error("bench: cannot set up the vessel: %s", ms ? hsph_world_last_error(w) : "out of memory");
+	// The inner wall's nodes (radius 3 mm about the axis y = z = 0.05 m) and their outward normals.
+	hsph_mesh_view view;
+	size_t inner_count = 0;
+	uint32_t *inner = NULL, noise = 12345u;
+	float *normal = NULL, *force = NULL;
+	if (r == HSPH_OK)
+		r = hsph_mesh_get_view(w, id, &view, sizeof view);
+	if (r == HSPH_OK && fc->pulsing) {
+		inner = malloc(view.node_count * sizeof *inner);
+		normal = malloc(3 * view.node_count * sizeof *normal);
+		force = malloc(3 * view.node_count * sizeof *force);
+		for (size_t i = 0; inner && normal && force && i < view.node_count; ++i) {
+			const float *q = view.rest_positions + 3 * i;
+			double y = q[1] - 0.05, z = q[2] - 0.05, rad = sqrt(y * y + z * z);
+			if (rad < 0.0031) {
+				inner[inner_count] = (uint32_t)i;
+				normal[3 * inner_count] = 0.0f;
+				normal[3 * inner_count + 1] = (float)(y / rad);
+				normal[3 * inner_count + 2] = (float)(z / rad);
+				inner_count++;
+			}
+		}
+	}
+	if (r != HSPH_OK || ms == NULL || (fc->pulsing && (!inner || !normal || !force))) {
+		hsph_cli_error("bench: cannot set up the vessel: %s", r != HSPH_OK ? hsph_world_last_error(w) : "out of memory");
 		free(ms);
+		free(inner);
+		free(normal);
+		free(force);
 		hsph_world_destroy(w);
 		return -1;
 	}
@@ -387,10 +437,18 @@ static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *r
 	row->rotation = rotation;
 	row->steps = steps;
 	for (uint64_t i = 0; i < warmup + steps; ++i) {
-		r = hsph_world_step(w, 0.01);
+		if (fc->pulsing) {
+			fem_pressure(i, fc->dt, inner_count, normal, &noise, force);
+			r = hsph_mesh_add_node_forces(w, id, inner_count, inner, force);
+		}
+		if (r == HSPH_OK)
+			r = hsph_world_step(w, fc->dt);
 		if (r != HSPH_OK) {
 			hsph_cli_error("bench: FEM step failed (%s): %s", hsph_result_string(r), hsph_world_last_error(w));
 			free(ms);
+			free(inner);
+			free(normal);
+			free(force);
 			hsph_world_destroy(w);
 			return -1;
 		}
@@ -422,6 +480,9 @@ static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *r
 	row->iterations *= inv;
 	row->fem_ms *= inv;
 	free(ms);
+	free(inner);
+	free(normal);
+	free(force);
 	hsph_world_destroy(w);
 	return 0;
 }
@@ -877,23 +938,28 @@ int hsph_cli_bench(int argc, char **argv)
 	}
 	{
 		const uint64_t fem_warmup = 50, fem_steps = 500;
-		printf("\ntissue FEM (mesh.h): the vessel tube of scenes/vessel.ini, ends fixed, under gravity, dt = 10 ms,\n"
-		       "one core, %" PRIu64 " steps after %" PRIu64 " warm-up steps: mean ms per step of each phase, of the\n"
-		       "whole FEM step and its median, CG iterations per step, and the volume at the end / rest volume\n"
-		       "(none = plain linear FEM, for comparison: no rotations, ghost forces of its rotated parts).\n\n",
+		printf("\ntissue FEM (mesh.h): the vessel tube of scenes/vessel.ini, ends fixed: 'sag' under gravity at\n"
+		       "dt = 10 ms (E = 100 kPa); 'pulse' the wall of scenes/vessel_flow.ini (E = 50 kPa) at its 1 ms step\n"
+		       "under a pulsing, uneven 1 kPa on its inner wall, as the blood loads it. One core, %" PRIu64
+		       " steps after\n%" PRIu64 " warm-up steps: mean ms per step of each phase, of the whole FEM step and"
+		       " its median, CG\niterations per step, and the volume at the end / rest volume (none = plain linear"
+		       " FEM, for\ncomparison: no rotations, ghost forces of its rotated parts).\n\n",
 		       fem_steps, fem_warmup);
-		printf("%5s %8s %9s %9s %9s %9s %9s %8s %9s\n", "tets", "rotation", "rotate", "assemble", "cg", "fem_ms",
-		       "median", "cg_iter", "volume");
+		printf("%5s %5s %8s %9s %9s %9s %9s %9s %8s %9s\n", "case", "tets", "rotation", "rotate", "assemble", "cg",
+		       "fem_ms", "median", "cg_iter", "volume");
 		const char *mode_names[3] = { "element", "vertex", "none" };
 		const int modes[3] = { HSPH_FEM_ROTATION_ELEMENT, HSPH_FEM_ROTATION_VERTEX, HSPH_FEM_ROTATION_NONE };
-		for (int mode = 0; mode < 3; ++mode) {
-			fem_row r;
-			if (measure_fem(modes[mode], fem_warmup, fem_steps, &r) != 0)
-				goto done;
-			printf("%5zu %8s %9.4f %9.4f %9.4f %9.4f %9.4f %8.1f %9.6f\n", r.tets, mode_names[mode], r.rotation_ms,
-			       r.assembly_ms, r.solve_ms, r.fem_ms, r.fem_median, r.iterations, r.volume_ratio);
-			fflush(stdout);
-		}
+		const fem_case cases[2] = { { "sag", 0.01, 1e5f, 0 }, { "pulse", 0.001, 5e4f, 1 } };
+		for (int c = 0; c < 2; ++c)
+			for (int mode = 0; mode < 3; ++mode) {
+				fem_row r;
+				if (measure_fem(&cases[c], modes[mode], fem_warmup, fem_steps, &r) != 0)
+					goto done;
+				printf("%5s %5zu %8s %9.4f %9.4f %9.4f %9.4f %9.4f %8.1f %9.6f\n", cases[c].name, r.tets,
+				       mode_names[mode], r.rotation_ms, r.assembly_ms, r.solve_ms, r.fem_ms, r.fem_median, r.iterations,
+				       r.volume_ratio);
+				fflush(stdout);
+			}
 	}
 	if (want_scene) {
 		const char *vessel = "scenes/vessel_flow.ini";
