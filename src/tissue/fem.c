@@ -567,9 +567,13 @@ static hsph_result solve_mesh(hsph_world *w, fem_mesh *m, int mesh_index, double
 	// material or dt (beyond a drift) changed; it counts into assembly_ms. Out of memory it stays with
 	// block Jacobi, which solves the same system.
 	if (m->precond == FEM_PRECOND_FACTORED && hsph__fem_factor_due(m, dt)) {
+		const int was_short = m->factor.state == FEM_FACTOR_NO_MEMORY;
 		hsph__fem_assemble(m, NULL, HSPH_FEM_ROTATION_NONE, dt);
-		if (hsph__fem_factor(m, dt) != 0)
-			hsph__log(HSPH_LOG_WARNING, "out of memory for the CG preconditioner of a mesh: block Jacobi instead");
+		if (hsph__fem_factor(m, dt) != 0 && !was_short) { // said once, not at every step it is retried
+			char msg[FEM_MAX_NAME + 96];
+			snprintf(msg, sizeof msg, "mesh %s: out of memory for the CG's factor: block Jacobi instead", m->name);
+			hsph__log(HSPH_LOG_WARNING, msg);
+		}
 	}
 	hsph__fem_assemble(m, m->rot, p->rotation, dt);
 	// b = M v + dt (f_el + f_ext + M g); the force scale is the reference of the CG tolerance where

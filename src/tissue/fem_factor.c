@@ -49,7 +49,7 @@ int hsph__fem_factor_due(const fem_mesh *m, double dt)
 {
 	const fem_factor *f = &m->factor;
 	const fem_params *p = &m->params;
-	if (f->state == FEM_FACTOR_NONE)
+	if (f->state == FEM_FACTOR_NONE || f->fixed == NULL) // never made, or its arrays out of memory
 		return 1;
 	if (f->lambda != p->lambda || f->mu != p->mu || f->alpha != p->alpha || f->beta != p->beta ||
 	    f->density != p->density || memcmp(f->fixed, m->fixed, m->node_count) != 0)
@@ -186,10 +186,12 @@ int hsph__fem_factor(fem_mesh *m, double dt)
 		}
 	}
 	memcpy(f->fixed, m->fixed, nodes);
-	// rcm_order's scratch: the degrees and search levels, in first and start (3 * nodes each, unused yet).
-	uint32_t *level = (uint32_t *)f->start;
-	memset(level, 0, (size_t)nodes * sizeof *level);
+	// rcm_order's scratch: the degrees in first (3 per node, not filled yet) and the search levels.
+	uint32_t *level = hsph__mem_calloc(nodes ? nodes : 1, sizeof *level);
+	if (level == NULL)
+		return give_up(f, FEM_FACTOR_NO_MEMORY);
 	const uint32_t free_nodes = rcm_order(m, f, f->first, level);
+	hsph__mem_free(level);
 	const size_t n = 3 * (size_t)free_nodes;
 	f->n = (uint32_t)n;
 	// The profile: row 3q + c (node order[q], component c) starts at the first column of its node's

@@ -945,8 +945,8 @@ int hsph_cli_bench(int argc, char **argv)
 		       " its median, CG\niterations per step, and the volume at the end / rest volume (none = plain linear"
 		       " FEM, for\ncomparison: no rotations, ghost forces of its rotated parts).\n\n",
 		       fem_steps, fem_warmup);
-		printf("%5s %5s %8s %9s %9s %9s %9s %9s %8s %9s\n", "case", "tets", "rotation", "rotate", "assemble", "cg",
-		       "fem_ms", "median", "cg_iter", "volume");
+		printf("%5s %8s %9s %9s %9s %9s %9s %8s %9s %6s\n", "tets", "rotation", "rotate", "assemble", "cg", "fem_ms",
+		       "median", "cg_iter", "volume", "case");
 		const char *mode_names[3] = { "element", "vertex", "none" };
 		const int modes[3] = { HSPH_FEM_ROTATION_ELEMENT, HSPH_FEM_ROTATION_VERTEX, HSPH_FEM_ROTATION_NONE };
 		const fem_case cases[2] = { { "sag", 0.01, 1e5f, 0 }, { "pulse", 0.001, 5e4f, 1 } };
@@ -955,9 +955,9 @@ int hsph_cli_bench(int argc, char **argv)
 				fem_row r;
 				if (measure_fem(&cases[c], modes[mode], fem_warmup, fem_steps, &r) != 0)
 					goto done;
-				printf("%5s %5zu %8s %9.4f %9.4f %9.4f %9.4f %9.4f %8.1f %9.6f\n", cases[c].name, r.tets,
-				       mode_names[mode], r.rotation_ms, r.assembly_ms, r.solve_ms, r.fem_ms, r.fem_median, r.iterations,
-				       r.volume_ratio);
+				printf("%5zu %8s %9.4f %9.4f %9.4f %9.4f %9.4f %8.1f %9.6f %6s\n", r.tets, mode_names[mode],
+				       r.rotation_ms, r.assembly_ms, r.solve_ms, r.fem_ms, r.fem_median, r.iterations, r.volume_ratio,
+				       cases[c].name);
 				fflush(stdout);
 			}
 	}
