@@ -747,16 +747,16 @@ START_TEST(csv_round_trip)
 	ck_assert_str_eq(line, csv_header);
 	int k = 0;
 	while ((line = strtok_r(NULL, "\n", &save)) != NULL) {
-		char *tok[32];
+		char *tok[33];
 		int n = 0;
 		for (char *c = line;; ++c) {
 			tok[n++] = c;
 			c = strchr(c, ',');
-			if (c == NULL || n == 32)
+			if (c == NULL || n == 33)
 				break;
 			*c = '\0';
 		}
-		ck_assert_int_eq(n, 31);
+		ck_assert_int_eq(n, 32);
 		hsph_step_stats s = sample_stats(k);
 		char *end;
 		int f = 0;
