@@ -111,7 +111,7 @@ expect "run 30 steps" 0 run "$small" --steps 30 --dump-every 10 --out "$out/d30"
 check "run prints a summary" stdout_has '30 steps'
 check "run: stats has header + 30 rows" [ "$(lines "$out/s30.csv")" = 31 ]
 check "run: stats header" [ "$(head -n 1 "$out/s30.csv")" = "$header" ]
-check "run: rows have 31 columns" awk -F, 'NF != 31 { exit 1 }' "$out/s30.csv"
+check "run: rows have 32 columns" awk -F, 'NF != 32 { exit 1 }' "$out/s30.csv"
 check "run: rows are steps 0..29" awk -F, 'NR > 1 && $1 != NR - 2 { exit 1 }' "$out/s30.csv"
 check "run: 512 particles" awk -F, 'NR > 1 && $4 != 512 { exit 1 }' "$out/s30.csv"
 for s in 000000 000010 000020 000030; do
