@@ -198,11 +198,107 @@ if [ -w /dev/full ]; then
 fi
 
 # --- bench -----------------------------------------------------------------------------------
-expect "bench small" 0 bench --sizes 250 --threads 1,2 --steps 3 --warmup 2 --csv "$out/bench.csv"
+# Every section but realtime (its own tests are below; at its defaults it takes minutes).
+expect "bench small" 0 bench --section dam,surface,fem,scene,render --sizes 250 --threads 1,2 --steps 3 --warmup 2 \
+	--csv "$out/bench.csv"
 check "bench: csv has header + 2 rows" [ "$(lines "$out/bench.csv")" = 3 ]
 check "bench: table has the columns" stdout_has 'ns/p-step'
 # The FEM section times the three rotation modes (it was tests/test_fem.c's rotation_modes case).
 check "bench: FEM table has the none mode" grep -Eq '^ *576 +none ' "$out/stdout"
+
+# --- bench: the real-time table (issues 19 and 20) -------------------------------------------
+expect "bench --help" 0 bench --help
+for section in dam surface fem scene render realtime; do
+	check "bench --help lists the $section section" grep -Eq "^ +$section  " "$out/stdout"
+done
+for option in --section --solver --sim-time --sim-warmup --scenes --realtime-csv; do
+	check "bench --help lists $option" stdout_has "$option"
+done
+expect "bench: --solver bogus" 2 bench --solver bogus
+expect "bench: --section bogus" 2 bench --section dam,bogus
+check "bench: the unknown section is named" stderr_has "bogus"
+expect "bench: --sim-time 0" 2 bench --section realtime --sim-time 0
+expect "bench: --realtime-csv without its section" 2 bench --section dam --realtime-csv "$out/rt-no.csv"
+expect "bench: --csv without the dam section" 2 bench --section realtime --csv "$out/dam-no.csv"
+expect "bench realtime: malformed scene" 2 bench --section realtime --scenes "$bad" --threads 1
+check "bench realtime: the malformed scene's own line is named" stderr_has "bad.ini:4"
+
+# The 512-particle dam break of $small, both solvers, 1 and 2 threads: 0.02 s timed after 0.002 s,
+# one whole 60 Hz frame and a part of one.
+expect "bench realtime" 0 bench --section realtime --scenes "$small" --solver both --threads 1,2 --sim-time 0.02 \
+	--sim-warmup 0.002 --realtime-csv "$out/rt.csv"
+check "bench realtime: no other section ran" sh -c "! grep -q 'ns/p-step' '$out/stdout'"
+check "bench realtime: the header names the CPU" grep -Eq '^real time \(issues 19 and 20\) on .+ \(' "$out/stdout"
+# Table 1 rows have 19 fields, table 2 rows 16.
+rt1() { awk '$1 == "small" && NF == 19' "$out/stdout"; }
+rt2() { awk '$1 == "small" && NF == 16' "$out/stdout"; }
+check "bench realtime: 4 rows in the real-time table" [ "$(rt1 | wc -l | tr -d ' ')" = 4 ]
+check "bench realtime: 4 rows in the step and frame table" [ "$(rt2 | wc -l | tr -d ' ')" = 4 ]
+check "bench realtime: wcsph and dfsph on 1 and 2 threads" [ "$(rt1 | awk '{ printf "%s%s ", $2, $3 }')" = "wcsph1 wcsph2 dfsph1 dfsph2 " ]
+# rtf = simulated / wall (0.02 s), = mean dt / ms per step, and steps x step_ms = wall_s, to the
+# printed digits; the phases of hsph_step_stats add up to the library's step, within the bench's.
+rt_consistent() {
+	rt1 | awk '{ steps = $5; wall = $6; rtf = $7; dt = $8 * 1e-6; ms = $12
+		phases = $13 + $14 + $15 + $16 + $17 + $18
+		if (steps < 1 || wall <= 0 || rtf <= 0 || ms <= 0) exit 1
+		if (rtf * wall / 0.02 < 0.999 || rtf * wall / 0.02 > 1.001) exit 1
+		if (rtf * ms * 1e-3 / dt < 0.995 || rtf * ms * 1e-3 / dt > 1.005) exit 1
+		if (steps * ms * 1e-3 / wall < 0.995 || steps * ms * 1e-3 / wall > 1.005) exit 1
+		if (phases > ms * 1.001 + 0.0005 || phases < 0.5 * ms) exit 1 }'
+}
+check "bench realtime: rtf = sim / wall = dt / step_ms" rt_consistent
+check "bench realtime: 512 particles in every row" sh -c "[ \"\$(awk '\$1 == \"small\" && NF == 19 && \$4 != 512' '$out/stdout')\" = '' ]"
+rt_iterations() {
+	rt1 | awk '$2 == "wcsph" && ($9 != 0 || $10 != 0 || $11 != 0) { exit 1 }
+		$2 == "dfsph" && ($9 <= 0 || $10 <= 0) { exit 1 }'
+}
+check "bench realtime: iterations only with dfsph" rt_iterations
+# The results are bitwise the same on any thread count: the same steps on 1 and 2 threads.
+check "bench realtime: same steps on 1 and 2 threads" sh -c "[ \"\$(awk '\$1 == \"small\" && NF == 19 { print \$2, \$5 }' '$out/stdout' | sort -u | wc -l)\" = 2 ]"
+rt_spread() {
+	rt2 | awk '{ p50 = $5; p99 = $6; mx = $7; ratio = $8
+		if (!(p50 > 0 && p50 <= p99 && p99 <= mx)) exit 1
+		if (ratio < p99 / p50 - 0.01 || ratio > p99 / p50 + 0.01) exit 1
+		if ((ratio <= 2.0) != ($9 == "yes")) exit 1
+		if ($10 != 1 || $11 != $12 || $12 != $13 || $13 != $14) exit 1
+		if ($15 != ($14 > 1000 / 60)) exit 1
+		if (!($16 == "yes" || $16 == "slow")) exit 1
+		if (($16 == "slow") != ($11 > 1000 / 60)) exit 1 }'
+}
+check "bench realtime: percentiles, one whole frame, frames over budget" rt_spread
+# The whole frame is part of the timed steps (5/6 of the 0.02 s).
+rt_frame_in_wall() {
+	awk '$1 == "small" && NF == 19 { wall[$2 $3] = $6 }
+		$1 == "small" && NF == 16 { if (!($11 > 0 && $11 < wall[$2 $3] * 1000)) exit 1 }' "$out/stdout"
+}
+check "bench realtime: the frame is part of the wall time" rt_frame_in_wall
+check "bench realtime: csv has header + 4 rows" [ "$(lines "$out/rt.csv")" = 5 ]
+check "bench realtime: csv header" [ "$(head -n 1 "$out/rt.csv" | cut -d, -f1-9)" = "scene,solver,threads,status,particles,steps,sim_s,wall_s,rtf" ]
+check "bench realtime: csv rows are ok with 31 fields" awk -F, 'NR > 1 && ($4 != "ok" || NF != 31) { exit 1 }' "$out/rt.csv"
+check "bench realtime: csv sim_s is the --sim-time" awk -F, 'NR > 1 && ($7 < 0.0199999 || $7 > 0.0200001) { exit 1 }' "$out/rt.csv"
+
+# A solver the library refuses for a scene is a row that says so, not a failure: dfsph on
+# vessel_flow's tissue mesh is refused until the coupling takes part in its solve; then the row is
+# measured like any other.
+expect "bench realtime: vessel_flow with dfsph" 0 bench --section realtime --scenes "$scenes/vessel_flow.ini" \
+	--solver dfsph --threads 1 --sim-time 0.001 --sim-warmup 0
+rt_dfsph_row() {
+	awk '$1 == "vessel_flow" && $2 == "dfsph" && $3 == 1 {
+		if ($4 == "unsupported:") { if ($0 !~ /dfsph/) exit 1 } else if (NF != 19 && NF != 16) exit 1
+		n++ } END { if (n != 2) exit 1 }' "$out/stdout"
+}
+check "bench realtime: the dfsph row of vessel_flow, measured or unsupported" rt_dfsph_row
+# Always refused: a plugin built for another plugin ABI (tests/plugins/wrong_abi.c, built by make check).
+wrong_abi=$(dirname "$cli")/../test-plugins/wrong_abi.so
+if [ -f "$wrong_abi" ]; then
+	sed -n '/^\[render\]/q;p' "$small" >"$out/refused.ini"
+	printf '[plugin old]\npath = %s\n' "$wrong_abi" >>"$out/refused.ini"
+	expect "bench realtime: a refused scene" 0 bench --section realtime --scenes "$out/refused.ini,$small" \
+		--solver wcsph --threads 1 --sim-time 0.002 --sim-warmup 0 --realtime-csv "$out/rt-refused.csv"
+	check "bench realtime: the refused row has the library's message" grep -Eq '^refused +wcsph +1 unsupported: .*plugin ABI' "$out/stdout"
+	check "bench realtime: the rows after it are measured" [ "$(rt1 | wc -l | tr -d ' ')" = 1 ]
+	check "bench realtime: the refused row in the csv" grep -q '^refused,wcsph,1,unsupported,.*plugin ABI' "$out/rt-refused.csv"
+fi
 
 # --- render (only when the tool was built with OSMesa) --------------------------------------
 run render "$out/none.vtk" -o "$out/x.ppm"
@@ -239,7 +335,8 @@ check "surface: a mesh of some hundred triangles" [ "${faces:-0}" -gt 100 ]
 # 24 bytes per vertex (6 floats), 13 per triangle (a count byte, 3 uint indices).
 check "surface: file size matches the header" [ "$(wc -c <"$ply" | tr -d ' ')" = $(($(ply_header | wc -c) + 24 * ${vertices:-0} + 13 * ${faces:-0})) ]
 expect "run: --surface-every 0" 2 run "$small" --steps 1 --surface-every 0
-expect "bench: surface extraction" 0 bench --sizes 250 --threads 1 --steps 2 --warmup 1
+expect "bench: surface extraction" 0 bench --section dam,surface,fem,scene,render --sizes 250 --threads 1 --steps 2 \
+	--warmup 1
 check "bench: surface table" stdout_has 'vertices'
 
 echo "cli_test: $passed checks passed"

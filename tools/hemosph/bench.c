@@ -1,5 +1,7 @@
 // hemosph bench: the timing harness. A dam break is built through the public API for each size and
 // thread count, warmed up, then timed step by step with the per-phase timings of hsph_step_stats.
+// Then the other sections (--section picks some): the free surface, the FEM, the vessel scene, the
+// renderer, and the real-time table of the trainer scenes (bench_realtime.c).
 // _GNU_SOURCE for pthread_setaffinity_np, which pins --host-load's busy thread (Linux only).
 #if defined(__linux__)
 #define _GNU_SOURCE
@@ -19,6 +21,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "bench.h"
 #include "cli.h"
 #include "hemosph/scene.h"
 #ifdef HSPH_HAVE_RENDER
@@ -107,7 +110,7 @@ typedef struct bench_row {
 	double peak_per_particle;  // the most it held at any time (creation included), per particle
 } bench_row;
 
-static int compare_double(const void *a, const void *b)
+int hsph_cli_bench_compare_double(const void *a, const void *b)
 {
 	double x = *(const double *)a, y = *(const double *)b;
 	return (x > y) - (x < y);
@@ -115,7 +118,8 @@ static int compare_double(const void *a, const void *b)
 
 // The dam break of the brief: a block a x 2a x a at the corner of a 4a x 2.5a x a box, spacing
 // 0.01 m, water-like fluid. a is a whole number of spacings so the lattice fills the block exactly.
-static int make_world(uint64_t n, unsigned threads, int tension, hsph_world **out)
+hsph_result hsph_cli_bench_dam_world(uint64_t n, unsigned threads, int tension, int solver, hsph_world **out,
+                                     char *error, size_t error_size)
 {
 	const float dx = 0.01f;
 	double cells = round(cbrt((double)n / 2.0));
@@ -133,6 +137,7 @@ static int make_world(uint64_t n, unsigned threads, int tension, hsph_world **ou
 	def.gravity[1] = -9.81f;
 	def.gravity[2] = 0.0f;
 	def.num_threads = (int)threads;
+	def.solver = solver;
 	if (!tension)
 		def.surface_tension = 0.0f; // 0 turns the colour-field passes off
 	float extent[3] = { 4.0f * a, 2.5f * a, a };
@@ -141,20 +146,28 @@ static int make_world(uint64_t n, unsigned threads, int tension, hsph_world **ou
 		// The library needs every side at least 2 h = 4 dx; tiny sizes get a little room.
 		def.domain_max[k] = extent[k] > 4.5f * dx ? extent[k] : 4.5f * dx;
 	}
-	char error[512];
-	if (hsph_world_create(&def, out, error, sizeof error) != HSPH_OK) {
-		hsph_cli_error("bench: cannot create a world for %" PRIu64 " particles: %s", n, error);
-		return -1;
-	}
+	hsph_result r = hsph_world_create(&def, out, error, error_size);
+	if (r != HSPH_OK)
+		return r;
 	hsph_block_def block;
 	hsph_block_def_init(&block, sizeof block);
 	block.max[0] = a;
 	block.max[1] = 2.0f * a;
 	block.max[2] = a;
-	if (hsph_world_add_block(*out, &block, NULL) != HSPH_OK) {
-		hsph_cli_error("bench: cannot add the block: %s", hsph_world_last_error(*out));
+	r = hsph_world_add_block(*out, &block, NULL);
+	if (r != HSPH_OK) {
+		snprintf(error, error_size, "cannot add the block: %s", hsph_world_last_error(*out));
 		hsph_world_destroy(*out);
 		*out = NULL;
+	}
+	return r;
+}
+
+static int make_world(uint64_t n, unsigned threads, int tension, hsph_world **out)
+{
+	char error[512];
+	if (hsph_cli_bench_dam_world(n, threads, tension, HSPH_SOLVER_WCSPH, out, error, sizeof error) != HSPH_OK) {
+		hsph_cli_error("bench: cannot create a world for %" PRIu64 " particles: %s", n, error);
 		return -1;
 	}
 	return 0;
@@ -228,7 +241,7 @@ static int measure(uint64_t size, unsigned threads, int tension, uint64_t warmup
 		row->integrate_ms += st.integrate_ms;
 		row->step_ms += st.wall_ms;
 	}
-	qsort(ns, steps, sizeof *ns, compare_double);
+	qsort(ns, steps, sizeof *ns, hsph_cli_bench_compare_double);
 	row->ns_median = steps % 2 ? ns[steps / 2] : 0.5 * (ns[steps / 2 - 1] + ns[steps / 2]);
 	free(ns);
 	row->ns_per_particle_step = row->particles ? row->step_ms * 1e6 / ((double)steps * row->particles) : 0.0;
@@ -303,7 +316,7 @@ static int measure_surface(uint64_t size, unsigned threads, uint64_t settle, flo
 			spent += t;
 		}
 	}
-	qsort(ms, n, sizeof *ms, compare_double);
+	qsort(ms, n, sizeof *ms, hsph_cli_bench_compare_double);
 	hsph_surface_view view;
 	memset(&view, 0, sizeof view);
 	hsph_surface_get_view(surface, &view, sizeof view);
@@ -413,7 +426,7 @@ static int measure_fem(int rotation, uint64_t warmup, uint64_t steps, fem_row *r
 	memset(&end_stats, 0, sizeof end_stats);
 	hsph_mesh_get_stats(w, id, &end_stats, sizeof end_stats);
 	row->volume_ratio = end_stats.rest_volume > 0.0 ? end_stats.volume / end_stats.rest_volume : 0.0;
-	qsort(ms, steps, sizeof *ms, compare_double);
+	qsort(ms, steps, sizeof *ms, hsph_cli_bench_compare_double);
 	row->fem_median = steps % 2 ? ms[steps / 2] : 0.5 * (ms[steps / 2 - 1] + ms[steps / 2]);
 	double inv = 1.0 / (double)steps;
 	row->rotation_ms *= inv;
@@ -490,7 +503,7 @@ static int measure_scene(const char *path, unsigned threads, uint64_t warmup, ui
 		row->sources_ms += st.sources_ms;
 		row->particles = st.particles;
 	}
-	qsort(ms, steps, sizeof *ms, compare_double);
+	qsort(ms, steps, sizeof *ms, hsph_cli_bench_compare_double);
 	row->median_ms = ms[steps / 2];
 	double inv = 1.0 / (double)steps;
 	row->step_ms *= inv;
@@ -682,6 +695,49 @@ static void host_load_stop(host_load *h)
 	h->running = 0;
 }
 
+// The sections of the bench, in the order they run (--section picks some; the default is all).
+enum {
+	SECTION_DAM = 1u << 0,      // the dam break table and the scaling tables
+	SECTION_SURFACE = 1u << 1,  // free-surface extraction
+	SECTION_FEM = 1u << 2,      // the tissue FEM alone
+	SECTION_SCENE = 1u << 3,    // scenes/vessel_flow.ini with its phases
+	SECTION_RENDER = 1u << 4,   // the renderer (builds with OSMesa)
+	SECTION_REALTIME = 1u << 5, // the real-time table of the trainer scenes (bench_realtime.c)
+	SECTION_ALL = (1u << 6) - 1
+};
+
+static const struct {
+	const char *name;
+	unsigned bit;
+} section_names[] = {
+	{ "dam", SECTION_DAM },       { "surface", SECTION_SURFACE },   { "fem", SECTION_FEM },
+	{ "scene", SECTION_SCENE },   { "render", SECTION_RENDER },     { "realtime", SECTION_REALTIME },
+	{ "all", SECTION_ALL },
+};
+
+static int parse_sections(const char *text, unsigned *out)
+{
+	char *copy = NULL, **items = NULL;
+	size_t n = 0;
+	int bad = hsph_cli_split_list(text, "bench: --section", &copy, &items, &n);
+	*out = 0;
+	for (size_t i = 0; i < n && !bad; ++i) {
+		size_t k = 0;
+		while (k < sizeof section_names / sizeof section_names[0] && strcmp(items[i], section_names[k].name) != 0)
+			++k;
+		if (k == sizeof section_names / sizeof section_names[0]) {
+			hsph_cli_error("bench: --section: unknown section '%s' (dam, surface, fem, scene, render, realtime or all)",
+			               items[i]);
+			bad = 1;
+		} else {
+			*out |= section_names[k].bit;
+		}
+	}
+	free(copy);
+	free(items);
+	return bad;
+}
+
 int hsph_cli_bench(int argc, char **argv)
 {
 	hsph_cli_args a = { argc, argv, 1, "bench" };
@@ -693,8 +749,16 @@ int hsph_cli_bench(int argc, char **argv)
 	host_load load = { 0 };
 	int tensions[2] = { 1, 0 };
 	size_t ntension = 2;
-	FILE *csv = NULL;
+	FILE *csv = NULL, *rt_csv = NULL;
 	bench_row *rows = NULL;
+	unsigned sections = SECTION_ALL;
+	int sections_given = 0;
+	const char *rt_csv_path = NULL;
+	char *scene_list = NULL, **scene_items = NULL;
+	size_t nscene_items = 0;
+	int solvers[2] = { HSPH_SOLVER_WCSPH, HSPH_SOLVER_DFSPH };
+	size_t nsolvers = 2;
+	double sim_time = 0.05, sim_warmup = 0.005;
 	while (hsph_cli_next(&a, &name, &value, name_buf, sizeof name_buf)) {
 		if (name == NULL) {
 			hsph_cli_error("bench: unexpected argument '%s'", value);
@@ -717,7 +781,11 @@ int hsph_cli_bench(int argc, char **argv)
 		int is_steps = strcmp(name, "--steps") == 0, is_warmup = strcmp(name, "--warmup") == 0;
 		int is_csv = strcmp(name, "--csv") == 0, is_surface = strcmp(name, "--surface-sizes") == 0;
 		int is_tension = strcmp(name, "--tension") == 0, is_repeats = strcmp(name, "--repeats") == 0;
-		if (!(is_sizes || is_threads || is_steps || is_warmup || is_csv || is_surface || is_tension || is_repeats)) {
+		int is_section = strcmp(name, "--section") == 0, is_solver = strcmp(name, "--solver") == 0;
+		int is_sim_time = strcmp(name, "--sim-time") == 0, is_sim_warmup = strcmp(name, "--sim-warmup") == 0;
+		int is_scenes = strcmp(name, "--scenes") == 0, is_rt_csv = strcmp(name, "--realtime-csv") == 0;
+		if (!(is_sizes || is_threads || is_steps || is_warmup || is_csv || is_surface || is_tension || is_repeats ||
+		      is_section || is_solver || is_sim_time || is_sim_warmup || is_scenes || is_rt_csv)) {
 			hsph_cli_error("bench: unknown option '%s' (try 'hemosph bench --help')", name);
 			goto done;
 		}
@@ -725,7 +793,35 @@ int hsph_cli_bench(int argc, char **argv)
 		if (v == NULL)
 			goto done;
 		int bad = 0;
-		if (is_sizes) {
+		if (is_section) {
+			bad = parse_sections(v, &sections);
+			sections_given = 1;
+		} else if (is_solver) {
+			if (strcmp(v, "wcsph") == 0)
+				nsolvers = 1, solvers[0] = HSPH_SOLVER_WCSPH;
+			else if (strcmp(v, "dfsph") == 0)
+				nsolvers = 1, solvers[0] = HSPH_SOLVER_DFSPH;
+			else if (strcmp(v, "both") == 0)
+				nsolvers = 2, solvers[0] = HSPH_SOLVER_WCSPH, solvers[1] = HSPH_SOLVER_DFSPH;
+			else {
+				hsph_cli_error("bench: --solver must be wcsph, dfsph or both, not '%s'", v);
+				bad = 1;
+			}
+		} else if (is_sim_time) {
+			bad = hsph_cli_parse_double(v, "bench: --sim-time", 1e-6, 1e4, &sim_time);
+		} else if (is_sim_warmup) {
+			bad = hsph_cli_parse_double(v, "bench: --sim-warmup", 0.0, 1e4, &sim_warmup);
+		} else if (is_scenes) {
+			free(scene_list);
+			free(scene_items);
+			bad = hsph_cli_split_list(v, "bench: --scenes", &scene_list, &scene_items, &nscene_items);
+		} else if (is_rt_csv) {
+			if (v[0] == '\0') {
+				hsph_cli_error("bench: --realtime-csv needs a non-empty path");
+				bad = 1;
+			}
+			rt_csv_path = v;
+		} else if (is_sizes) {
 			free(sizes);
 			bad = hsph_cli_parse_list(v, "bench: --sizes", 1, 100000000, &sizes, &nsizes);
 		} else if (is_surface) {
@@ -784,6 +880,22 @@ int hsph_cli_bench(int argc, char **argv)
 			if (sizes[i] <= 30000)
 				surface_sizes[nsurface++] = sizes[i];
 	}
+	if (!want_scene)
+		sections &= ~(unsigned)SECTION_SCENE;
+	if (nsurface == 0)
+		sections &= ~(unsigned)SECTION_SURFACE;
+	if (csv_path != NULL && !(sections & SECTION_DAM)) {
+		hsph_cli_error("bench: --csv writes the dam break table: add dam to --section");
+		goto done;
+	}
+	if (rt_csv_path != NULL && !(sections & SECTION_REALTIME)) {
+		hsph_cli_error("bench: --realtime-csv writes the realtime table: add realtime to --section");
+		goto done;
+	}
+	if (scene_items == NULL &&
+	    hsph_cli_split_list("vessel_flow,injured_vessel,suction,haemorrhage,dam:100000", "bench: --scenes", &scene_list,
+	                        &scene_items, &nscene_items) != 0)
+		goto done;
 	status = HSPH_EXIT_RUNTIME;
 	if ((rows = calloc(nsizes * ntension * nthreads, sizeof *rows)) == NULL) {
 		hsph_cli_error("bench: out of memory");
@@ -799,6 +911,11 @@ int hsph_cli_bench(int argc, char **argv)
 		hsph_cli_error("%s: cannot write: %s", csv_path, strerror(errno));
 		goto done;
 	}
+	if (rt_csv_path != NULL &&
+	    ((rt_csv = fopen(rt_csv_path, "w")) == NULL || fputs(hsph_cli_realtime_csv_header, rt_csv) == EOF)) {
+		hsph_cli_error("%s: cannot write: %s", rt_csv_path, strerror(errno));
+		goto done;
+	}
 
 	if (want_load) {
 		if (host_load_start(&load) != 0) {
@@ -810,51 +927,53 @@ int hsph_cli_bench(int argc, char **argv)
 		else
 			printf("host load: a busy thread (not pinned) runs during every timing below\n\n");
 	}
-	printf("dam break, dx = 0.01 m, adaptive steps, %" PRIu64 " warm-up steps per measurement%s; every thread\n"
-	       "count of a size times the same steps. ns/p-step: total step time / particle-steps; median: the\n"
-	       "median step; steps/s: steps / total step time; the phase columns are mean ms per step\n"
-	       "(grid = cell sort and neighbour-list build, on the steps that rebuild; forces includes the\n"
-	       "colour field and curvature of the surface tension when it is on); bytes/p: bytes the library holds\n"
-	       "after the run per particle (counted through the allocator hook).\n\n",
-	       warmup, repeats > 1 ? ", median of several runs" : "");
-	printf("%9s %7s %7s %6s %9s %7s %9s %6s %8s %9s %9s %9s %9s %7s\n", "particles", "threads", "tension", "steps",
-	       "ns/p-step", "median", "steps/s", "neigh", "grid_ms", "density", "forces", "integrate", "step_ms", "bytes/p");
-	fflush(stdout);
-	for (size_t i = 0; i < nsizes; ++i)
-		for (size_t t = 0; t < ntension; ++t) {
-			uint64_t size_steps = steps;
-			for (size_t j = 0; j < nthreads; ++j) {
-				bench_row *r = &rows[(i * ntension + t) * nthreads + j];
-				if (measure_median(sizes[i], (unsigned)threads[j], tensions[t], warmup, &size_steps,
-				                   (unsigned)repeats, r) != 0)
-					goto done;
-				print_row(r);
-			}
-		}
-	if (csv != NULL)
+	if (sections & SECTION_DAM) {
+		printf("dam break, dx = 0.01 m, adaptive steps, %" PRIu64 " warm-up steps per measurement%s; every thread\n"
+		       "count of a size times the same steps. ns/p-step: total step time / particle-steps; median: the\n"
+		       "median step; steps/s: steps / total step time; the phase columns are mean ms per step\n"
+		       "(grid = cell sort and neighbour-list build, on the steps that rebuild; forces includes the\n"
+		       "colour field and curvature of the surface tension when it is on); bytes/p: bytes the library holds\n"
+		       "after the run per particle (counted through the allocator hook).\n\n",
+		       warmup, repeats > 1 ? ", median of several runs" : "");
+		printf("%9s %7s %7s %6s %9s %7s %9s %6s %8s %9s %9s %9s %9s %7s\n", "particles", "threads", "tension", "steps",
+		       "ns/p-step", "median", "steps/s", "neigh", "grid_ms", "density", "forces", "integrate", "step_ms", "bytes/p");
+		fflush(stdout);
 		for (size_t i = 0; i < nsizes; ++i)
-			for (size_t j = 0; j < nthreads; ++j) {
-				const bench_row *on = NULL, *off = NULL;
-				for (size_t t = 0; t < ntension; ++t) {
-					const bench_row *r = &rows[(i * ntension + t) * nthreads + j];
-					if (r->tension)
-						on = r;
-					else
-						off = r;
+			for (size_t t = 0; t < ntension; ++t) {
+				uint64_t size_steps = steps;
+				for (size_t j = 0; j < nthreads; ++j) {
+					bench_row *r = &rows[(i * ntension + t) * nthreads + j];
+					if (measure_median(sizes[i], (unsigned)threads[j], tensions[t], warmup, &size_steps,
+					                   (unsigned)repeats, r) != 0)
+						goto done;
+					print_row(r);
 				}
-				const bench_row *any = on ? on : off;
-				fprintf(csv, "%" PRIu32 ",%u,", any->particles, any->threads);
-				csv_fields(csv, on);
-				if (off != NULL)
-					fprintf(csv, ",%" PRIu32 ",", off->particles);
-				else
-					fputs(",,", csv);
-				csv_fields(csv, off);
-				fputc('\n', csv);
 			}
-	for (size_t t = 0; t < ntension; ++t)
-		print_scaling(rows, sizes, nsizes, nthreads, tensions[t], t, ntension);
-	if (nsurface > 0) {
+		if (csv != NULL)
+			for (size_t i = 0; i < nsizes; ++i)
+				for (size_t j = 0; j < nthreads; ++j) {
+					const bench_row *on = NULL, *off = NULL;
+					for (size_t t = 0; t < ntension; ++t) {
+						const bench_row *r = &rows[(i * ntension + t) * nthreads + j];
+						if (r->tension)
+							on = r;
+						else
+							off = r;
+					}
+					const bench_row *any = on ? on : off;
+					fprintf(csv, "%" PRIu32 ",%u,", any->particles, any->threads);
+					csv_fields(csv, on);
+					if (off != NULL)
+						fprintf(csv, ",%" PRIu32 ",", off->particles);
+					else
+						fputs(",,", csv);
+					csv_fields(csv, off);
+					fputc('\n', csv);
+				}
+		for (size_t t = 0; t < ntension; ++t)
+			print_scaling(rows, sizes, nsizes, nthreads, tensions[t], t, ntension);
+	}
+	if (sections & SECTION_SURFACE) {
 		// The dam after this many steps (t ~ 0.02 s at dx = 0.01 m: the block has begun to slump).
 		const uint64_t settle = 100;
 		const float fractions[2] = { 0.5f, 0.25f };
@@ -875,7 +994,7 @@ int hsph_cli_bench(int argc, char **argv)
 					fflush(stdout);
 				}
 	}
-	{
+	if (sections & SECTION_FEM) {
 		const uint64_t fem_warmup = 50, fem_steps = 500;
 		printf("\ntissue FEM (mesh.h): the vessel tube of scenes/vessel.ini, ends fixed, under gravity, dt = 10 ms,\n"
 		       "one core, %" PRIu64 " steps after %" PRIu64 " warm-up steps: mean ms per step of each phase, of the\n"
@@ -895,7 +1014,7 @@ int hsph_cli_bench(int argc, char **argv)
 			fflush(stdout);
 		}
 	}
-	if (want_scene) {
+	if (sections & SECTION_SCENE) {
 		const char *vessel = "scenes/vessel_flow.ini";
 		FILE *probe = fopen(vessel, "r");
 		if (probe == NULL) {
@@ -924,7 +1043,8 @@ int hsph_cli_bench(int argc, char **argv)
 		}
 	}
 #ifdef HSPH_HAVE_RENDER
-	{
+	(void)sections_given;
+	if (sections & SECTION_RENDER) {
 		printf("\nrendering (libhemosph_render, OSMesa) of the dam break at 640 x 480: ms per frame, mean of 10.\n\n");
 		printf("%9s %9s\n", "particles", "ms");
 		const uint64_t render_sizes[2] = { 3000, 30000 };
@@ -937,7 +1057,18 @@ int hsph_cli_bench(int argc, char **argv)
 			fflush(stdout);
 		}
 	}
+#else
+	if ((sections & SECTION_RENDER) && sections_given)
+		printf("\n(rendering: this build has no OSMesa, the render section is skipped)\n");
 #endif
+	if (sections & SECTION_REALTIME) {
+		fflush(stdout);
+		hsph_cli_realtime_options ro = { (const char *const *)scene_items, nscene_items, threads, nthreads, solvers, nsolvers,
+		                                 sim_time, sim_warmup, rt_csv };
+		status = hsph_cli_bench_realtime(&ro);
+		if (status != HSPH_EXIT_OK)
+			goto done;
+	}
 	status = HSPH_EXIT_OK;
 done:
 	host_load_stop(&load);
@@ -948,9 +1079,18 @@ done:
 			status = HSPH_EXIT_RUNTIME;
 		}
 	}
+	if (rt_csv != NULL) {
+		int bad = ferror(rt_csv);
+		if (fclose(rt_csv) != 0 || bad) {
+			hsph_cli_error("%s: writing the realtime table failed", rt_csv_path);
+			status = HSPH_EXIT_RUNTIME;
+		}
+	}
 	free(sizes);
 	free(threads);
 	free(surface_sizes);
 	free(rows);
+	free(scene_list);
+	free(scene_items);
 	return status;
 }

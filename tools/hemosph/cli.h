@@ -63,6 +63,9 @@ const char *hsph_cli_value(hsph_cli_args *a, const char *name, const char *inlin
 // return -1 on failure.
 int hsph_cli_parse_u64(const char *text, const char *what, uint64_t min, uint64_t max, uint64_t *out);
 int hsph_cli_parse_double(const char *text, const char *what, double min, double max, double *out);
+// A comma-separated list split in a malloc'ed copy of the text: (*items)[i] point into *copy, and
+// both are the caller's to free. With `what` (for the message), an empty item is refused.
+int hsph_cli_split_list(const char *text, const char *what, char **copy, char ***items, size_t *count);
 // A comma-separated list of integers in [min, max]; *out is malloc'ed.
 int hsph_cli_parse_list(const char *text, const char *what, uint64_t min, uint64_t max, uint64_t **out,
                         size_t *count);

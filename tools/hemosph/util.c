@@ -101,36 +101,65 @@ int hsph_cli_parse_double(const char *text, const char *what, double min, double
 	return 0;
 }
 
+int hsph_cli_split_list(const char *text, const char *what, char **copy, char ***items, size_t *count)
+{
+	*items = NULL;
+	*count = 0;
+	size_t n = 1;
+	for (const char *p = text; *p; ++p)
+		n += *p == ',';
+	*copy = malloc(strlen(text) + 1);
+	char **v = malloc(n * sizeof *v);
+	if (*copy == NULL || v == NULL) {
+		free(*copy);
+		free(v);
+		*copy = NULL;
+		hsph_cli_error("out of memory");
+		return -1;
+	}
+	strcpy(*copy, text);
+	char *item = *copy;
+	for (size_t i = 0; i < n; ++i) {
+		char *comma = strchr(item, ',');
+		if (comma)
+			*comma = '\0';
+		v[i] = item;
+		item = comma ? comma + 1 : item + strlen(item);
+		if (what != NULL && v[i][0] == '\0') {
+			hsph_cli_error("%s: empty item in '%s'", what, text);
+			free(*copy);
+			free(v);
+			*copy = NULL;
+			return -1;
+		}
+	}
+	*items = v;
+	*count = n;
+	return 0;
+}
+
 int hsph_cli_parse_list(const char *text, const char *what, uint64_t min, uint64_t max, uint64_t **out,
                         size_t *count)
 {
 	*out = NULL;
 	*count = 0;
-	size_t n = 1;
-	for (const char *p = text; *p; ++p)
-		n += *p == ',';
-	char *copy = malloc(strlen(text) + 1);
+	char *copy, **items;
+	size_t n;
+	// No check of empty items here: the number parser refuses them with its own message.
+	if (hsph_cli_split_list(text, NULL, &copy, &items, &n) != 0)
+		return -1;
 	uint64_t *v = malloc(n * sizeof *v);
-	if (copy == NULL || v == NULL) {
-		free(copy);
-		free(v);
+	int bad = v == NULL;
+	if (bad)
 		hsph_cli_error("out of memory");
+	for (size_t i = 0; i < n && !bad; ++i)
+		bad = hsph_cli_parse_u64(items[i], what, min, max, &v[i]) != 0;
+	free(copy);
+	free(items);
+	if (bad) {
+		free(v);
 		return -1;
 	}
-	strcpy(copy, text);
-	char *item = copy;
-	for (size_t i = 0; i < n; ++i) {
-		char *comma = strchr(item, ',');
-		if (comma)
-			*comma = '\0';
-		if (hsph_cli_parse_u64(item, what, min, max, &v[i]) != 0) {
-			free(copy);
-			free(v);
-			return -1;
-		}
-		item = comma ? comma + 1 : item + strlen(item);
-	}
-	free(copy);
 	*out = v;
 	*count = n;
 	return 0;
