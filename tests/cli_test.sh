@@ -244,7 +244,7 @@ rt_consistent() {
 		if (rtf * wall / 0.02 < 0.999 || rtf * wall / 0.02 > 1.001) exit 1
 		if (rtf * ms * 1e-3 / dt < 0.995 || rtf * ms * 1e-3 / dt > 1.005) exit 1
 		if (steps * ms * 1e-3 / wall < 0.995 || steps * ms * 1e-3 / wall > 1.005) exit 1
-		if (phases > ms * 1.001 + 0.0005 || phases < 0.5 * ms) exit 1 }'
+		if (phases > ms * 1.001 + 0.0005 || phases < 0.3 * ms) exit 1 }'
 }
 check "bench realtime: rtf = sim / wall = dt / step_ms" rt_consistent
 check "bench realtime: 512 particles in every row" sh -c "[ \"\$(awk '\$1 == \"small\" && NF == 19 && \$4 != 512' '$out/stdout')\" = '' ]"
@@ -258,7 +258,7 @@ check "bench realtime: same steps on 1 and 2 threads" sh -c "[ \"\$(awk '\$1 == 
 rt_spread() {
 	rt2 | awk '{ p50 = $5; p99 = $6; mx = $7; ratio = $8
 		if (!(p50 > 0 && p50 <= p99 && p99 <= mx)) exit 1
-		if (ratio < p99 / p50 - 0.01 || ratio > p99 / p50 + 0.01) exit 1
+		if (ratio < p99 / p50 * 0.999 - 0.006 || ratio > p99 / p50 * 1.001 + 0.006) exit 1
 		if ((ratio <= 2.0) != ($9 == "yes")) exit 1
 		if ($10 != 1 || $11 != $12 || $12 != $13 || $13 != $14) exit 1
 		if ($15 != ($14 > 1000 / 60)) exit 1

@@ -116,6 +116,28 @@ int hsph_cli_bench_compare_double(const void *a, const void *b)
 	return (x > y) - (x < y);
 }
 
+void hsph_cli_bench_phases_add(hsph_cli_bench_phases *p, const hsph_step_stats *st)
+{
+	p->grid_ms += st->grid_ms;
+	p->density_ms += st->density_ms;
+	p->forces_ms += st->forces_ms;
+	p->integrate_ms += st->integrate_ms;
+	p->fem_ms += st->fem_ms;
+	p->sources_ms += st->sources_ms;
+	p->coupling_ms += st->coupling_ms;
+}
+
+void hsph_cli_bench_phases_scale(hsph_cli_bench_phases *p, double factor)
+{
+	p->grid_ms *= factor;
+	p->density_ms *= factor;
+	p->forces_ms *= factor;
+	p->integrate_ms *= factor;
+	p->fem_ms *= factor;
+	p->sources_ms *= factor;
+	p->coupling_ms *= factor;
+}
+
 // The dam break of the brief: a block a x 2a x a at the corner of a 4a x 2.5a x a box, spacing
 // 0.01 m, water-like fluid. a is a whole number of spacings so the lattice fills the block exactly.
 hsph_result hsph_cli_bench_dam_world(uint64_t n, unsigned threads, int tension, int solver, hsph_world **out,
@@ -445,8 +467,8 @@ typedef struct scene_row {
 	unsigned threads;
 	uint64_t steps;
 	uint32_t particles;
-	double step_ms, median_ms, fluid_ms, coupling_ms, fem_ms, sources_ms, realtime;
-	double grid_ms, density_ms, forces_ms, integrate_ms; // the fluid's phases as hsph_step_stats has them
+	double step_ms, median_ms, fluid_ms, realtime;
+	hsph_cli_bench_phases phases; // as hsph_step_stats has them
 } scene_row;
 
 static int measure_scene(const char *path, unsigned threads, uint64_t warmup, uint64_t steps, scene_row *row)
@@ -492,15 +514,9 @@ static int measure_scene(const char *path, unsigned threads, uint64_t warmup, ui
 		simulated += st.dt;
 		row->step_ms += st.wall_ms;
 		row->fluid_ms += st.grid_ms + st.density_ms + st.forces_ms + st.integrate_ms - st.coupling_ms;
-		row->coupling_ms += st.coupling_ms;
 		// The coupling's pair search runs inside grid_ms and its forces inside forces_ms (world.c):
 		// the two parts are not told apart, so both columns are shown without the coupling.
-		row->grid_ms += st.grid_ms;
-		row->density_ms += st.density_ms;
-		row->forces_ms += st.forces_ms;
-		row->integrate_ms += st.integrate_ms;
-		row->fem_ms += st.fem_ms;
-		row->sources_ms += st.sources_ms;
+		hsph_cli_bench_phases_add(&row->phases, &st);
 		row->particles = st.particles;
 	}
 	qsort(ms, steps, sizeof *ms, hsph_cli_bench_compare_double);
@@ -508,13 +524,7 @@ static int measure_scene(const char *path, unsigned threads, uint64_t warmup, ui
 	double inv = 1.0 / (double)steps;
 	row->step_ms *= inv;
 	row->fluid_ms *= inv;
-	row->coupling_ms *= inv;
-	row->fem_ms *= inv;
-	row->sources_ms *= inv;
-	row->grid_ms *= inv;
-	row->density_ms *= inv;
-	row->forces_ms *= inv;
-	row->integrate_ms *= inv;
+	hsph_cli_bench_phases_scale(&row->phases, inv);
 	row->realtime = wall > 0.0 ? simulated / wall : 0.0;
 	free(ms);
 	hsph_world_destroy(w);
@@ -1036,8 +1046,9 @@ int hsph_cli_bench(int argc, char **argv)
 				if (measure_scene(vessel, (unsigned)threads[j], scene_warmup, scene_steps, &r) != 0)
 					goto done;
 				printf("%9" PRIu32 " %7u %8.3f %8.3f %8.3f %9.3f %8.3f %8.3f %9.4f %8.3f %8.3f %8.3f %9.3f\n", r.particles,
-				       r.threads, r.step_ms, r.median_ms, r.fluid_ms, r.coupling_ms, r.fem_ms, r.sources_ms, r.realtime,
-				       r.grid_ms, r.density_ms, r.forces_ms, r.integrate_ms);
+				       r.threads, r.step_ms, r.median_ms, r.fluid_ms, r.phases.coupling_ms, r.phases.fem_ms,
+				       r.phases.sources_ms, r.realtime, r.phases.grid_ms, r.phases.density_ms, r.phases.forces_ms,
+				       r.phases.integrate_ms);
 				fflush(stdout);
 			}
 		}

@@ -17,6 +17,13 @@
 hsph_result hsph_cli_bench_dam_world(uint64_t particles, unsigned threads, int tension, int solver, hsph_world **out,
                                      char *error, size_t error_size);
 
+// The phases of hsph_step_stats, summed over steps, then scaled into means per step (ms).
+typedef struct hsph_cli_bench_phases {
+	double grid_ms, density_ms, forces_ms, integrate_ms, fem_ms, sources_ms, coupling_ms;
+} hsph_cli_bench_phases;
+void hsph_cli_bench_phases_add(hsph_cli_bench_phases *p, const hsph_step_stats *st);
+void hsph_cli_bench_phases_scale(hsph_cli_bench_phases *p, double factor);
+
 // qsort's comparison of doubles, ascending.
 int hsph_cli_bench_compare_double(const void *a, const void *b);
 

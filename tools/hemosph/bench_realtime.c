@@ -51,7 +51,8 @@ typedef struct rt_row {
 	uint64_t capped;            // steps in which a dfsph solve stopped at its iteration cap
 	double sim_s, wall_s, rtf, dt_mean;
 	double density_iterations, divergence_iterations;
-	double step_ms, grid_ms, density_ms, forces_ms, integrate_ms, fem_ms, sources_ms, coupling_ms;
+	double step_ms;
+	hsph_cli_bench_phases phases;
 	double step_p50, step_p99, step_max;
 	size_t frames, frames_over;
 	double frame_p50, frame_p99, frame_max, frame_mean;
@@ -353,13 +354,7 @@ static hsph_result step_to(hsph_world *w, double fixed_dt, double target, rt_row
 		row->density_iterations += st.density_iterations;
 		row->divergence_iterations += st.divergence_iterations;
 		row->capped += st.solver_capped != 0;
-		row->grid_ms += st.grid_ms;
-		row->density_ms += st.density_ms;
-		row->forces_ms += st.forces_ms;
-		row->integrate_ms += st.integrate_ms;
-		row->fem_ms += st.fem_ms;
-		row->sources_ms += st.sources_ms;
-		row->coupling_ms += st.coupling_ms;
+		hsph_cli_bench_phases_add(&row->phases, &st);
 	}
 }
 
@@ -409,13 +404,7 @@ static int measure_row(const char *item, int solver, unsigned threads, double wa
 		row->step_ms = row->wall_s * 1e3 * inv;
 		row->density_iterations *= inv;
 		row->divergence_iterations *= inv;
-		row->grid_ms *= inv;
-		row->density_ms *= inv;
-		row->forces_ms *= inv;
-		row->integrate_ms *= inv;
-		row->fem_ms *= inv;
-		row->sources_ms *= inv;
-		row->coupling_ms *= inv;
+		hsph_cli_bench_phases_scale(&row->phases, inv);
 		qsort(steps.v, steps.count, sizeof *steps.v, hsph_cli_bench_compare_double);
 		row->step_p50 = percentile(steps.v, steps.count, 0.50);
 		row->step_p99 = percentile(steps.v, steps.count, 0.99);
@@ -450,10 +439,10 @@ static void print_time_row(const rt_row *r)
 		printf("%s: %s\n", status_word(r->status), r->message);
 		return;
 	}
-	printf("%9" PRIu32 " %6" PRIu64 " %9.5g %9.5g %8.3f %7.2f %7.2f %6" PRIu64 " %8.4f %7.4f %7.4f %7.4f %7.4f %7.4f %7.4f %7.4f\n",
+	printf("%9" PRIu32 " %6" PRIu64 " %9.5g %9.5g %8.3f %7.2f %7.2f %6" PRIu64 " %9.5g %7.4f %7.4f %7.4f %7.4f %7.4f %7.4f %7.4f\n",
 	       r->particles, r->steps, r->wall_s, r->rtf, r->dt_mean * 1e6, r->density_iterations, r->divergence_iterations,
-	       r->capped, r->step_ms, r->grid_ms, r->density_ms, r->forces_ms, r->integrate_ms, r->fem_ms, r->sources_ms,
-	       r->coupling_ms);
+	       r->capped, r->step_ms, r->phases.grid_ms, r->phases.density_ms, r->phases.forces_ms, r->phases.integrate_ms,
+	       r->phases.fem_ms, r->phases.sources_ms, r->phases.coupling_ms);
 }
 
 // step_ok: p99 <= 2 x p50 per step. frame_ok: yes when no frame went over the budget; no when some
@@ -467,7 +456,7 @@ static void print_spread_row(const rt_row *r)
 		return;
 	}
 	double ratio = r->step_p50 > 0.0 ? r->step_p99 / r->step_p50 : 0.0;
-	printf("%6" PRIu64 " %8.4f %8.4f %8.4f %7.2f %7s ", r->steps, r->step_p50, r->step_p99, r->step_max, ratio,
+	printf("%6" PRIu64 " %9.5g %9.5g %9.5g %7.2f %7s ", r->steps, r->step_p50, r->step_p99, r->step_max, ratio,
 	       ratio <= 2.0 ? "yes" : "no");
 	if (r->frames == 0) {
 		printf("%6u %8s %8s %8s %8s %5s %8s\n", 0u, "-", "-", "-", "-", "-", "-");
@@ -487,8 +476,9 @@ static void csv_row(FILE *f, const rt_row *r)
 		        "%" PRIu32 ",%" PRIu64 ",%.9g,%.9g,%.9g,%.9g,%.6g,%.6g,%" PRIu64
 		        ",%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%zu,",
 		        r->particles, r->steps, r->sim_s, r->wall_s, r->rtf, r->dt_mean, r->density_iterations,
-		        r->divergence_iterations, r->capped, r->step_ms, r->grid_ms, r->density_ms, r->forces_ms, r->integrate_ms,
-		        r->fem_ms, r->sources_ms, r->coupling_ms, r->step_p50, r->step_p99, r->step_max, r->frames);
+		        r->divergence_iterations, r->capped, r->step_ms, r->phases.grid_ms, r->phases.density_ms,
+		        r->phases.forces_ms, r->phases.integrate_ms, r->phases.fem_ms, r->phases.sources_ms, r->phases.coupling_ms,
+		        r->step_p50, r->step_p99, r->step_max, r->frames);
 	else
 		fputs(",,,,,,,,,,,,,,,,,,,,,", f);
 	if (r->status == ROW_OK && r->frames > 0)
@@ -560,7 +550,7 @@ int hsph_cli_bench_realtime(const hsph_cli_realtime_options *o)
 	       "of grid and forces; with dfsph the divergence-free solve is in density, the constant-density solve\n"
 	       "in integr). The dam break has surface tension on; particles: at the end of the row.\n\n",
 	       load, o->warmup_time, o->sim_time);
-	printf("%-16s %6s %7s %9s %6s %9s %9s %8s %7s %7s %6s %8s %7s %7s %7s %7s %7s %7s %7s\n", "scene", "solver", "threads",
+	printf("%-16s %6s %7s %9s %6s %9s %9s %8s %7s %7s %6s %9s %7s %7s %7s %7s %7s %7s %7s\n", "scene", "solver", "threads",
 	       "particles", "steps", "wall_s", "rtf", "dt_us", "dens_it", "div_it", "capped", "step_ms", "grid", "density",
 	       "forces", "integr", "fem", "sources", "coupl");
 	fflush(stdout);
@@ -596,7 +586,7 @@ out:
 		       "frames only); its ms is the sum of theirs; over: frames above the %.3f ms budget; frame_ok: yes =\n"
 		       "none over, no = some over although the mean fits, slow = the mean itself is over budget.\n\n",
 		       FRAME_BUDGET_MS);
-		printf("%-16s %6s %7s %6s %8s %8s %8s %7s %7s %6s %8s %8s %8s %8s %5s %8s\n", "scene", "solver", "threads", "steps",
+		printf("%-16s %6s %7s %6s %9s %9s %9s %7s %7s %6s %8s %8s %8s %8s %5s %8s\n", "scene", "solver", "threads", "steps",
 		       "p50_ms", "p99_ms", "max_ms", "p99/p50", "step_ok", "frames", "f_mean", "f_p50", "f_p99", "f_max", "over",
 		       "frame_ok");
 		for (size_t k = 0; k < done; ++k)
