@@ -405,7 +405,8 @@ static int measure_row(const char *item, int solver, unsigned threads, double wa
 		row->density_iterations *= inv;
 		row->divergence_iterations *= inv;
 		hsph_cli_bench_phases_scale(&row->phases, inv);
-		qsort(steps.v, steps.count, sizeof *steps.v, hsph_cli_bench_compare_double);
+		if (steps.count > 0) // qsort's base may not be NULL, even for no elements
+			qsort(steps.v, steps.count, sizeof *steps.v, hsph_cli_bench_compare_double);
 		row->step_p50 = percentile(steps.v, steps.count, 0.50);
 		row->step_p99 = percentile(steps.v, steps.count, 0.99);
 		row->step_max = steps.count ? steps.v[steps.count - 1] : 0.0;
@@ -416,7 +417,8 @@ static int measure_row(const char *item, int solver, unsigned threads, double wa
 		}
 		if (frames.count > 0)
 			row->frame_mean /= (double)frames.count;
-		qsort(frames.v, frames.count, sizeof *frames.v, hsph_cli_bench_compare_double);
+		if (frames.count > 0)
+			qsort(frames.v, frames.count, sizeof *frames.v, hsph_cli_bench_compare_double);
 		row->frame_p50 = percentile(frames.v, frames.count, 0.50);
 		row->frame_p99 = percentile(frames.v, frames.count, 0.99);
 		row->frame_max = frames.count ? frames.v[frames.count - 1] : 0.0;
