@@ -48,7 +48,7 @@ typedef struct rt_row {
 	char message[MESSAGE_SIZE]; // the library's message for the rows that were not measured
 	uint32_t particles;         // at the end
 	uint64_t steps;
-	uint64_t capped;            // steps in which a dfsph solve stopped at its iteration cap
+	uint64_t capped;            // steps with solver_capped set: a dfsph solve stopped before its tolerance
 	double sim_s, wall_s, rtf, dt_mean;
 	double density_iterations, divergence_iterations;
 	double step_ms;
@@ -547,10 +547,11 @@ int hsph_cli_bench_realtime(const hsph_cli_realtime_options *o)
 	       "simulated time (each frame: steps until hsph_world_step_toward() lands on the next 1/60 s).\n"
 	       "wall_s: the sum of the steps' wall times (the bench's clock around each call); rtf = simulated s /\n"
 	       "wall_s; dt_us: mean step; dens_it and div_it: mean iterations per step of dfsph's constant-density\n"
-	       "and divergence-free solves (0 with wcsph); capped: steps where one stopped at max_solver_iterations;\n"
-	       "step_ms = wall_s / steps; then the mean ms per step of each phase of hsph_step_stats (coupl is part\n"
-	       "of grid and forces; with dfsph the divergence-free solve is in density, the constant-density solve\n"
-	       "in integr). The dam break has surface tension on; particles: at the end of the row.\n\n",
+	       "and divergence-free solves (0 with wcsph); capped: steps where one stopped short of its tolerance\n"
+	       "(hsph_step_stats.solver_capped); step_ms = wall_s / steps; then the mean ms per step of each phase\n"
+	       "of hsph_step_stats (coupl is part of grid and forces; with dfsph the divergence-free solve is in\n"
+	       "density, the constant-density solve in integr). The dam break has surface tension on; particles:\n"
+	       "at the end of the row.\n\n",
 	       load, o->warmup_time, o->sim_time);
 	printf("%-16s %6s %7s %9s %6s %9s %9s %8s %7s %7s %6s %9s %7s %7s %7s %7s %7s %7s %7s\n", "scene", "solver", "threads",
 	       "particles", "steps", "wall_s", "rtf", "dt_us", "dens_it", "div_it", "capped", "step_ms", "grid", "density",
