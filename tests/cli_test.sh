@@ -288,6 +288,12 @@ rt_dfsph_row() {
 		n++ } END { if (n != 2) exit 1 }' "$out/stdout"
 }
 check "bench realtime: the dfsph row of vessel_flow, measured or unsupported" rt_dfsph_row
+# A world the scene cannot build is a failed row: the table goes on, the exit status says so.
+printf '[simulation]\nend_time = 1\n\n[domain]\nmax = 0.1 0.1 0.1\n\n[block b]\nmin = 0.2 0 0\nmax = 0.3 0.05 0.05\n' >"$out/outside.ini"
+expect "bench realtime: a scene that cannot be built" 1 bench --section realtime --scenes "$out/outside.ini,$small" \
+	--solver wcsph --threads 1 --sim-time 0.002 --sim-warmup 0
+check "bench realtime: the failed row names the file and line" grep -Eq '^outside +wcsph +1 failed: .*outside.ini:7:' "$out/stdout"
+check "bench realtime: the row after the failed one is measured" [ "$(rt1 | wc -l | tr -d ' ')" = 1 ]
 # Always refused: a plugin built for another plugin ABI (tests/plugins/wrong_abi.c, built by make check).
 wrong_abi=$(dirname "$cli")/../test-plugins/wrong_abi.so
 if [ -f "$wrong_abi" ]; then

@@ -243,8 +243,8 @@ static void scene_label(const char *item, char *label, size_t size)
 	snprintf(label, size, "%.*s", (int)(n < size ? n : size - 1), base);
 }
 
-// Builds the row's world. 0: built; 1: the row is reported instead (unsupported, or no such file);
-// an exit status (>= 2 for bad input, via -status) otherwise.
+// Builds the row's world. 0: built; 1: the row is reported instead (unsupported, failed, or no such
+// file); minus an exit status when the bench must stop (a scene file that does not parse).
 static int build_world(const char *item, int solver, unsigned threads, rt_row *row, hsph_world **out_w, double *fixed_dt)
 {
 	*out_w = NULL;
@@ -315,12 +315,12 @@ static int build_world(const char *item, int solver, unsigned threads, rt_row *r
 	}
 	if (r == HSPH_OK)
 		return 0;
-	if (r == HSPH_ERROR_UNSUPPORTED) {
-		row->status = ROW_UNSUPPORTED;
-		return 1;
-	}
-	hsph_cli_error("%s", row->message[0] ? row->message : hsph_result_string(r));
-	return r == HSPH_ERROR_OUT_OF_MEMORY ? -HSPH_EXIT_RUNTIME : -HSPH_EXIT_USAGE;
+	// A world the scene cannot build (a plugin not built, a block outside the domain) is a failed
+	// row, and the table goes on; the file's own errors stopped the bench above.
+	if (row->message[0] == '\0')
+		snprintf(row->message, sizeof row->message, "%s", hsph_result_string(r));
+	row->status = r == HSPH_ERROR_UNSUPPORTED ? ROW_UNSUPPORTED : ROW_FAILED;
+	return 1;
 }
 
 // Steps to simulated time `target`: adaptive steps land on it (hsph_world_step_toward), fixed ones
@@ -564,7 +564,7 @@ int hsph_cli_bench_realtime(const hsph_cli_realtime_options *o)
 		return HSPH_EXIT_RUNTIME;
 	}
 	int status = HSPH_EXIT_OK;
-	size_t done = 0;
+	size_t done = 0, failed = 0;
 	for (size_t i = 0; i < o->scene_count; ++i)
 		for (size_t s = 0; s < o->solver_count; ++s)
 			for (size_t j = 0; j < o->thread_count; ++j) {
@@ -577,8 +577,10 @@ int hsph_cli_bench_realtime(const hsph_cli_realtime_options *o)
 				++done;
 				print_time_row(r);
 				fflush(stdout);
-				if (r->status == ROW_FAILED)
+				if (r->status == ROW_FAILED) {
 					status = HSPH_EXIT_RUNTIME;
+					++failed;
+				}
 				if (o->csv != NULL)
 					csv_row(o->csv, r);
 			}
@@ -597,5 +599,8 @@ out:
 		fflush(stdout);
 	}
 	free(rows);
+	if (failed > 0)
+		hsph_cli_error("bench: %zu row%s of the real-time table failed (their messages are in the table)", failed,
+		               failed == 1 ? "" : "s");
 	return status;
 }
