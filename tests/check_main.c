@@ -32,6 +32,7 @@ static suite_fn *const all_suites[] = {
 	params_suite,
 	guards_suite,
 	parallel_suite,
+	async_suite,
 };
 
 int main(int argc, char **argv)

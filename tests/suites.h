@@ -27,5 +27,6 @@ Suite *recovery_suite(void);
 Suite *params_suite(void);
 Suite *guards_suite(void);
 Suite *parallel_suite(void);
+Suite *async_suite(void);
 
 #endif

@@ -121,6 +121,25 @@ static hsph_result call_hsph_world_last_error(hsph_world *w, fixture *f)
 	(void)f;
 	return strcmp(hsph_world_last_error(w), "invalid world handle") == 0 ? HSPH_ERROR_INVALID_ARGUMENT : HSPH_OK;
 }
+WRAP(hsph_world_step_begin, w, 1e-4)
+WRAP(hsph_world_advance_begin, w, 1e-4, 10)
+WRAP(hsph_world_step_end, w)
+static hsph_result call_hsph_world_acquire_frame(hsph_world *w, fixture *f)
+{
+	(void)f;
+	hsph_particle_frame frame;
+	hsph_result r = hsph_world_acquire_frame(w, &frame, sizeof frame);
+	if (r == HSPH_OK)
+		hsph_world_release_frame(w, &frame);
+	return r;
+}
+static hsph_result call_hsph_world_release_frame(hsph_world *w, fixture *f)
+{
+	(void)f;
+	hsph_particle_frame frame;
+	memset(&frame, 0, sizeof frame); // holds nothing: a no-op on a live world
+	return hsph_world_release_frame(w, &frame);
+}
 WRAP_VALUE(hsph_world_time, == 0.0, w)
 WRAP_VALUE(hsph_world_mesh_count, == 0, w)
 WRAP_VALUE(hsph_world_mesh_at, .index == 0, w, 0)
@@ -231,6 +250,11 @@ static const entry guarded[] = {
 	ENTRY(hsph_world_step, MUTABLE),
 	ENTRY(hsph_world_step_toward, MUTABLE),
 	ENTRY(hsph_world_advance, MUTABLE),
+	ENTRY(hsph_world_step_begin, MUTABLE),
+	ENTRY(hsph_world_advance_begin, MUTABLE),
+	ENTRY(hsph_world_step_end, MUTABLE),
+	ENTRY(hsph_world_acquire_frame, READ),
+	ENTRY(hsph_world_release_frame, READ),
 	ENTRY(hsph_world_time, READ),
 	ENTRY(hsph_world_get_step_stats, READ),
 	ENTRY(hsph_world_get_info, READ),
@@ -596,6 +620,75 @@ START_TEST(test_refused_during_step)
 }
 END_TEST
 
+// During an asynchronous step (hsph_world_step_begin .. _step_end) every function is refused on the
+// host's thread, reads included (the step is changing what they read), but the few the step allows;
+// each refusal is heard once under its own name, and the last one is in last_error once the step has
+// ended. Then the world steps on as before.
+static const char *const async_allowed[] = {
+	"hsph_world_step_end", "hsph_world_acquire_frame", "hsph_world_release_frame", "hsph_tool_get_feedback",
+};
+// Functions that return a value rather than a result (WRAP_VALUE, last_error): refused, they give the
+// value of a NULL handle (last_error: a text that says why), which their wrapper does not map to STATE.
+static const char *const value_functions[] = {
+	"hsph_world_last_error", "hsph_world_time", "hsph_world_mesh_count", "hsph_world_mesh_at",
+	"hsph_world_plugin_count", "hsph_world_emitter_at", "hsph_world_outlet_at", "hsph_world_suction_at",
+};
+
+static int listed(const char *name, const char *const *list, size_t n)
+{
+	for (size_t k = 0; k < n; ++k)
+		if (strcmp(list[k], name) == 0)
+			return 1;
+	return 0;
+}
+
+START_TEST(test_refused_during_async_step)
+{
+	fixture f;
+	fixture_make(&f);
+	size_t particles = particle_count(f.w);
+	const entry *e;
+	size_t n = entries(&e);
+	hsph_set_misuse_handler(on_misuse, &heard);
+	ck_assert_int_eq(hsph_world_step_begin(f.w, 1e-4), HSPH_OK);
+	const char *last = NULL;
+	int refused = 0;
+	for (size_t k = 0; k < n; ++k) {
+		if (e[k].kind == THROUGH)
+			continue; // reported by the getters they call
+		reset_heard();
+		hsph_result r = e[k].call(f.w, &f);
+		if (listed(e[k].name, async_allowed, COUNT(async_allowed))) {
+			if (strcmp(e[k].name, "hsph_world_step_end") == 0) {
+				ck_assert_int_eq(r, HSPH_OK); // ends it: begin again for the rest
+				ck_assert_int_eq(hsph_world_step_begin(f.w, 1e-4), HSPH_OK);
+			}
+			ck_assert_msg(heard.calls == 0 && r != HSPH_ERROR_STATE, "%s during an asynchronous step: %s, %d misuse calls",
+			              e[k].name, hsph_result_string(r), heard.calls);
+			continue;
+		}
+		ck_assert_msg(r == HSPH_ERROR_STATE || listed(e[k].name, value_functions, COUNT(value_functions)),
+		              "%s during an asynchronous step gave %s", e[k].name, hsph_result_string(r));
+		ck_assert_msg(heard.calls == 1, "%s during an asynchronous step: the misuse handler was called %d times",
+		              e[k].name, heard.calls);
+		ck_assert_msg(strcmp(heard.function, e[k].name) == 0, "%s during an asynchronous step: the handler heard of %s",
+		              e[k].name, heard.function);
+		last = e[k].name;
+		++refused;
+	}
+	reset_heard();
+	ck_assert_int_eq(hsph_world_step_end(f.w), HSPH_OK);
+	ck_assert_int_eq(heard.calls, 0);
+	hsph_set_misuse_handler(NULL, NULL);
+	ck_assert_ptr_nonnull(last);
+	ck_assert_msg(strstr(hsph_world_last_error(f.w), last) != NULL, "last_error \"%s\" does not name %s",
+	              hsph_world_last_error(f.w), last);
+	ck_assert_int_gt(refused, 50);
+	check_usable(&f, particles);
+	fixture_free(&f);
+}
+END_TEST
+
 // ---------------------------------------------------------------------------------------------------
 // Object ids (include/hemosph/id.h): for every kind, an id of another world, a zeroed id and an id past
 // the count are refused with HSPH_ERROR_NOT_FOUND; a function that takes a non-const world records
@@ -766,6 +859,7 @@ Suite *guards_suite(void)
 	tcase_add_test(tc, test_null_handle_is_misuse);
 	tcase_add_test(tc, test_refused_inside_step_callback);
 	tcase_add_test(tc, test_refused_during_step);
+	tcase_add_test(tc, test_refused_during_async_step);
 	tcase_add_test(tc, test_every_public_function_is_covered);
 	tcase_add_test(tc, test_foreign_zeroed_and_past_ids_are_refused);
 	tcase_add_test(tc, test_id_of_a_destroyed_world_is_refused);

@@ -24,7 +24,10 @@
 /// Threading: a world is not thread-safe; make all calls on one world from one thread at a time.
 /// Different worlds are independent. Each world runs its parallel loops on a pool of its own threads
 /// (num_threads - 1 besides the caller, started by its first parallel step, joined by destroy), or on
-/// the host's task system; it never touches process-wide OpenMP state.
+/// the host's task system; it never touches process-wide OpenMP state. The exceptions, callable from
+/// any thread: hsph_tool_get_feedback() (host.h) and the published frames (hsph_world_acquire_frame()).
+/// An asynchronous step (hsph_world_step_begin()) runs on one more thread of the world's own, beside
+/// the host's frame; until hsph_world_step_end() only those exceptions may be called on the world.
 #ifndef HEMOSPH_HEMOSPH_H
 #define HEMOSPH_HEMOSPH_H
 
@@ -153,6 +156,74 @@ HSPH_API hsph_result hsph_world_get_info(const hsph_world *world, hsph_world_inf
 /// The last blow-up of the world (what, where, when), stopped or recovered; result HSPH_OK when there
 /// was none. @param info_size sizeof(hsph_failure_info) as the caller compiled it.
 HSPH_API hsph_result hsph_world_get_failure(const hsph_world *world, hsph_failure_info *info, size_t info_size);
+
+/// @}
+
+/// @defgroup async Asynchronous steps: a step that runs beside the host's frame
+/// A step handed to the library's own thread: hsph_world_step_begin() (or _advance_begin()) returns at
+/// once, the step runs on the world's driver thread (started by the first asynchronous step, joined
+/// by hsph_world_destroy(); its parallel loops run on the world's pool or the host's task system as
+/// usual, so with num_threads = 1 it is one thread besides the host's), and hsph_world_step_end()
+/// waits for it and returns what hsph_world_step() (or _advance()) would have. The result is bitwise
+/// that of the synchronous call. docs/embedding.md, "The asynchronous step", has the rules in full:
+///
+/// - Between begin and end only hsph_world_step_end(), hsph_world_acquire_frame(),
+///   hsph_world_release_frame() and hsph_tool_get_feedback() may be called on the world, from any
+///   thread. Every other call (getters and the live hsph_world_get_particles() view included: the
+///   step is changing what they read) is refused: the misuse handler hears of it, the call returns
+///   HSPH_ERROR_STATE (or its "no world" value: 0, NULL id, the text "...asynchronous step"), and,
+///   since hsph_world_last_error() is itself refused, the refusal is recorded there when the step
+///   ends (unless the step failed: then its own error is there).
+/// - Tool poses, host-surface positions, rates and the like for the step are set before begin, or
+///   from a pre-step callback: step callbacks, the acceleration field and plugins run on the driver
+///   thread during an asynchronous step, and may make the callback-safe calls there as in a
+///   synchronous step. A host with a haptics thread queues the device's pose and applies it in a
+///   pre-step callback (tools/examples/trainer_host.c).
+/// - The host task system (host.h), the allocator, log and misuse hooks are called from the driver
+///   thread during an asynchronous step: they must be thread-safe against the host's own threads.
+/// - hsph_world_destroy() during an asynchronous step is misuse: it is reported, then it waits for
+///   the step to end (its result is lost) and destroys the world. From a callback of the step it is
+///   refused, as during any step.
+/// @{
+
+/// Start one step of `dt` seconds (HSPH_DT_AUTO: adaptive), as hsph_world_step() would take it, on the
+/// world's driver thread, and return at once. Before it returns, the state the step starts from is
+/// published as the latest frame (hsph_world_acquire_frame()). HSPH_ERROR_INVALID_ARGUMENT for a `dt`
+/// hsph_world_step() refuses (nothing is started); HSPH_ERROR_STATE, as misuse, during another
+/// asynchronous step (begin twice), during a step or from a step callback; HSPH_ERROR_OUT_OF_MEMORY
+/// when the thread or the frames cannot be made (nothing is started).
+HSPH_API hsph_result hsph_world_step_begin(hsph_world *world, double dt);
+
+/// Start hsph_world_advance(world, duration, max_steps, NULL) on the driver thread (a frame of
+/// adaptive sub-steps), and return at once; each sub-step publishes its end state as the latest frame.
+/// The steps it took: hsph_world_get_info().steps after hsph_world_step_end(). Errors as
+/// hsph_world_step_begin(), and HSPH_ERROR_INVALID_ARGUMENT for a `duration` hsph_world_advance() refuses.
+HSPH_API hsph_result hsph_world_advance_begin(hsph_world *world, double duration, uint32_t max_steps);
+
+/// Wait for the asynchronous step and return its result: exactly what hsph_world_step() (or
+/// hsph_world_advance()) would have returned, with hsph_world_last_error() and hsph_world_get_failure()
+/// set as they would have set them. After it the world takes every call again. Without an
+/// asynchronous step, or from a callback of the step itself (which would wait for itself), it is
+/// misuse: HSPH_ERROR_STATE.
+HSPH_API hsph_result hsph_world_step_end(hsph_world *world);
+
+/// Hold the latest published frame: a copy of positions, velocities, ids and phases of the particles
+/// at the end of the last completed step (or the start of the asynchronous step under way), never
+/// half-written. Any thread, at any time, also during an asynchronous step; it never waits for the
+/// step, and the step never waits for it. Frames exist from the first hsph_world_step_begin() /
+/// _advance_begin() on; from then every step (synchronous ones too) publishes its end state, and each
+/// asynchronous step publishes its start state if that is not the latest already.
+/// HSPH_ERROR_NOT_FOUND (no misuse) before the first frame; HSPH_ERROR_INVALID_ARGUMENT for a NULL
+/// `frame` or a `frame_size` below sizeof(hsph_particle_frame) of this header.
+/// @warning Release every frame you acquire, and do not hold more than one per thread: the world
+/// keeps three copies (the latest, one a reader may still hold, one to write), and while readers hold
+/// both older ones a step publishes nothing (the latest frame then lags: look at frame->step). Join the
+/// reading threads before hsph_world_destroy().
+HSPH_API hsph_result hsph_world_acquire_frame(const hsph_world *world, hsph_particle_frame *frame, size_t frame_size);
+
+/// Give back a frame taken by hsph_world_acquire_frame(); its arrays must not be read after this. The
+/// frame is zeroed. A zeroed frame (never acquired, or already released) is a no-op. Any thread.
+HSPH_API hsph_result hsph_world_release_frame(const hsph_world *world, hsph_particle_frame *frame);
 
 /// @}
 

@@ -366,6 +366,23 @@ typedef struct hsph_render_settings {
 	int32_t draw_text;        ///< simulated time and colour bar; default 1
 } hsph_render_settings;
 
+/// A copy of the particles as a step left them, published by the world for other threads to read
+/// while it steps (hsph_world_acquire_frame(): the rules are there). Pass sizeof(hsph_particle_frame)
+/// as `frame_size`. The arrays are the library's, read-only, and stay as they are until the frame is
+/// released with hsph_world_release_frame(); they are in the order of the particle view at that
+/// state (not sorted by id).
+typedef struct hsph_particle_frame {
+	size_t count;             ///< fluid particles in the copy
+	uint64_t step;            ///< the world's step count at that state (hsph_world_get_info().steps)
+	double time;              ///< s; the simulated time at that state
+	const float *x, *y, *z;   ///< m
+	const float *vx, *vy, *vz;///< m/s
+	const uint32_t *id;       ///< as in hsph_particle_view
+	const uint8_t *phase;     ///< as in hsph_particle_view
+	uint32_t internal_slot;   ///< the library's: which copy is held
+	uint32_t internal_held;   ///< the library's: nonzero from acquire to release
+} hsph_particle_frame;
+
 HSPH_C_END
 
 #endif

@@ -7,6 +7,8 @@
 #include <string.h>
 
 #include "base/alloc.h"
+#include "base/driver.h"
+#include "base/frames.h"
 #include "base/hooks.h"
 #include "fluid/neighbours.h"
 #include "world/world.h"
@@ -38,6 +40,30 @@ int hsph__world_usable(const hsph_world *w, const char *function)
 		return 1;
 	hsph__misuse(function, "NULL or destroyed world handle");
 	return 0;
+}
+
+// The calls an asynchronous step allows on other threads besides those of async.c (which check the
+// handle only): the feedback, lock-free and meant for a haptics thread (include/hemosph/host.h).
+static const char *const async_allowed[] = { "hsph_tool_get_feedback" };
+
+hsph_result hsph__world_check(const hsph_world *w, const char *function)
+{
+	if (!hsph__world_usable(w, function))
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	// active is set (release) after the driver is made, and cleared only after the step was waited for.
+	if (!__atomic_load_n(&w->async.active, __ATOMIC_ACQUIRE) || hsph__driver_is_current(w->async.driver))
+		return HSPH_OK;
+	for (size_t k = 0; k < sizeof async_allowed / sizeof *async_allowed; ++k)
+		if (strcmp(function, async_allowed[k]) == 0)
+			return HSPH_OK;
+	hsph__misuse(function, "not allowed during an asynchronous step (between hsph_world_step_begin and "
+	                       "hsph_world_step_end): only hsph_world_step_end, hsph_world_acquire_frame, "
+	                       "hsph_world_release_frame and hsph_tool_get_feedback are");
+	// The one field a refused call writes, atomically (the world is const here: the getters' guard).
+	// __func__ is a static string, so the pointer stays valid for hsph_world_step_end.
+	hsph_world *mut = (hsph_world *)w;
+	__atomic_store_n(&mut->async.refused, function, __ATOMIC_RELAXED);
+	return HSPH_ERROR_STATE;
 }
 
 hsph_result hsph__world_refuse_busy(hsph_world *w, const char *function, int callbacks)
@@ -216,4 +242,52 @@ void hsph__failure_record_mesh(hsph_world *w, hsph_result result, int kind, int 
 	f->value = (float)value;
 	f->count = count;
 	f->recovered = recovered;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The asynchronous step's frames and driver (world.h)
+
+void hsph__world_publish_frame(hsph_world *w)
+{
+	async_state *a = &w->async;
+	const particle_store *ps = &w->particles;
+	if (a->frames == NULL)
+		return;
+	if (a->published && a->published_step == w->step_count && a->published_count == ps->count &&
+	    a->published_next_id == w->next_id)
+		return;
+	frame_source src = { ps->count, w->step_count, w->time, ps->x, ps->y, ps->z, ps->vx, ps->vy, ps->vz,
+		                 ps->id, ps->phase };
+	if (hsph__frames_publish(a->frames, &src) != 0) {
+		a->published = 0; // skipped (every other copy held) or out of memory: try again next time
+		return;
+	}
+	a->published = 1;
+	a->published_step = w->step_count;
+	a->published_count = ps->count;
+	a->published_next_id = w->next_id;
+}
+
+int hsph__world_async_settle(hsph_world *w)
+{
+	async_state *a = &w->async;
+	if (!__atomic_load_n(&a->active, __ATOMIC_ACQUIRE))
+		return 1;
+	if (hsph__driver_is_current(a->driver)) {
+		hsph__misuse("hsph_world_destroy", "a world cannot be destroyed from a callback of its own asynchronous step");
+		return 0;
+	}
+	hsph__misuse("hsph_world_destroy", "called during an asynchronous step: waits for the step to end (its "
+	                                   "result is lost), then destroys the world");
+	hsph__driver_wait(a->driver);
+	__atomic_store_n(&a->active, 0, __ATOMIC_RELEASE);
+	return 1;
+}
+
+void hsph__world_async_free(hsph_world *w)
+{
+	hsph__driver_destroy(w->async.driver);
+	w->async.driver = NULL;
+	hsph__frames_destroy(w->async.frames);
+	w->async.frames = NULL;
 }

@@ -132,6 +132,8 @@ void hsph_world_destroy(hsph_world *w)
 {
 	if (w == NULL || w->magic != WORLD_MAGIC)
 		return;
+	if (!hsph__world_async_settle(w))
+		return; // from a callback of its asynchronous step: refused (reported), as below
 	if (w->in_step || w->in_callback) {
 		// Freeing the world under the step that is using it would crash the host: refuse.
 		hsph__misuse(__func__, "a world cannot be destroyed during its own step or from a step callback");
@@ -139,6 +141,7 @@ void hsph_world_destroy(hsph_world *w)
 	}
 	// Plugins first, while everything they might read is still there.
 	hsph__plugins_destroy(w);
+	hsph__world_async_free(w); // the driver thread and the frames (async.c)
 	hsph__host_destroy(w);
 	hsph__tools_destroy(w);
 	hsph__coupling_destroy(w);
@@ -165,7 +168,10 @@ void hsph_world_destroy(hsph_world *w)
 
 const char *hsph_world_last_error(const hsph_world *w)
 {
-	GUARD_WORLD_OR(w, "invalid world handle");
+	hsph_result g = hsph__world_check(w, __func__);
+	if (g != HSPH_OK) // a refusal during an asynchronous step is recorded when it ends (async.c)
+		return g == HSPH_ERROR_STATE ? "hsph_world_last_error is not allowed during an asynchronous step"
+		                             : "invalid world handle";
 	return w->last_error;
 }
 
@@ -622,7 +628,9 @@ hsph_result hsph_world_step(hsph_world *w, double dt)
 	GUARD_MUTABLE(w);
 	if (!(dt >= 0.0 && dt <= 1.0))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "dt = %g s is outside [0, 1] (0 = adaptive)", dt);
-	return world_step(w, dt, 0.0);
+	hsph_result r = world_step(w, dt, 0.0);
+	hsph__world_publish_frame(w); // the state it ended in, for other threads (async.c)
+	return r;
 }
 
 // One adaptive step toward `target`, landing on it exactly when it is reached.
@@ -631,6 +639,7 @@ static hsph_result step_toward(hsph_world *w, double target)
 	hsph_result r = world_step(w, 0.0, target - w->time);
 	if (r == HSPH_OK && w->stats.dt_limit == HSPH_DT_LIMIT_TARGET && w->stats.dt == target - w->stats.time)
 		w->time = target; // despite rounding in time + dt
+	hsph__world_publish_frame(w); // the state it ended in, for other threads (async.c)
 	return r;
 }
 

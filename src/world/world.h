@@ -146,6 +146,26 @@ typedef struct phase_ledger {
 } phase_ledger;
 
 struct fem_mesh; // fem.h
+struct step_driver; // base/driver.h
+struct frame_set;   // base/frames.h
+
+// The asynchronous step (world/async.c: hsph_world_step_begin .. _step_end) and the published frames
+// (hsph_world_acquire_frame). `active` is read by the guards on any thread (atomically); the rest is
+// written by the thread that begins and ends the step, and by the driver thread in between.
+typedef struct async_state {
+	int active;                    // atomic: between begin and end
+	int advance;                   // the step is hsph_world_advance(duration = arg, max_steps)
+	double arg;                    // dt, or the duration
+	uint32_t max_steps;
+	hsph_result result;            // written by the driver, read after the wait
+	const char *refused;           // atomic: __func__ of the last call refused during the step
+	struct step_driver *driver;    // the library's thread that runs it; NULL until the first
+	struct frame_set *frames;      // atomic: NULL until the first asynchronous step (readers poll it)
+	int published;                 // a frame of (step, count, next_id) below is the latest
+	uint64_t published_step;
+	size_t published_count;
+	uint32_t published_next_id;
+} async_state;
 
 struct hsph_world {
 	uint32_t magic;
@@ -200,6 +220,8 @@ struct hsph_world {
 	float tension_correction[3];   // N/m^2: sph_tension.h, applied by the integrator
 	hsph_step_stats stats;
 	int in_step;
+
+	async_state async;             // the asynchronous step and the frames (above)
 
 	char last_error[WORLD_ERROR_SIZE];
 	hsph_failure_info failure;     // the last blow-up (recovery.c); result HSPH_OK when none
@@ -282,6 +304,11 @@ hsph_result hsph__world_def_misuse(hsph_world *w, const char *function, const ch
 
 // 1 when w is a live world; else `function` is reported to the misuse handler and 0 returned.
 int hsph__world_usable(const hsph_world *w, const char *function);
+// The check of GUARD_WORLD: HSPH_OK for a live world; HSPH_ERROR_INVALID_ARGUMENT, reported, for a NULL
+// or destroyed one; HSPH_ERROR_STATE, reported, during an asynchronous step, on any thread but the
+// step's own (its callbacks), for every function but those the step allows (hub.c). That refusal is
+// not recorded in last_error, which the step may be writing: async.c records it when the step ends.
+hsph_result hsph__world_check(const hsph_world *w, const char *function);
 // A call of `function` refused because a step is running (`callbacks`: or a step callback): reported
 // to the misuse handler, recorded, HSPH_ERROR_STATE.
 hsph_result hsph__world_refuse_busy(hsph_world *w, const char *function, int callbacks);
@@ -299,12 +326,19 @@ hsph_result hsph__world_refuse_busy(hsph_world *w, const char *function, int cal
 //               (poses, node targets, rates) a step callback is there to set.
 // GUARD_DEF     a definition that is NULL, lacks the cookie of its _init function or is shorter
 //               than `min_size` bytes (DEF_VALID): misuse, HSPH_ERROR_INVALID_ARGUMENT naming `init`.
+// GUARD_WORLD also refuses, on other threads, every call during an asynchronous step but the few the
+// step allows (hsph__world_check): HSPH_ERROR_STATE, or `value` with GUARD_WORLD_OR.
 #define GUARD_WORLD_OR(w, value)                                                                      \
 	do {                                                                                              \
-		if (!hsph__world_usable((w), __func__))                                                       \
+		if (hsph__world_check((w), __func__) != HSPH_OK)                                              \
 			return (value);                                                                           \
 	} while (0)
-#define GUARD_WORLD(w) GUARD_WORLD_OR((w), HSPH_ERROR_INVALID_ARGUMENT)
+#define GUARD_WORLD(w)                                                                                \
+	do {                                                                                              \
+		hsph_result guard_result_ = hsph__world_check((w), __func__);                                 \
+		if (guard_result_ != HSPH_OK)                                                                 \
+			return guard_result_;                                                                     \
+	} while (0)
 #define GUARD_MUTABLE(w)                                                                              \
 	do {                                                                                              \
 		GUARD_WORLD(w);                                                                               \
@@ -339,6 +373,19 @@ uint64_t hsph__world_list_room(const hsph_world *w);
 // HSPH_OK with wcsph; with dfsph, HSPH_ERROR_UNSUPPORTED recorded with a message that `func` cannot
 // add `what` yet: the solver's boundary handling has only the box walls (docs/physics.md).
 hsph_result hsph__world_refuse_dfsph(hsph_world *w, const char *func, const char *what);
+
+// The asynchronous step's share of the hub (hub.c), for the step driver (world.c) and async.c.
+// Publish the particles as the latest frame (base/frames.h) when frames exist and the latest is not
+// this state already (the same step count, particle count and next id: between steps only adding and
+// removing change the particles). Called by the stepping thread; a failed or skipped publication
+// leaves the latest frame as it was.
+void hsph__world_publish_frame(hsph_world *w);
+// hsph_world_destroy during an asynchronous step: 1 when the world may be destroyed now (there was no
+// asynchronous step, or it has been waited for after reporting the misuse), 0 when destroy is called
+// from the step's own thread (a callback) and must refuse (reported here).
+int hsph__world_async_settle(hsph_world *w);
+// Stop the driver thread and free the frames (hsph_world_destroy; nobody may hold a frame).
+void hsph__world_async_free(hsph_world *w);
 
 // Room for `extra` more particles (honours max_particles; an error recorded with hsph__world_fail).
 hsph_result hsph__world_reserve_particles(hsph_world *w, size_t extra);
