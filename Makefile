@@ -2,7 +2,7 @@
 #
 #   make               libraries (build/lib) and the CLI (build/bin/hemosph)
 #   make check         the Check test suite and the CLI end-to-end tests
-#   make check-sanitize  the same under AddressSanitizer + UBSan
+#   make check-sanitize  the same under AddressSanitizer + UBSan, and the trainer example under TSan
 #   make demo          the built-in dam break into build/demo/
 #   make bench         the timing harness
 #   make fuzz          libFuzzer harnesses of the parsers (clang); make soak, make valgrind (long runs)
@@ -245,6 +245,7 @@ endif
 check-sanitize: deps-test
 	$(MAKE) BUILD=build/sanitize OPT="-O1 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined" \
 	    LDFLAGS="-fsanitize=address,undefined" HSPH_SHORT_TESTS=1 check
+	$(MAKE) --no-print-directory check-tsan-trainer
 
 demo: all
 	@mkdir -p $(BUILD)/demo

@@ -4,7 +4,7 @@
 /// and process-wide allocator/log/misuse hooks. docs/embedding.md describes the threading rules.
 ///
 /// Callbacks run on the thread that called hsph_world_step() (or advance/step_toward), never on a
-/// worker thread. Inside a callback the world may be read and the calls marked "callback-safe" may be
+/// worker thread; during an asynchronous step (hsph_world_step_begin()) on the world's driver thread. Inside a callback the world may be read and the calls marked "callback-safe" may be
 /// made; stepping, destroying the world or adding/removing particles from a callback is refused with
 /// HSPH_ERROR_STATE and reported to the misuse handler.
 #ifndef HEMOSPH_HOST_H

@@ -5,12 +5,15 @@
 #                                                       long run of scenes/vessel_flow.ini: heap, RSS,
 #                                                       bookkeeping, particle count, finite state
 #   make valgrind                                       memcheck on short runs of the CLI and the soak host
-#   make check-tsan                                     ThreadSanitizer: host task system + feedback reader
+#   make check-tsan                                     ThreadSanitizer: host task system + feedback reader,
+#                                                       and the trainer example (check-tsan-trainer)
+#   make check-tsan-trainer                             ThreadSanitizer: tools/examples/trainer_host.c, the
+#                                                       asynchronous step with render and haptics threads
 #   make check-determinism                              bitwise equality across 1..4 OpenMP threads
 #
 # Everything is built under $(BUILD)/soak and $(BUILD)/tsan.
 
-.PHONY: soak valgrind check-tsan check-determinism
+.PHONY: soak valgrind check-tsan check-tsan-trainer check-determinism
 
 SOAK_STEPS ?= 100000
 SOAK_CSV ?=
@@ -88,10 +91,26 @@ check-tsan: $(TSAN_BIN)
 	    exit 1; fi
 	@echo "check-tsan: the deliberate race of the control was reported, as it must be"
 	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 $(TSAN_OPTIONS)" $(TSAN_BIN) $(TSAN_STEPS)
+	$(MAKE) --no-print-directory check-tsan-trainer
+
+# The trainer example (tools/examples/trainer_host.c) against the same TSan library: the asynchronous
+# step on the world's driver thread and its pool (2 threads), a render thread holding the published
+# frames and a haptics thread reading the feedback and queueing poses that a pre-step callback takes.
+# Unpaced (TSan runs it well below real time anyway). `make check-sanitize` runs it too.
+TSAN_TRAINER := $(TSAN_DIR)/trainer_host
+TSAN_TRAINER_FRAMES ?= 4
+$(TSAN_TRAINER): tools/examples/trainer_host.c $(TSAN_LIB_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(TSAN_CFLAGS) -pthread -Iinclude -o $@ $< $(TSAN_LIB_A) \
+	    $(shell pkg-config --libs $(PKGS) 2>/dev/null || echo -linih) -lm -ldl -fsanitize=thread $(LDFLAGS)
+
+check-tsan-trainer: $(TSAN_TRAINER)
+	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 $(TSAN_OPTIONS)" $(TSAN_TRAINER) $(TSAN_TRAINER_FRAMES) --fast 2 \
+	    > $(TSAN_DIR)/trainer_host.out && tail -n 2 $(TSAN_DIR)/trainer_host.out
 
 # ---- determinism across OpenMP thread counts ----
 DETERMINISM_STEPS ?= 300
 check-determinism: $(DETERMINISM_BIN)
 	$(SOAK_OMP_ENV) $(DETERMINISM_BIN) --steps $(DETERMINISM_STEPS)
 
--include $(TSAN_LIB_OBJ:.o=.d) $(SOAK_DIR)/soak.d $(SOAK_DIR)/determinism.d $(TSAN_DIR)/tsan_host_tasks.d
+-include $(TSAN_LIB_OBJ:.o=.d) $(SOAK_DIR)/soak.d $(SOAK_DIR)/determinism.d $(TSAN_DIR)/tsan_host_tasks.d $(TSAN_DIR)/trainer_host.d
