@@ -44,7 +44,8 @@ static hsph_result begin(hsph_world *w, const char *function)
 		a->published = 0;
 	}
 	hsph__world_publish_frame(w); // the state the step starts from, unless it is the latest already
-	a->refused = NULL;
+	// Atomic: a thread that saw the last step active may still be recording its refusal.
+	__atomic_store_n(&a->refused, NULL, __ATOMIC_RELAXED);
 	a->result = HSPH_OK;
 	__atomic_store_n(&a->active, 1, __ATOMIC_RELEASE);
 	hsph__driver_start(a->driver, run_step, w);
@@ -95,8 +96,7 @@ hsph_result hsph_world_step_end(hsph_world *w)
 	hsph__driver_wait(a->driver);
 	__atomic_store_n(&a->active, 0, __ATOMIC_RELEASE);
 	hsph_result r = a->result;
-	const char *refused = __atomic_load_n(&a->refused, __ATOMIC_RELAXED);
-	a->refused = NULL;
+	const char *refused = __atomic_exchange_n(&a->refused, NULL, __ATOMIC_RELAXED);
 	if (r == HSPH_OK && refused != NULL)
 		hsph__world_fail(w, HSPH_ERROR_STATE, "%s is not allowed during an asynchronous step (it was refused)", refused);
 	return r;
