@@ -80,7 +80,7 @@ static int slot_reserve(frame_slot *s, size_t count)
 	return 0;
 }
 
-int hsph__frames_publish(frame_set *f, const frame_source *src)
+int hsph__frames_publish(frame_set *f, const frame_data *src)
 {
 	pthread_mutex_lock(&f->lock);
 	int target = -1;

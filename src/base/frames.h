@@ -17,7 +17,8 @@
 
 typedef struct frame_set frame_set;
 
-// One copy as a reader sees it.
+// A state: what the stepping thread publishes (the particle store's arrays) and what a reader holds
+// (a copy's arrays).
 typedef struct frame_data {
 	size_t count;
 	uint64_t step;
@@ -27,16 +28,6 @@ typedef struct frame_data {
 	const uint8_t *phase;
 } frame_data;
 
-// The state to copy (the particle store's arrays).
-typedef struct frame_source {
-	size_t count;
-	uint64_t step;
-	double time;
-	const float *x, *y, *z, *vx, *vy, *vz;
-	const uint32_t *id;
-	const uint8_t *phase;
-} frame_source;
-
 // NULL when out of memory.
 frame_set *hsph__frames_create(void);
 // Nobody may hold a copy any more. NULL is a no-op.
@@ -44,7 +35,7 @@ void hsph__frames_destroy(frame_set *frames);
 
 // Copy `src` and make it the latest. One thread at a time (the stepping thread). 0: published;
 // 1: skipped, every other copy is held; -1: out of memory (the latest stays the one before).
-int hsph__frames_publish(frame_set *frames, const frame_source *src);
+int hsph__frames_publish(frame_set *frames, const frame_data *src);
 
 // Hold the latest copy: its slot (0 .. FRAME_SLOTS - 1) and *out, or -1 when none was published yet.
 // Any thread. The copy stays as it is until the slot is released.

@@ -256,7 +256,7 @@ void hsph__world_publish_frame(hsph_world *w)
 	if (a->published && a->published_step == w->step_count && a->published_count == ps->count &&
 	    a->published_next_id == w->next_id)
 		return;
-	frame_source src = { ps->count, w->step_count, w->time, ps->x, ps->y, ps->z, ps->vx, ps->vy, ps->vz,
+	frame_data src = { ps->count, w->step_count, w->time, ps->x, ps->y, ps->z, ps->vx, ps->vy, ps->vz,
 		                 ps->id, ps->phase };
 	if (hsph__frames_publish(a->frames, &src) != 0) {
 		a->published = 0; // skipped (every other copy held) or out of memory: try again next time
