@@ -104,6 +104,7 @@ typedef struct trainer {
 	hsph_tool_id tool;
 	pthread_mutex_t lock;
 	int running;
+	double pose_time;             // s, simulated: when the queued pose was read off the device
 	float pose[3], velocity[3];   // the instrument, queued by the haptics thread
 	long poses_queued, poses_taken;
 	// haptics thread
@@ -158,6 +159,7 @@ static void *haptics_thread(void *arg)
 			float pos[3], vel[3];
 			hand(f.time, pos, vel);
 			pthread_mutex_lock(&t->lock);
+			t->pose_time = f.time;
 			memcpy(t->pose, pos, sizeof pos);
 			memcpy(t->velocity, vel, sizeof vel);
 			t->poses_queued++;
@@ -215,17 +217,24 @@ static void *render_thread(void *arg)
 	return NULL;
 }
 
-// Before every sub-step, on the world's driver thread: the latest queued pose of the instrument.
+// Before every sub-step, on the world's driver thread: the latest queued pose of the instrument,
+// carried forward along its velocity to the step's start (a haptics thread that lost its core for a
+// while, or a sample a few sub-steps old, would otherwise make the tool jump when it catches up),
+// at most 50 ms ahead.
 static void take_pose(hsph_world *world, hsph_step_phase phase, double time, double dt, void *user)
 {
-	(void)phase, (void)time, (void)dt;
+	(void)phase, (void)dt;
 	trainer *t = user;
 	float pos[3], vel[3];
 	pthread_mutex_lock(&t->lock);
+	double ahead = time - t->pose_time;
 	memcpy(pos, t->pose, sizeof pos);
 	memcpy(vel, t->velocity, sizeof vel);
 	t->poses_taken++;
 	pthread_mutex_unlock(&t->lock);
+	ahead = ahead < 0.0 ? 0.0 : ahead > 0.05 ? 0.05 : ahead;
+	for (int a = 0; a < 3; ++a)
+		pos[a] += (float)ahead * vel[a];
 	hsph_tool_set_pose(world, t->tool, pos, NULL, vel, NULL);
 }
 
