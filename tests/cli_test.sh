@@ -146,6 +146,24 @@ expect "run fixed dt" 0 run "$fixed" --stats "$out/fixed.csv" --quiet
 check "run fixed dt: 11 steps" [ "$(lines "$out/fixed.csv")" = 12 ]
 check "run fixed dt: ends on end_time" awk -F, 'END { d = $2 + $3 - 0.0021; if (d < -1e-12 || d > 1e-12) exit 1 }' "$out/fixed.csv"
 
+# Progress when stderr is not a terminal: a plain line every HEMOSPH_PROGRESS_INTERVAL seconds of
+# wall time (0: after every step), none with --quiet.
+line_re='^hemosph: t = [0-9.e+-]* s of 0.0021 s, [0-9]* steps, [0-9.]* steps/s, ETA [0-9.?]* s$'
+HEMOSPH_PROGRESS_INTERVAL=0 expect "run: progress lines" 0 run "$fixed"
+check "run: one progress line per step (interval 0)" [ "$(grep -c '^hemosph: t = ' "$out/stderr")" = 11 ]
+check "run: progress line format" grep -q "$line_re" "$out/stderr"
+check "run: only progress lines and no bar on stderr" [ "$(grep -vc "$line_re" "$out/stderr")" = 0 ]
+check "run: last progress line at the end time" grep -q '^hemosph: t = 0.0021 s of 0.0021 s, 11 steps, .*, ETA 0.0 s$' "$out/stderr"
+HEMOSPH_PROGRESS_INTERVAL=0 expect "run --steps: progress lines" 0 run "$small" --steps 3
+check "run --steps: progress line counts steps" grep -q '^hemosph: t = [0-9.e+-]* s, 3 of 3 steps, [0-9.]* steps/s, ETA [0-9.?]* s$' "$out/stderr"
+HEMOSPH_PROGRESS_INTERVAL=0 expect "run --quiet: no progress" 0 run "$fixed" --quiet
+check "run --quiet: nothing on stderr" [ ! -s "$out/stderr" ]
+HEMOSPH_PROGRESS_INTERVAL=1000 expect "run: long interval" 0 run "$fixed"
+check "run: no progress line before the interval" [ ! -s "$out/stderr" ]
+HEMOSPH_PROGRESS_INTERVAL=soon expect "run: bad HEMOSPH_PROGRESS_INTERVAL" 2 run "$fixed"
+check "run: bad HEMOSPH_PROGRESS_INTERVAL is named" stderr_has 'HEMOSPH_PROGRESS_INTERVAL'
+unset HEMOSPH_PROGRESS_INTERVAL # an assignment before a shell function may outlive the call
+
 # --- bad usage and bad input: exit 2 ---------------------------------------------------------
 expect "no arguments" 2
 expect "unknown command" 2 frobnicate

@@ -22,7 +22,10 @@ static const char usage_run[] =
     "                      step 0, every K steps and at the end\n"
     "      --surface-every K  write the free surface as DIR/surface_NNNNNN.ply (binary PLY) at\n"
     "                      step 0, every K steps and at the end\n"
-    "      --quiet         no progress bar and no summary\n";
+    "      --quiet         no progress and no summary\n"
+    "      Progress goes to stderr: on a terminal a bar with the time left (ETA); otherwise one line\n"
+    "      every 5 s of wall time, 't = X s of Y s, N steps, S steps/s, ETA Z s' (the interval is\n"
+    "      $HEMOSPH_PROGRESS_INTERVAL seconds when set; 0: after every step).\n";
 
 static const char usage_info[] =
     "  hemosph info SCENE\n"

@@ -122,12 +122,30 @@ static int parse_options(int argc, char **argv, run_options *o)
 	return HSPH_EXIT_OK;
 }
 
-// Progress on stderr when it is a terminal: one line, redrawn at most ten times a second.
+// Progress on stderr. On a terminal: one line, redrawn at most ten times a second. Otherwise (a log
+// file, a pipe, a batch job) a bar's carriage returns would pile up, so a plain line is written every
+// `interval` seconds of wall time instead (5 s, or $HEMOSPH_PROGRESS_INTERVAL; 0: after every step).
+typedef enum progress_mode { PROGRESS_OFF = 0, PROGRESS_BAR = 1, PROGRESS_LINES = 2 } progress_mode;
+
 typedef struct progress {
-	int enabled;
+	int mode;                 // progress_mode
 	int drawn;
+	double interval;          // s of wall time between lines (PROGRESS_LINES)
 	double start, last;       // wall clock, s
 } progress;
+
+#define PROGRESS_DEFAULT_INTERVAL 5.0 // s
+
+// The interval of the plain lines: $HEMOSPH_PROGRESS_INTERVAL when set (seconds, 0 to 1e6), else 5 s.
+// Returns -1 after a message when the variable is set but not a number in range.
+static int progress_interval(double *out)
+{
+	const char *v = getenv("HEMOSPH_PROGRESS_INTERVAL");
+	*out = PROGRESS_DEFAULT_INTERVAL;
+	if (v == NULL || v[0] == '\0')
+		return 0;
+	return hsph_cli_parse_double(v, "run: HEMOSPH_PROGRESS_INTERVAL", 0.0, 1e6, out);
+}
 
 static void progress_clear(progress *p)
 {
@@ -138,30 +156,64 @@ static void progress_clear(progress *p)
 	}
 }
 
-// `end` is the end time, or a negative value for a run of a given number of steps.
-static void progress_show(progress *p, double fraction, double t, double end, uint64_t steps, int force)
+// "ETA 12 s" for the rest of the run at the pace so far, or "ETA ?" before there is a pace to go by.
+static void format_eta(char *buf, size_t size, double fraction, double elapsed)
 {
-	if (!p->enabled)
+	if (fraction > 0.0 && elapsed > 0.0) {
+		double eta = elapsed * (1.0 - fraction) / fraction;
+		if (eta < 0.0)
+			eta = 0.0;
+		if (eta < 100.0)
+			snprintf(buf, size, "ETA %.1f s", eta);
+		else
+			snprintf(buf, size, "ETA %.0f s", eta);
+	} else {
+		snprintf(buf, size, "ETA ? s");
+	}
+}
+
+// `end` is the end time, or a negative value for a run of a given number of steps (then `planned`
+// is that number).
+static void progress_show(progress *p, double fraction, double t, double end, uint64_t steps, uint64_t planned,
+                          int force)
+{
+	if (p->mode == PROGRESS_OFF)
 		return;
 	double now = hsph_cli_now();
-	if (!force && now - p->last < 0.1)
+	double wait = p->mode == PROGRESS_BAR ? 0.1 : p->interval;
+	if (!force && now - p->last < wait)
 		return;
 	p->last = now;
 	if (fraction < 0.0)
 		fraction = 0.0;
 	if (fraction > 1.0)
 		fraction = 1.0;
-	char bar[21];
-	int full = (int)(fraction * 20.0 + 0.5);
-	for (int i = 0; i < 20; ++i)
-		bar[i] = i < full ? '#' : '.';
-	bar[20] = '\0';
 	double elapsed = now - p->start;
+	double rate = elapsed > 0.0 ? (double)steps / elapsed : 0.0;
+	char eta[32];
+	format_eta(eta, sizeof eta, fraction, elapsed);
+	if (p->mode == PROGRESS_LINES) {
+		if (end >= 0.0)
+			fprintf(stderr, "hemosph: t = %.6g s of %.6g s, %" PRIu64 " steps, %.1f steps/s, %s\n", t, end, steps,
+			        rate, eta);
+		else
+			fprintf(stderr, "hemosph: t = %.6g s, %" PRIu64 " of %" PRIu64 " steps, %.1f steps/s, %s\n", t, steps,
+			        planned, rate, eta);
+		fflush(stderr);
+		return;
+	}
+	// Kept under 80 columns with its ETA (a 12-cell bar, 4 digits of time), so that the 79 blanks of
+	// progress_clear() wipe it.
+	char bar[13];
+	int full = (int)(fraction * 12.0 + 0.5);
+	for (int i = 0; i < 12; ++i)
+		bar[i] = i < full ? '#' : '.';
+	bar[12] = '\0';
 	char end_text[32] = "";
 	if (end >= 0.0)
-		snprintf(end_text, sizeof end_text, " of %.6g", end);
-	fprintf(stderr, "\rhemosph: [%s] %5.1f%%  t = %.6g%s s  %.0f steps/s   ", bar, 100.0 * fraction, t, end_text,
-	        elapsed > 0.0 ? (double)steps / elapsed : 0.0);
+		snprintf(end_text, sizeof end_text, " of %.4g", end);
+	fprintf(stderr, "\rhemosph: [%s] %5.1f%% t = %.4g%s s, %.0f steps/s, %s ", bar, 100.0 * fraction, t, end_text,
+	        rate, eta);
 	fflush(stderr);
 	p->drawn = 1;
 }
@@ -268,6 +320,10 @@ int hsph_cli_run(int argc, char **argv)
 	hsph_render_settings render;
 	hsph_render_settings_init(&render, sizeof render);
 	hsph_scene_get_render_settings(scene, &render, sizeof render);
+	// What the solver-cap warning below names, read before the scene goes (it used to be read from
+	// the destroyed scene).
+	const double step_budget_ms = (double)hsph_scene_world_def(scene)->step_budget_ms;
+	const unsigned max_solver_iterations = (unsigned)hsph_scene_world_def(scene)->max_solver_iterations;
 	hsph_scene_destroy(scene);
 
 	run_state s;
@@ -277,7 +333,12 @@ int hsph_cli_run(int argc, char **argv)
 	s.last_dump = UINT64_MAX;
 	s.last_snapshot = UINT64_MAX;
 	s.last_surface = UINT64_MAX;
-	s.bar.enabled = !o.quiet && isatty(STDERR_FILENO);
+	s.bar.mode = o.quiet ? PROGRESS_OFF : isatty(STDERR_FILENO) ? PROGRESS_BAR : PROGRESS_LINES;
+	if (s.bar.mode == PROGRESS_LINES && progress_interval(&s.bar.interval) != 0) {
+		status = HSPH_EXIT_USAGE;
+		hsph_world_destroy(world);
+		return status;
+	}
 	hsph_stats_csv *csv = NULL;
 	status = HSPH_EXIT_RUNTIME;
 	char error[1024];
@@ -409,10 +470,10 @@ int hsph_cli_run(int argc, char **argv)
 			const int density = (st.solver_capped & 5u) != 0, budget = (st.solver_capped & 12u) != 0;
 			char why[96];
 			if (budget)
-				snprintf(why, sizeof why, "by step_budget_ms = %g ms", (double)hsph_scene_world_def(scene)->step_budget_ms);
+				snprintf(why, sizeof why, "by step_budget_ms = %g ms", step_budget_ms);
 			else
 				snprintf(why, sizeof why, "at max_solver_iterations = %u",
-				         (unsigned)hsph_scene_world_def(scene)->max_solver_iterations);
+				         max_solver_iterations);
 			hsph_cli_error("warning: at t = %.6g s the %s solve was stopped %s with an average density error of %.3g "
 			               "(more steps may do the same; this is said once per run, the statistics' solver_capped "
 			               "column has every one)",
@@ -434,7 +495,7 @@ int hsph_cli_run(int argc, char **argv)
 		double t = hsph_world_time(world);
 		double fraction = o.have_steps ? (o.steps ? (double)steps / (double)o.steps : 1.0)
 		                               : (end > t0 ? (t - t0) / (end - t0) : 1.0);
-		progress_show(&s.bar, fraction, t, o.have_steps ? -1.0 : end, steps, 0);
+		progress_show(&s.bar, fraction, t, o.have_steps ? -1.0 : end, steps, o.steps, 0);
 	}
 	if (write_dump(&s, steps) != 0 || write_snapshot(&s, steps) != 0 || write_surface(&s, steps) != 0)
 		goto done;
