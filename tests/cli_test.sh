@@ -129,6 +129,28 @@ check "run: 4 dumps (0, 10, 20, 25)" [ "$(ls "$out/d25" | wc -l | tr -d ' ')" = 
 expect "run --steps 0" 0 run "$small" --steps 0 --dump-every 5 --out "$out/d0" --quiet
 check "run --steps 0 dumps step 0 once" [ "$(ls "$out/d0")" = particles_000000.vtk ]
 
+# Sources, sinks and plugins: what the public API can read of them (their names and the numbers the
+# scene gives are not readable yet, so the lines go by number).
+expect "info suction" 0 info "$scenes/suction.ini"
+check "info suction: one emitter (the irrigation)" grep -qx 'emitters: 1' "$out/stdout"
+check "info suction: the irrigation's layer" grep -q '^emitter 1: [1-9][0-9]* lattice sites per layer, ' "$out/stdout"
+check "info suction: one suction tool (the tip)" grep -qx 'suction_tools: 1' "$out/stdout"
+check "info suction: the tip's position" grep -qx 'suction 1: at 0.034 0.01 0.02 m, moving at 0 0 0 m/s' "$out/stdout"
+check "info suction: the pool block" grep -qx 'block pool: 0 0 0 to 0.06 0.01 0.04 m, phase 0' "$out/stdout"
+check "info suction: no outlets, plugins" grep -qx 'outlets: 0' "$out/stdout"
+check "info suction: says what it cannot show" grep -q '^note: the names, positions, rates' "$out/stdout"
+expect "info vessel_flow" 0 info "$scenes/vessel_flow.ini"
+check "info vessel_flow: the emitter heart" grep -q '^emitter 1: [1-9][0-9]* lattice sites per layer' "$out/stdout"
+check "info vessel_flow: the outlet end" grep -qx 'outlet 1' "$out/stdout"
+check "info vessel_flow: no suction tools" grep -qx 'suction_tools: 0' "$out/stdout"
+check "info vessel_flow: no plugins" grep -qx 'plugins: 0' "$out/stdout"
+# haemorrhage.ini's plugins are found only where they were built or installed beside the scenes.
+run info "$scenes/haemorrhage.ini"
+if [ "$status" -eq 0 ]; then
+	check "info haemorrhage: two plugins" grep -qx 'plugins: 2' "$out/stdout"
+	check "info haemorrhage: the plugin heart" grep -q '^plugin heart: version [0-9]' "$out/stdout"
+fi
+
 # Tissue meshes without fluid: info lists them, --dump-every writes one VTK file per mesh.
 expect "info vessel" 0 info "$scenes/vessel.ini"
 check "info lists the vessel mesh" grep -q '^mesh vessel: 216 nodes (48 fixed), 576 tetrahedra' "$out/stdout"

@@ -7,6 +7,64 @@
 
 #include "cli.h"
 #include "hemosph/mesh.h"
+#include "hemosph/plugin.h"
+#include "hemosph/sources.h"
+
+// The world's emitters, outlets, suction tools and plugins, as far as the public API can read them
+// from a world the tool did not build (hsph_scene_create_world() built it). That is, for now: an
+// emitter's layer of lattice sites (hsph_emitter_get_stats), a suction tool's pose
+// (hsph_suction_get_stats) and a plugin's instance name, version and ABI (hsph_world_plugin_info).
+// The names, positions, rates and regions given in the scene are kept in the world but no public
+// function returns them, so they are not printed; the printout says so rather than guess.
+static void print_sources(hsph_world *world)
+{
+	size_t emitters = 0;
+	while (hsph_world_emitter_at(world, emitters).index != 0)
+		++emitters;
+	printf("emitters: %zu\n", emitters);
+	for (size_t k = 0; k < emitters; ++k) {
+		hsph_emitter_stats st;
+		memset(&st, 0, sizeof st);
+		if (hsph_emitter_get_stats(world, hsph_world_emitter_at(world, k), &st, sizeof st) != HSPH_OK)
+			continue;
+		printf("emitter %zu: %u lattice sites per layer, %.6g m^3 per layer\n", k + 1, (unsigned)st.layer_sites,
+		       st.layer_volume);
+	}
+	size_t outlets = 0;
+	while (hsph_world_outlet_at(world, outlets).index != 0)
+		++outlets;
+	printf("outlets: %zu\n", outlets);
+	for (size_t k = 0; k < outlets; ++k)
+		printf("outlet %zu\n", k + 1);
+	size_t suctions = 0;
+	while (hsph_world_suction_at(world, suctions).index != 0)
+		++suctions;
+	printf("suction_tools: %zu\n", suctions);
+	for (size_t k = 0; k < suctions; ++k) {
+		hsph_sink_stats st;
+		memset(&st, 0, sizeof st);
+		if (hsph_suction_get_stats(world, hsph_world_suction_at(world, k), HSPH_ALL_PHASES, &st, sizeof st) != HSPH_OK)
+			continue;
+		printf("suction %zu: at %g %g %g m, moving at %g %g %g m/s\n", k + 1, (double)st.position[0],
+		       (double)st.position[1], (double)st.position[2], (double)st.velocity[0], (double)st.velocity[1],
+		       (double)st.velocity[2]);
+	}
+	// Rigid tools (host.h) are added by a host, never by a scene, and the API has no way to list them.
+	printf("tools: none (a scene cannot add rigid tools)\n");
+	uint32_t plugins = hsph_world_plugin_count(world);
+	printf("plugins: %u\n", (unsigned)plugins);
+	for (uint32_t k = 0; k < plugins; ++k) {
+		const char *name = NULL, *version = NULL;
+		uint32_t abi = 0;
+		if (hsph_world_plugin_info(world, k, &name, &version, &abi) != HSPH_OK)
+			continue;
+		printf("plugin %s: version %s, ABI %u.%u\n", name != NULL ? name : "?", version != NULL ? version : "?",
+		       (unsigned)(abi >> 16), (unsigned)(abi & 0xffffu));
+	}
+	if (emitters + outlets + suctions > 0)
+		printf("note: the names, positions, rates and regions of emitters and outlets (and the names and radii "
+		       "of suction tools) are in the scene file; the library does not return them yet\n");
+}
 
 int hsph_cli_info(int argc, char **argv)
 {
@@ -72,6 +130,15 @@ int hsph_cli_info(int argc, char **argv)
 	else
 		printf("dt: auto\n");
 	printf("blocks: %zu\n", hsph_scene_block_count(scene));
+	for (size_t k = 0; k < hsph_scene_block_count(scene); ++k) {
+		hsph_block_def block;
+		const char *block_name = NULL;
+		if (hsph_scene_get_block(scene, k, &block, sizeof block, &block_name) != HSPH_OK)
+			continue;
+		printf("block %s: %g %g %g to %g %g %g m, phase %u\n", block_name != NULL ? block_name : "?",
+		       (double)block.min[0], (double)block.min[1], (double)block.min[2], (double)block.max[0],
+		       (double)block.max[1], (double)block.max[2], (unsigned)block.phase);
+	}
 	printf("meshes: %zu\n", hsph_world_mesh_count(world));
 	for (size_t k = 0; k < hsph_world_mesh_count(world); ++k) {
 		hsph_mesh_view view;
@@ -83,6 +150,7 @@ int hsph_cli_info(int argc, char **argv)
 		printf("mesh %s: %zu nodes (%zu fixed), %zu tetrahedra, %zu boundary triangles\n", view.name, view.node_count,
 		       fixed, view.tet_count, view.triangle_count);
 	}
+	print_sources(world);
 	if (def != NULL)
 		printf("domain: %g %g %g to %g %g %g m\n", (double)def->domain_min[0], (double)def->domain_min[1],
 		       (double)def->domain_min[2], (double)def->domain_max[0], (double)def->domain_max[1],

@@ -29,7 +29,10 @@ static const char usage_run[] =
 
 static const char usage_info[] =
     "  hemosph info SCENE\n"
-    "      Check a scene file and print the particle count and the derived quantities.\n";
+    "      Check a scene file and print the particle count and the derived quantities, then its\n"
+    "      blocks, meshes, emitters, outlets, suction tools and plugins (what the library can\n"
+    "      report of each: blocks' boxes, emitters' layers, suction tools' positions, plugins'\n"
+    "      versions; names and rates given in the scene for sources and sinks are not shown).\n";
 
 static const char usage_render[] =
     "  hemosph render DUMP.vtk -o OUT.ppm [--scene SCENE] [--width W] [--height H] [--radius R]\n"
