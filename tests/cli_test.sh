@@ -223,6 +223,14 @@ check "malformed scene: file and line named" stderr_has "bad.ini:4"
 expect "info: malformed scene" 2 info "$bad"
 check "info malformed scene: file and line named" stderr_has "bad.ini:4"
 
+# A scene that creates nothing (no block, mesh, emitter or plugin) is refused like a bad scene.
+empty=$out/empty.ini
+printf '[simulation]\nend_time = 0.1\n[fluid]\nspacing = 0.01\n' >"$empty"
+expect "run: a scene that creates nothing" 2 run "$empty" --steps 1
+check "run: the empty scene is named and explained" stderr_has "^hemosph: $empty: the scene creates nothing: "
+expect "info: a scene that creates nothing" 2 info "$empty"
+check "info: the empty scene is named and explained" stderr_has "empty.ini: the scene creates nothing"
+
 # --- runtime failures: exit 1 ----------------------------------------------------------------
 : >"$out/plain-file"
 expect "run: output directory cannot be made" 1 run "$small" --steps 1 --dump-every 1 --out "$out/plain-file/sub"

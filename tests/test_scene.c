@@ -623,7 +623,7 @@ START_TEST(test_support_ratio)
 
 	// A ratio written exactly on the bound is accepted here and by the library, although
 	// 0.0015f / 0.001f = 1.49999994 (the library checks the ratio of the floats).
-	s = parse_ok("[fluid]\nspacing = 0.001\nsupport = 0.0015\n");
+	s = parse_ok("[fluid]\nspacing = 0.001\nsupport = 0.0015\n[block b]\nmax = 0.004 0.004 0.004\n");
 	ck_assert((double)hsph_scene_world_def(s)->support / hsph_scene_world_def(s)->spacing >= 1.5);
 	hsph_world *w = NULL;
 	char error[512];
@@ -636,7 +636,8 @@ END_TEST
 START_TEST(test_values_on_float_bounds)
 {
 	// 1e-9 and 0.01 have no exact float; a value on the bound must still be accepted by the library.
-	hsph_scene *s = parse_ok("[simulation]\nmax_dt = 1e-9\ncfl = 0.01\n[fluid]\nstiffness = 1e-3\n");
+	hsph_scene *s = parse_ok("[simulation]\nmax_dt = 1e-9\ncfl = 0.01\n[fluid]\nstiffness = 1e-3\n[block b]\n"
+	                         "max = 0.004 0.004 0.004\n");
 	hsph_world *w = NULL;
 	char error[512];
 	ck_assert_msg(hsph_scene_create_world(s, &w, error, sizeof error) == HSPH_OK, "%s", error);
@@ -816,6 +817,27 @@ START_TEST(test_create_world_block_outside_domain)
 	ck_assert_ptr_null(w);
 	ck_assert_msg(strncmp(error, NAME ":8: [block spill]: ", strlen(NAME ":8: [block spill]: ")) == 0, "%s", error);
 	ck_assert_msg(strstr(error, "outside the domain") != NULL, "%s", error);
+	hsph_scene_destroy(s);
+}
+END_TEST
+
+START_TEST(test_create_world_empty_scene)
+{
+	// Nothing that makes fluid or tissue: refused, naming the file. An outlet alone only removes.
+	hsph_scene *s = parse_ok("[simulation]\nend_time = 0.1\n[fluid]\nspacing = 0.01\n[outlet drain]\nmin = 0 0 0\n"
+	                         "max = 0.1 0.1 0.1\n");
+	char error[512];
+	hsph_world *w = (hsph_world *)error;
+	ck_assert_int_eq(hsph_scene_create_world(s, &w, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_null(w);
+	ck_assert_msg(strncmp(error, NAME ": the scene creates nothing", strlen(NAME ": the scene creates nothing")) == 0,
+	              "%s", error);
+	hsph_scene_destroy(s);
+	// One emitter is enough: it makes fluid as the run goes.
+	s = parse_ok("[fluid]\nspacing = 0.01\n[domain]\nmax = 0.2 0.2 0.2\n[emitter e]\ncenter = 0.1 0.1 0.1\n"
+	             "radius = 0.02\nrate = 1e-6\n");
+	ck_assert_msg(hsph_scene_create_world(s, &w, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_world_destroy(w);
 	hsph_scene_destroy(s);
 }
 END_TEST
@@ -1292,6 +1314,7 @@ Suite *scene_suite(void)
 	tcase_add_test(tc, test_load_reports_path_and_line);
 	tcase_add_test(tc, test_load_io_errors);
 	tcase_add_test(tc, test_create_world_block_outside_domain);
+	tcase_add_test(tc, test_create_world_empty_scene);
 	tcase_add_test(tc, test_create_world_rejected_definition);
 	tcase_add_test(tc, test_null_arguments);
 	tcase_add_test(tc, test_getter_sizes);

@@ -43,7 +43,9 @@ HSPH_API hsph_result hsph_scene_get_run_settings(const hsph_scene *scene, hsph_r
 /// Create a world from the scene's definition and add, each kind in file order, its `[phase NAME]`
 /// liquids, `[block NAME]`s, `[mesh NAME]`es, and the `[emitter NAME]`, `[outlet NAME]` and
 /// `[suction NAME]` objects of sources.h, and last loads its `[plugin NAME]`s (plugin.h: native code
-/// that runs with the host's privileges). A plugin's `path` with a '/' is a file relative to the scene
+/// that runs with the host's privileges). A scene with no block, mesh, emitter or plugin (nothing that
+/// makes fluid or tissue) is refused with HSPH_ERROR_INVALID_ARGUMENT and a message naming the file.
+/// A plugin's `path` with a '/' is a file relative to the scene
 /// file's directory; without, a name looked for as NAME.so in the scene file's directory, then the
 /// install's plugin directory (compiled in), then each directory of $HEMOSPH_PLUGIN_PATH
 /// (docs/embedding.md, "Where scenes find plugins"). Errors found only now (e.g. a block outside the

@@ -192,6 +192,18 @@ hsph_result hsph_scene_create_world_limited(const hsph_scene *scene, const hsph_
 		hsph__message(error, error_size, "%s: %s", scene->file, msg);
 		return r;
 	}
+	// A scene with nothing that makes fluid or tissue would run an empty world to its end time without a
+	// word: almost always a scene whose sections were misspelt or left out. Outlets and suction tools
+	// only remove; a plugin may add fluid of its own, so a scene with one is let through. Checked after
+	// the world definition, so that a bad domain or fluid is reported first.
+	if (scene->block_count == 0 && scene->mesh_count == 0 && scene->emitter_count == 0 && scene->plugin_count == 0) {
+		hsph__message(error, error_size,
+		             "%s: the scene creates nothing: it has no [block NAME], [mesh NAME], [emitter NAME] or "
+		             "[plugin NAME] section, so its world would hold no fluid and no tissue",
+		             scene->file);
+		hsph_world_destroy(world);
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
 	r = add_scene_phases(scene, world, error, error_size);
 	if (r != HSPH_OK) {
 		hsph_world_destroy(world);
