@@ -31,6 +31,10 @@ VERSION := 1.0.0
 
 PKGS      := inih
 TEST_PKGS := check
+# libpng: the PNG writer of the validation plots (README, "Dependencies").
+PNG_PKG   := libpng
+PNG_CFLAGS = $(shell pkg-config --cflags $(PNG_PKG) 2>/dev/null)
+PNG_LIBS   = $(shell pkg-config --libs $(PNG_PKG) 2>/dev/null || echo -lpng)
 
 # Optional: the renderer (libhemosph_render, `hemosph render`, snapshots) is built when OSMesa is
 # found. tools/deps.sh installs it when run as root, else prints the command; without it everything
@@ -62,6 +66,9 @@ LDLIBS_LIB = $(shell pkg-config --libs $(PKGS) 2>/dev/null || echo -linih) -lm -
 LAYERS    := base fluid tissue boundary sources world io
 LIB_SRC   := $(foreach l,$(LAYERS),$(wildcard src/$(l)/*.c))
 CLI_SRC   := $(wildcard tools/hemosph/*.c)
+# The validation cases (tools/validate/): public headers only, linked into the CLI (`hemosph validate`)
+# and the test runner (the Check suite `validation`); libpng writes their plots.
+VALIDATE_SRC := $(wildcard tools/validate/*.c)
 EXAMPLE_SRC := $(wildcard tools/examples/*.c)
 EXAMPLE_CXX_SRC := $(wildcard tools/examples/*.cpp)
 PLUGIN_SRC := $(wildcard plugins/*.c)
@@ -74,6 +81,7 @@ RENDER_TEST_SRC := $(wildcard tests/render/*.c)
 PATHS_OBJ := $(BUILD)/obj/src/io/scene_plugin.o
 LIB_OBJ   := $(filter-out $(OBJ)/src/io/scene_plugin.o,$(LIB_SRC:%.c=$(OBJ)/%.o)) $(PATHS_OBJ)
 CLI_OBJ   := $(CLI_SRC:%.c=$(OBJ)/%.o)
+VALIDATE_OBJ := $(VALIDATE_SRC:%.c=$(OBJ)/%.o)
 EXAMPLES  := $(EXAMPLE_SRC:tools/examples/%.c=$(BUILD)/bin/%) $(EXAMPLE_CXX_SRC:tools/examples/%.cpp=$(BUILD)/bin/%)
 PLUGINS   := $(PLUGIN_SRC:plugins/%.c=$(BUILD)/plugins/%.so)
 TEST_PLUGINS := $(TEST_PLUGIN_SRC:tests/plugins/%.c=$(BUILD)/test-plugins/%.so)
@@ -105,11 +113,11 @@ endif
 all: $(LIB_A) $(LIB_SO) $(RENDER_TARGETS) $(CLI) $(EXAMPLES) $(PLUGINS)
 
 # Order-only: the dependency check runs first, even under -j, and never forces a rebuild.
-$(LIB_OBJ) $(CLI_OBJ) $(RENDER_OBJ): | deps
+$(LIB_OBJ) $(CLI_OBJ) $(VALIDATE_OBJ) $(RENDER_OBJ): | deps
 $(TEST_OBJ) $(RENDER_TEST_OBJ): | deps-test
 
 deps:
-	@sh tools/deps.sh build $(PKGS)
+	@sh tools/deps.sh build $(PKGS) $(PNG_PKG)
 
 deps-test:
 	@sh tools/deps.sh test $(PKGS) $(TEST_PKGS)
@@ -156,6 +164,7 @@ $(PATHS_OBJ): src/io/scene_plugin.c $(PATHS_STAMP) | $(LAYER_STAMP) deps
 $(OBJ)/tools/%.o: tools/%.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -Iinclude -c $< -o $@
+$(VALIDATE_OBJ): CFLAGS_EXTRA += $(PNG_CFLAGS)
 
 # Tests may include private headers (they mirror src/).
 $(BUILD)/obj/tests/%.o: tests/%.c
@@ -173,9 +182,10 @@ $(LIB_SO): $(LIB_OBJ)
 	ln -sf libhemosph.so.$(VERSION) $(BUILD)/lib/libhemosph.so.$(SONAME_MAJOR)
 	ln -sf libhemosph.so.$(SONAME_MAJOR) $(BUILD)/lib/libhemosph.so
 
-$(CLI): $(CLI_OBJ) $(LIB_A) $(CLI_RENDER)
+$(CLI): $(CLI_OBJ) $(VALIDATE_OBJ) $(LIB_A) $(CLI_RENDER)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_ALL) -o $@ $(CLI_OBJ) $(CLI_RENDER) $(LIB_A) $(LDLIBS_LIB) $(if $(CLI_RENDER),$(RENDER_LIBS)) $(LDFLAGS)
+	$(CC) $(CFLAGS_ALL) -o $@ $(CLI_OBJ) $(VALIDATE_OBJ) $(CLI_RENDER) $(LIB_A) $(LDLIBS_LIB) $(PNG_LIBS) \
+	    $(if $(CLI_RENDER),$(RENDER_LIBS)) $(LDFLAGS)
 
 # The renderer is a host of the core: public headers only, its own library.
 $(RENDER_A): $(RENDER_OBJ)
@@ -242,9 +252,9 @@ abi-check: $(LIB_SO) $(ABI_LAYOUT) $(ABI_OLD_HOST)
 abi-baseline: $(LIB_SO) $(ABI_LAYOUT)
 	sh tests/abi/check_abi.sh baseline $(BUILD)/lib/libhemosph.so $(ABI_LAYOUT) tests/abi
 
-$(TESTS): $(TEST_OBJ) $(LIB_A)
+$(TESTS): $(TEST_OBJ) $(VALIDATE_OBJ) $(LIB_A)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_ALL) -o $@ $(TEST_OBJ) $(LIB_A) $(LDLIBS_LIB) \
+	$(CC) $(CFLAGS_ALL) -o $@ $(TEST_OBJ) $(VALIDATE_OBJ) $(LIB_A) $(LDLIBS_LIB) $(PNG_LIBS) \
 	    $(shell pkg-config --libs $(TEST_PKGS) 2>/dev/null || echo -lcheck -lsubunit -lrt -lpthread -lm) $(LDFLAGS)
 
 # The trainer examples run 24 frames (0.4 s), 12 in the sanitizer build (several times slower).

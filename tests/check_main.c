@@ -33,6 +33,7 @@ static suite_fn *const all_suites[] = {
 	guards_suite,
 	parallel_suite,
 	async_suite,
+	validation_suite,
 };
 
 int main(int argc, char **argv)

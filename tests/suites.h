@@ -28,5 +28,6 @@ Suite *params_suite(void);
 Suite *guards_suite(void);
 Suite *parallel_suite(void);
 Suite *async_suite(void);
+Suite *validation_suite(void);
 
 #endif

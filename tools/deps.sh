@@ -18,6 +18,7 @@ without=""
 for pc in "$@"; do
 	case $pc in
 	inih)   deb=libinih-dev ;;
+	libpng) deb=libpng-dev ;;
 	check)  deb="check libsubunit-dev" ;;
 	osmesa) deb=libosmesa6-dev what=rendering ;;
 	cmake)  command -v cmake >/dev/null 2>&1 || { need cmake; without="$without, the CMake package check"; }

@@ -19,7 +19,8 @@
 enum {
 	HSPH_EXIT_OK = 0,
 	HSPH_EXIT_RUNTIME = 1,    // a step failed, output could not be written
-	HSPH_EXIT_USAGE = 2       // bad arguments or bad input (scene errors)
+	HSPH_EXIT_USAGE = 2,      // bad arguments or bad input (scene errors)
+	HSPH_EXIT_MISSED = 3      // hemosph validate: every case ran, some goal was missed
 };
 
 // The commands; argv[0] is the command name.
@@ -27,6 +28,7 @@ int hsph_cli_run(int argc, char **argv);
 int hsph_cli_info(int argc, char **argv);
 int hsph_cli_bench(int argc, char **argv);
 int hsph_cli_render(int argc, char **argv);
+int hsph_cli_validate(int argc, char **argv);
 
 // Snapshots of a run (render_cmd.c): DIR/frame_NNNNNN.ppm. Without OSMesa in the build, open fails
 // with a message that says how to get rendering. Each function prints its own errors; 0 or -1.

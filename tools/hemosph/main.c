@@ -34,6 +34,16 @@ static const char usage_info[] =
     "      report of each: blocks' boxes, emitters' layers, suction tools' positions, plugins'\n"
     "      versions; names and rates given in the scene for sources and sinks are not shown).\n";
 
+static const char usage_validate[] =
+    "  hemosph validate [--quick] [--case NAME] [--solver wcsph|dfsph] [--threads N] [--out DIR]\n"
+    "                   [--list] [--quiet]\n"
+    "      Run the flows and solids with exact answers (docs/validation.md) and print a table: case,\n"
+    "      quantity, measured, analytic, error, goal, result. --quick: the coarser, shorter set that\n"
+    "      make check runs. --case: one case (--list names them). --solver: the fluid cases' pressure\n"
+    "      solver (default wcsph). --out DIR: validation.csv (every row), and per case its profiles\n"
+    "      as CSV and a PNG plot. Exit status 0 when every goal is met, 3 when a goal is missed,\n"
+    "      1 when a case could not run.\n";
+
 static const char usage_render[] =
     "  hemosph render DUMP.vtk -o OUT.ppm [--scene SCENE] [--width W] [--height H] [--radius R]\n"
     "      Render a particle dump (from --dump-every) to a binary PPM with OSMesa. --scene takes the\n"
@@ -87,11 +97,13 @@ void hsph_cli_usage(const char *command, void *out)
 		fputs(usage_info, f);
 		fputs(usage_render, f);
 		fputs(usage_bench, f);
+		fputs(usage_validate, f);
 		fputs("  hemosph --help | --version\n"
 		      "\n"
 		      "Options take their value as the next argument or after '=' (--steps=100).\n"
 		      "Exit status: 0 success, 1 runtime failure (unstable simulation, output not written),\n"
-		      "2 bad usage or bad input (unknown option, invalid number, scene errors).\n",
+		      "2 bad usage or bad input (unknown option, invalid number, scene errors),\n"
+		      "3 (validate) a goal was missed.\n",
 		      f);
 		return;
 	}
@@ -102,6 +114,8 @@ void hsph_cli_usage(const char *command, void *out)
 		fputs(usage_info, f);
 	else if (strcmp(command, "render") == 0)
 		fputs(usage_render, f);
+	else if (strcmp(command, "validate") == 0)
+		fputs(usage_validate, f);
 	else
 		fputs(usage_bench, f);
 }
@@ -130,6 +144,8 @@ int main(int argc, char **argv)
 		return hsph_cli_bench(argc - 1, argv + 1);
 	if (strcmp(cmd, "render") == 0)
 		return hsph_cli_render(argc - 1, argv + 1);
+	if (strcmp(cmd, "validate") == 0)
+		return hsph_cli_validate(argc - 1, argv + 1);
 	if (cmd[0] == '-')
 		hsph_cli_error("unknown option '%s' (try 'hemosph --help')", cmd);
 	else

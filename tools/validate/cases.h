@@ -1,0 +1,11 @@
+// The validation cases, one file each (case_NAME.c), registered in validate.c's table through
+// HSPH_VALIDATION_CASE_LIST: to add a case, declare it here and add it to the list.
+#ifndef HSPH_VALIDATE_CASES_H
+#define HSPH_VALIDATE_CASES_H
+
+#include "validate.h"
+
+#define HSPH_VALIDATION_CASE_LIST \
+	NULL
+
+#endif
