@@ -105,6 +105,17 @@ for key in solver particle_mass support_h spacing sound_speed expected_neighbour
 done
 expect "info fixed dt" 0 info "$fixed"
 check "info prints a fixed dt" grep -qx 'dt: 0.0002 s' "$out/stdout"
+# --estimate: 5 trial steps of the fixed dt; the real-time factor is dt / ms per step, and the run's
+# steps are end_time / dt rounded up (2.1 ms / 0.2 ms: 11, the last one shortened).
+expect "info --estimate" 0 info "$fixed" --estimate --threads 1 --trial-steps 5
+check "info --estimate: the trial" grep -Eq '^estimate: 5 trial steps on 1 thread: dt 0.0002 s, ' "$out/stdout"
+estimate_consistent() {
+	awk '/^estimate: 5 trial/ { ms = $11; rtf = $17; if (!(ms > 0) || rtf * ms * 1e-3 / 0.0002 < 0.999 || rtf * ms * 1e-3 / 0.0002 > 1.001) exit 1; n++ }
+		/^estimate: to end_time/ { if ($4 != 0.0021 || $7 != 11) exit 1; n++ } END { if (n != 2) exit 1 }' "$out/stdout"
+}
+check "info --estimate: rtf = dt / step, steps = end_time / dt" estimate_consistent
+expect "info --trial-steps 0" 2 info "$fixed" --estimate --trial-steps 0
+check "info --trial-steps 0 names the range" stderr_has "trial-steps: 0 is outside"
 
 # --- run: dumps and statistics ---------------------------------------------------------------
 expect "run 30 steps" 0 run "$small" --steps 30 --dump-every 10 --out "$out/d30" --stats "$out/s30.csv"
@@ -249,10 +260,17 @@ fi
 # Every section but realtime (its own tests are below; at its defaults it takes minutes).
 expect "bench small" 0 bench --section dam,surface,fem,scene,render --sizes 250 --threads 1,2 --steps 3 --warmup 2 \
 	--csv "$out/bench.csv"
-check "bench: csv has header + 2 rows" [ "$(lines "$out/bench.csv")" = 3 ]
+check "bench: csv has header + 4 rows (2 thread counts x tension on, off)" [ "$(lines "$out/bench.csv")" = 5 ]
+check "bench: csv rows say their tension" [ "$(tail -n +2 "$out/bench.csv" | cut -d, -f2,3 | tr '\n' ' ')" = "1,on 1,off 2,on 2,off " ]
+# --steps and --warmup reach the fem and scene sections too (3 steps after 2: the headers say so).
+check "bench: the FEM section takes --steps" stdout_has 'One core, 3 steps after'
+check "bench: the scene section takes --steps" stdout_has ': 3 steps after 2 warm-up steps'
 check "bench: table has the columns" stdout_has 'ns/p-step'
 # The FEM section times the three rotation modes (it was tests/test_fem.c's rotation_modes case).
 check "bench: FEM table has the none mode" grep -Eq '^ *576 +none ' "$out/stdout"
+expect "bench --tension off" 0 bench --section dam --sizes 250 --threads 1 --steps 3 --warmup 2 --tension off \
+	--csv "$out/bench-off.csv"
+check "bench --tension off: its row fills the columns" awk -F, 'NR == 2 { if ($3 != "off" || $4 != 3 || !($5 > 0) || NF != 15) exit 1 } END { if (NR != 2) exit 1 }' "$out/bench-off.csv"
 
 # --- bench: the real-time table (issues 19 and 20) -------------------------------------------
 expect "bench --help" 0 bench --help
@@ -320,22 +338,33 @@ rt_frame_in_wall() {
 		$1 == "small" && NF == 16 { if (!($11 > 0 && $11 < wall[$2 $3] * 1000)) exit 1 }' "$out/stdout"
 }
 check "bench realtime: the frame is part of the wall time" rt_frame_in_wall
+# The CPU-time table (9 fields): ordered percentiles, the ratio's verdict, and on 1 thread the CPU
+# time of a step no more than its wall time (the median of each; 5 % and 20 us for the clocks' reads).
+rt3() { awk '$1 == "small" && NF == 9' "$out/stdout"; }
+rt_cpu() {
+	[ "$(rt3 | wc -l | tr -d ' ')" = 4 ] || return 1
+	awk '$1 == "small" && NF == 16 && $3 == 1 { wall[$2] = $5 }
+		$1 == "small" && NF == 9 { p50 = $5; p99 = $6; mx = $7
+			if (!(p50 > 0 && p50 <= p99 && p99 <= mx)) exit 1
+			if (($8 <= 2.0) != ($9 == "yes")) exit 1
+			if ($3 == 1 && p50 > wall[$2] * 1.05 + 0.02) exit 1 }' "$out/stdout"
+}
+check "bench realtime: CPU time per step, 4 rows, no more than the wall time on 1 thread" rt_cpu
 check "bench realtime: csv has header + 4 rows" [ "$(lines "$out/rt.csv")" = 5 ]
 check "bench realtime: csv header" [ "$(head -n 1 "$out/rt.csv" | cut -d, -f1-9)" = "scene,solver,threads,status,particles,steps,sim_s,wall_s,rtf" ]
-check "bench realtime: csv rows are ok with 31 fields" awk -F, 'NR > 1 && ($4 != "ok" || NF != 31) { exit 1 }' "$out/rt.csv"
+check "bench realtime: csv rows are ok with 34 fields" awk -F, 'NR > 1 && ($4 != "ok" || NF != 34) { exit 1 }' "$out/rt.csv"
 check "bench realtime: csv sim_s is the --sim-time" awk -F, 'NR > 1 && ($7 < 0.0199999 || $7 > 0.0200001) { exit 1 }' "$out/rt.csv"
 
-# A solver the library refuses for a scene is a row that says so, not a failure: dfsph on
-# vessel_flow's tissue mesh is refused until the coupling takes part in its solve; then the row is
-# measured like any other.
+# dfsph on vessel_flow's tissue mesh (refused until the ninth session; now measured): a row in each of
+# the three tables. (A refused solver is a row that says so: the plugin-ABI case below.)
 expect "bench realtime: vessel_flow with dfsph" 0 bench --section realtime --scenes "$scenes/vessel_flow.ini" \
 	--solver dfsph --threads 1 --sim-time 0.001 --sim-warmup 0
 rt_dfsph_row() {
 	awk '$1 == "vessel_flow" && $2 == "dfsph" && $3 == 1 {
-		if ($4 == "unsupported:") { if ($0 !~ /dfsph/) exit 1 } else if (NF != 19 && NF != 16) exit 1
-		n++ } END { if (n != 2) exit 1 }' "$out/stdout"
+		if (NF != 19 && NF != 16 && NF != 9) exit 1
+		n++ } END { if (n != 3) exit 1 }' "$out/stdout"
 }
-check "bench realtime: the dfsph row of vessel_flow, measured or unsupported" rt_dfsph_row
+check "bench realtime: the dfsph rows of vessel_flow are measured" rt_dfsph_row
 # A world the scene cannot build is a failed row: the table goes on, the exit status says so.
 printf '[simulation]\nend_time = 1\n\n[domain]\nmax = 0.1 0.1 0.1\n\n[block b]\nmin = 0.2 0 0\nmax = 0.3 0.05 0.05\n' >"$out/outside.ini"
 expect "bench realtime: a scene that cannot be built" 1 bench --section realtime --scenes "$out/outside.ini,$small" \

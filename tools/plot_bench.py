@@ -119,7 +119,12 @@ def main():
     series = {}  # (threads, tension) -> [(particles, ns)]
     with open(sys.argv[1], newline='') as f:
         for row in csv.DictReader(f):
-            for prefix, tension in (('', 'on'), ('off_', 'off')):
+            if 'tension' in row:  # one row per run (hemosph bench since the tenth session)
+                if row['ns_per_particle_step'] and row['particles']:
+                    series.setdefault((int(row['threads']), row['tension']), []).append(
+                        (float(row['particles']), float(row['ns_per_particle_step'])))
+                continue
+            for prefix, tension in (('', 'on'), ('off_', 'off')):  # the older layout: off_ columns
                 ns = row.get(prefix + 'ns_per_particle_step', '')
                 n = row.get('off_particles' if prefix else 'particles', '')
                 if ns and n:

@@ -66,7 +66,8 @@ typedef enum hsph_solver {
 	/// Weakly compressible SPH: p = k (rho - rho0), explicit; the step follows the sound speed. Default.
 	HSPH_SOLVER_WCSPH = 0,
 	/// Divergence-free SPH (Bender & Koschier 2015/2017): implicit incompressibility, the step follows
-	/// the flow speed. Box walls only in this version: meshes, tools and host surfaces are refused.
+	/// the flow speed. Box walls, tissue meshes and host surfaces take part in its pressure solves
+	/// (Akinci boundary particles, docs/physics.md); rigid tools are refused in this version.
 	HSPH_SOLVER_DFSPH = 1
 } hsph_solver;
 

@@ -625,22 +625,15 @@ static int measure_render(uint64_t size, double *ms_out, uint32_t *particles)
 }
 #endif
 
-// One CSV row per size and thread count (the table's rows with surface tension on, then the same
-// columns with the prefix off_ for the run without it; empty where that run was not asked for), so
-// a consumer of the older columns reads the same values.
+// One CSV row per run: size, thread count and surface tension (on or off, as --tension asked), then
+// its columns. (Until the tenth session a row held both settings, the off run in off_* columns, so a
+// run with --tension off left the main columns empty; tools/plot_bench.py reads both layouts.)
 #define CSV_COLUMNS "steps,ns_per_particle_step,ns_median,steps_per_s,neighbours_mean,grid_ms,density_ms,forces_ms," \
                     "integrate_ms,step_ms,bytes_per_particle,peak_bytes_per_particle"
-static const char csv_header[] = "particles,threads," CSV_COLUMNS ",off_particles,"
-                                 "off_steps,off_ns_per_particle_step,off_ns_median,off_steps_per_s,off_neighbours_mean,"
-                                 "off_grid_ms,off_density_ms,off_forces_ms,off_integrate_ms,off_step_ms,"
-                                 "off_bytes_per_particle,off_peak_bytes_per_particle\n";
+static const char csv_header[] = "particles,threads,tension," CSV_COLUMNS "\n";
 
 static void csv_fields(FILE *csv, const bench_row *r)
 {
-	if (r == NULL) {
-		fputs(",,,,,,,,,,,", csv);
-		return;
-	}
 	fprintf(csv, "%" PRIu64 ",%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g", r->steps, r->ns_per_particle_step,
 	        r->ns_median, r->steps_per_s, r->neighbours, r->grid_ms, r->density_ms, r->forces_ms, r->integrate_ms,
 	        r->step_ms, r->bytes_per_particle, r->peak_per_particle);
@@ -815,6 +808,7 @@ int hsph_cli_bench(int argc, char **argv)
 	const char *name, *value, *csv_path = NULL;
 	char name_buf[64];
 	uint64_t *sizes = NULL, *threads = NULL, *surface_sizes = NULL, steps = 0, warmup = 20, repeats = 1;
+	int warmup_given = 0; // --warmup applies to the fem and scene sections only when given (their defaults differ)
 	size_t nsizes = 0, nthreads = 0, nsurface = 0;
 	int status = HSPH_EXIT_USAGE, want_scene = 1, want_load = 0;
 	host_load load = { 0 };
@@ -913,6 +907,7 @@ int hsph_cli_bench(int argc, char **argv)
 			bad = hsph_cli_parse_u64(v, "bench: --steps", 1, 1000000000, &steps);
 		} else if (is_warmup) {
 			bad = hsph_cli_parse_u64(v, "bench: --warmup", 0, 1000000000, &warmup);
+			warmup_given = 1;
 		} else if (is_repeats) {
 			bad = hsph_cli_parse_u64(v, "bench: --repeats", 1, 16, &repeats);
 		} else if (is_tension) {
@@ -1022,25 +1017,13 @@ int hsph_cli_bench(int argc, char **argv)
 			}
 		if (csv != NULL)
 			for (size_t i = 0; i < nsizes; ++i)
-				for (size_t j = 0; j < nthreads; ++j) {
-					const bench_row *on = NULL, *off = NULL;
+				for (size_t j = 0; j < nthreads; ++j)
 					for (size_t t = 0; t < ntension; ++t) {
 						const bench_row *r = &rows[(i * ntension + t) * nthreads + j];
-						if (r->tension)
-							on = r;
-						else
-							off = r;
+						fprintf(csv, "%" PRIu32 ",%u,%s,", r->particles, r->threads, r->tension ? "on" : "off");
+						csv_fields(csv, r);
+						fputc('\n', csv);
 					}
-					const bench_row *any = on ? on : off;
-					fprintf(csv, "%" PRIu32 ",%u,", any->particles, any->threads);
-					csv_fields(csv, on);
-					if (off != NULL)
-						fprintf(csv, ",%" PRIu32 ",", off->particles);
-					else
-						fputs(",,", csv);
-					csv_fields(csv, off);
-					fputc('\n', csv);
-				}
 		for (size_t t = 0; t < ntension; ++t)
 			print_scaling(rows, sizes, nsizes, nthreads, tensions[t], t, ntension);
 	}
@@ -1066,7 +1049,7 @@ int hsph_cli_bench(int argc, char **argv)
 				}
 	}
 	if (sections & SECTION_FEM) {
-		const uint64_t fem_warmup = 50, fem_steps = 500;
+		const uint64_t fem_warmup = warmup_given ? warmup : 50, fem_steps = steps ? steps : 500;
 		printf("\ntissue FEM (mesh.h): the vessel tube of scenes/vessel.ini, ends fixed: 'sag' under gravity at\n"
 		       "dt = 10 ms (E = 100 kPa); 'pulse' the wall of scenes/vessel_flow.ini (E = 50 kPa) at its 1 ms step\n"
 		       "under a pulsing, uneven 1 kPa on its inner wall, as the blood loads it. One core, %" PRIu64
@@ -1098,7 +1081,7 @@ int hsph_cli_bench(int argc, char **argv)
 			       vessel);
 		} else {
 			fclose(probe);
-			const uint64_t scene_warmup = 200, scene_steps = 1000;
+			const uint64_t scene_warmup = warmup_given ? warmup : 200, scene_steps = steps ? steps : 1000;
 			printf("\nwhole scene %s (fluid, FEM, coupling, emitter and outlet) with its own time step: %" PRIu64
 			       " steps after %" PRIu64 " warm-up steps; mean and median ms per world step, mean ms of each part,\n"
 			       "and the real-time factor (simulated seconds per wall second).\n\n",

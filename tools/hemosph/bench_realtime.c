@@ -54,6 +54,7 @@ typedef struct rt_row {
 	double step_ms;
 	hsph_cli_bench_phases phases;
 	double step_p50, step_p99, step_max;
+	double cpu_p50, cpu_p99, cpu_max; // the calling thread's CPU time per step (see print_cpu_row)
 	size_t frames, frames_over;
 	double frame_p50, frame_p99, frame_max, frame_mean;
 } rt_row;
@@ -62,7 +63,7 @@ const char hsph_cli_realtime_csv_header[] =
     "scene,solver,threads,status,particles,steps,sim_s,wall_s,rtf,dt_mean_s,density_iterations,"
     "divergence_iterations,capped_steps,step_ms,grid_ms,density_ms,forces_ms,integrate_ms,fem_ms,sources_ms,"
     "coupling_ms,step_p50_ms,step_p99_ms,step_max_ms,frames,frame_mean_ms,frame_p50_ms,frame_p99_ms,frame_max_ms,"
-    "frames_over_budget,message\n";
+    "frames_over_budget,cpu_p50_ms,cpu_p99_ms,cpu_max_ms,message\n";
 
 static const char *solver_name(int solver)
 {
@@ -327,17 +328,17 @@ static int build_world(const char *item, int solver, unsigned threads, rt_row *r
 // take the scene's dt, the last shortened. Every step is timed into `steps` (when not NULL) and its
 // statistics summed into the row; *frame_ms gets the sum of the steps' wall times.
 static hsph_result step_to(hsph_world *w, double fixed_dt, double target, rt_row *row, sample_list *steps,
-                           double *frame_ms)
+                           sample_list *cpu_steps, double *frame_ms)
 {
 	*frame_ms = 0.0;
 	for (;;) {
 		double left = target - hsph_world_time(w);
 		if (fixed_dt > 0.0 ? !(left > 1e-9 * fixed_dt) : !(left > 0.0))
 			return HSPH_OK;
-		double t0 = hsph_cli_now();
+		double t0 = hsph_cli_now(), c0 = hsph_cli_thread_cpu_now();
 		hsph_result r = fixed_dt > 0.0 ? hsph_world_step(w, left < fixed_dt ? left : fixed_dt)
 		                               : hsph_world_step_toward(w, target);
-		double ms = (hsph_cli_now() - t0) * 1e3;
+		double ms = (hsph_cli_now() - t0) * 1e3, cpu_ms = (hsph_cli_thread_cpu_now() - c0) * 1e3;
 		if (r != HSPH_OK)
 			return r;
 		if (steps == NULL)
@@ -345,7 +346,7 @@ static hsph_result step_to(hsph_world *w, double fixed_dt, double target, rt_row
 		hsph_step_stats st;
 		memset(&st, 0, sizeof st);
 		hsph_world_get_step_stats(w, &st, sizeof st);
-		if (samples_push(steps, ms) != 0)
+		if (samples_push(steps, ms) != 0 || samples_push(cpu_steps, cpu_ms) != 0)
 			return HSPH_ERROR_OUT_OF_MEMORY;
 		*frame_ms += ms;
 		row->steps++;
@@ -370,17 +371,17 @@ static int measure_row(const char *item, int solver, unsigned threads, double wa
 	int built = build_world(item, solver, threads, row, &w, &fixed_dt);
 	if (built != 0)
 		return built < 0 ? built : 0;
-	sample_list steps = { NULL, 0, 0 }, frames = { NULL, 0, 0 };
+	sample_list steps = { NULL, 0, 0 }, frames = { NULL, 0, 0 }, cpu_steps = { NULL, 0, 0 };
 	double frame_ms;
 	rt_row discard;
 	const double start = hsph_world_time(w) + warmup, end = start + sim;
-	hsph_result r = step_to(w, fixed_dt, start, &discard, NULL, &frame_ms);
+	hsph_result r = step_to(w, fixed_dt, start, &discard, NULL, NULL, &frame_ms);
 	// Frame k ends at start + (k + 1) / 60 s; the last one at `end` (a frame end within rounding of
 	// `end` is `end`, so that no sliver of a frame is left over).
 	for (uint64_t k = 0; r == HSPH_OK; ++k) {
 		double frame_end = start + (double)(k + 1) * FRAME_S;
 		int whole = frame_end <= end + 1e-9 * FRAME_S, last = frame_end >= end - 1e-9 * FRAME_S;
-		r = step_to(w, fixed_dt, last ? end : frame_end, row, &steps, &frame_ms);
+		r = step_to(w, fixed_dt, last ? end : frame_end, row, &steps, &cpu_steps, &frame_ms);
 		if (r == HSPH_OK && whole && samples_push(&frames, frame_ms) != 0)
 			r = HSPH_ERROR_OUT_OF_MEMORY;
 		if (last)
@@ -410,6 +411,11 @@ static int measure_row(const char *item, int solver, unsigned threads, double wa
 		row->step_p50 = percentile(steps.v, steps.count, 0.50);
 		row->step_p99 = percentile(steps.v, steps.count, 0.99);
 		row->step_max = steps.count ? steps.v[steps.count - 1] : 0.0;
+		if (cpu_steps.count > 0)
+			qsort(cpu_steps.v, cpu_steps.count, sizeof *cpu_steps.v, hsph_cli_bench_compare_double);
+		row->cpu_p50 = percentile(cpu_steps.v, cpu_steps.count, 0.50);
+		row->cpu_p99 = percentile(cpu_steps.v, cpu_steps.count, 0.99);
+		row->cpu_max = cpu_steps.count ? cpu_steps.v[cpu_steps.count - 1] : 0.0;
 		row->frames = frames.count;
 		for (size_t i = 0; i < frames.count; ++i) {
 			row->frame_mean += frames.v[i];
@@ -424,6 +430,7 @@ static int measure_row(const char *item, int solver, unsigned threads, double wa
 		row->frame_max = frames.count ? frames.v[frames.count - 1] : 0.0;
 	}
 	free(steps.v);
+	free(cpu_steps.v);
 	free(frames.v);
 	hsph_world_destroy(w);
 	return 0;
@@ -469,6 +476,20 @@ static void print_spread_row(const rt_row *r)
 	       r->frames_over, ok);
 }
 
+// The calling thread's CPU time per step (CLOCK_THREAD_CPUTIME_ID): on one thread, the work of the
+// step itself, whatever else the machine runs (a step descheduled for another process costs wall
+// time, not CPU time), so its spread is the library's own (list rebuilds, the FEM steps) and can be
+// judged on a shared host. On more threads it is the caller's share: its chunks, the serial parts
+// and its spin-waits (30 us at most each), not its sleeps.
+static void print_cpu_row(const rt_row *r)
+{
+	if (r->status != ROW_OK)
+		return;
+	double ratio = r->cpu_p50 > 0.0 ? r->cpu_p99 / r->cpu_p50 : 0.0;
+	printf("%-16s %6s %7u %6" PRIu64 " %9.5g %9.5g %9.5g %7.2f %7s\n", r->label, solver_name(r->solver), r->threads,
+	       r->steps, r->cpu_p50, r->cpu_p99, r->cpu_max, ratio, ratio <= 2.0 ? "yes" : "no");
+}
+
 static void csv_row(FILE *f, const rt_row *r)
 {
 	fprintf(f, "%s,%s,%u,%s,", r->label, solver_name(r->solver), r->threads,
@@ -487,6 +508,10 @@ static void csv_row(FILE *f, const rt_row *r)
 		fprintf(f, "%.6g,%.6g,%.6g,%.6g,%zu,", r->frame_mean, r->frame_p50, r->frame_p99, r->frame_max, r->frames_over);
 	else
 		fputs(",,,,,", f);
+	if (r->status == ROW_OK)
+		fprintf(f, "%.6g,%.6g,%.6g,", r->cpu_p50, r->cpu_p99, r->cpu_max);
+	else
+		fputs(",,,", f);
 	// The message as one quoted field ("" for a quote).
 	fputc('"', f);
 	for (const char *c = r->message; *c; ++c) {
@@ -596,6 +621,14 @@ out:
 		       "frame_ok");
 		for (size_t k = 0; k < done; ++k)
 			print_spread_row(&rows[k]);
+		printf("\nCPU time of the calling thread per step, same runs: on 1 thread the step's own work, which a\n"
+		       "busy host does not stretch (descheduled time is not counted), so its spread is the library's\n"
+		       "(list rebuilds, FEM steps); on more threads the caller's share (its chunks, serial parts, spin-\n"
+		       "waits). cpu_ok: p99 <= 2 x p50.\n\n");
+		printf("%-16s %6s %7s %6s %9s %9s %9s %7s %7s\n", "scene", "solver", "threads", "steps", "cpu_p50", "cpu_p99",
+		       "cpu_max", "p99/p50", "cpu_ok");
+		for (size_t k = 0; k < done; ++k)
+			print_cpu_row(&rows[k]);
 		fflush(stdout);
 	}
 	free(rows);

@@ -77,6 +77,8 @@ int hsph_cli_mkdir_p(const char *path);
 
 // Monotonic wall clock, seconds.
 double hsph_cli_now(void);
+// CPU time of the calling thread, seconds (0 where the system has no per-thread clock).
+double hsph_cli_thread_cpu_now(void);
 
 // Load a scene and build its world; on failure print the library's message and return the exit
 // status (HSPH_EXIT_USAGE for bad input, HSPH_EXIT_RUNTIME otherwise).

@@ -66,10 +66,60 @@ static void print_sources(hsph_world *world)
 		       "of suction tools) are in the scene file; the library does not return them yet\n");
 }
 
+// --estimate: a few trial steps of the scene's own stepping (its dt, or adaptive), after two untimed
+// ones, then the run's
+// steps and wall time at that rate. The trial is the run's start: where the flow speeds up (dfsph's
+// step follows it), emitters add particles or tissue starts to move, later steps differ; the
+// printout says so. The world is the one info described, so it is built once.
+static void print_estimate(hsph_world *world, const hsph_run_settings *run, int threads, unsigned trial_steps)
+{
+	const double trial_wall_limit_s = 5.0; // a slow scene's trial stops here, whatever trial_steps says
+	// Two untimed steps first: the first steps grow the buffers, start the threads and factor the
+	// tissue's preconditioner, which a long run pays once.
+	const double run_start = hsph_world_time(world);
+	for (int k = 0; k < 2; ++k)
+		if (hsph_world_step(world, run->dt > 0.0 ? run->dt : HSPH_DT_AUTO) != HSPH_OK) {
+			printf("estimate: the first steps failed: %s\n", hsph_world_last_error(world));
+			return;
+		}
+	double wall = 0.0, start_time = hsph_world_time(world);
+	unsigned steps = 0;
+	while (steps < trial_steps && wall < trial_wall_limit_s) {
+		double t0 = hsph_cli_now();
+		hsph_result r = hsph_world_step(world, run->dt > 0.0 ? run->dt : HSPH_DT_AUTO);
+		wall += hsph_cli_now() - t0;
+		if (r != HSPH_OK) {
+			printf("estimate: the trial step %u failed (%s): %s\n", steps + 1, hsph_result_string(r),
+			       hsph_world_last_error(world));
+			return;
+		}
+		++steps;
+	}
+	double simulated = hsph_world_time(world) - start_time;
+	if (steps == 0 || !(simulated > 0.0) || !(wall > 0.0)) {
+		printf("estimate: none (no trial step)\n");
+		return;
+	}
+	double dt = simulated / steps, step_s = wall / steps, left = run->end_time - run_start;
+	double run_steps = left > 0.0 ? ceil(left / dt - 1e-6) : 0.0; // a whole number of steps, not one more for rounding
+	char on[48];
+	if (threads > 0)
+		snprintf(on, sizeof on, "%d thread%s", threads, threads == 1 ? "" : "s");
+	else
+		snprintf(on, sizeof on, "the default threads");
+	printf("estimate: %u trial steps on %s: dt %.6g s, %.4g ms per step, real-time factor %.4g\n", steps, on, dt,
+	       step_s * 1e3, dt / step_s);
+	printf("estimate: to end_time %.6g s: about %.0f steps and %.3g s of wall time (the trial's rate: the step "
+	       "follows the flow, and emitters or moving tissue change its cost later in the run)\n",
+	       run->end_time, run_steps, run_steps * step_s);
+}
+
 int hsph_cli_info(int argc, char **argv)
 {
 	hsph_cli_args a = { argc, argv, 1, "info" };
 	const char *name, *value, *scene_path = NULL;
+	int estimate = 0;
+	uint64_t threads = 0, trial_steps = 20;
 	char name_buf[64];
 	while (hsph_cli_next(&a, &name, &value, name_buf, sizeof name_buf)) {
 		if (name == NULL) {
@@ -78,6 +128,14 @@ int hsph_cli_info(int argc, char **argv)
 				return HSPH_EXIT_USAGE;
 			}
 			scene_path = value;
+		} else if (strcmp(name, "--estimate") == 0) {
+			estimate = 1;
+		} else if (strcmp(name, "--threads") == 0 || strcmp(name, "--trial-steps") == 0) {
+			const char *text = hsph_cli_value(&a, name, value);
+			int is_threads = strcmp(name, "--threads") == 0;
+			if (text == NULL || hsph_cli_parse_u64(text, name, is_threads ? 0 : 1, is_threads ? 1024 : 100000,
+			                                       is_threads ? &threads : &trial_steps) != 0)
+				return HSPH_EXIT_USAGE;
 		} else if (strcmp(name, "--help") == 0 || strcmp(name, "-h") == 0) {
 			hsph_cli_usage("info", stdout);
 			return HSPH_EXIT_OK;
@@ -155,6 +213,15 @@ int hsph_cli_info(int argc, char **argv)
 		printf("domain: %g %g %g to %g %g %g m\n", (double)def->domain_min[0], (double)def->domain_min[1],
 		       (double)def->domain_min[2], (double)def->domain_max[0], (double)def->domain_max[1],
 		       (double)def->domain_max[2]);
+	if (estimate) {
+		if (threads > 0 && hsph_world_set_num_threads(world, (int)threads) != HSPH_OK) {
+			hsph_cli_error("info: --threads %u: %s", (unsigned)threads, hsph_world_last_error(world));
+			hsph_world_destroy(world);
+			hsph_scene_destroy(scene);
+			return HSPH_EXIT_USAGE;
+		}
+		print_estimate(world, &run, (int)threads, (unsigned)trial_steps);
+	}
 	hsph_world_destroy(world);
 	hsph_scene_destroy(scene);
 	if (fflush(stdout) != 0) {

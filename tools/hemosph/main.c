@@ -28,11 +28,14 @@ static const char usage_run[] =
     "      $HEMOSPH_PROGRESS_INTERVAL seconds when set; 0: after every step).\n";
 
 static const char usage_info[] =
-    "  hemosph info SCENE\n"
+    "  hemosph info SCENE [--estimate [--threads N] [--trial-steps K]]\n"
     "      Check a scene file and print the particle count and the derived quantities, then its\n"
     "      blocks, meshes, emitters, outlets, suction tools and plugins (what the library can\n"
     "      report of each: blocks' boxes, emitters' layers, suction tools' positions, plugins'\n"
-    "      versions; names and rates given in the scene for sources and sinks are not shown).\n";
+    "      versions; names and rates given in the scene for sources and sinks are not shown).\n"
+    "      --estimate: take K trial steps (default 20, at most 5 s of wall time) on N threads (default\n"
+    "      OpenMP's) and print dt, ms per step, the real-time factor, and the steps and wall time of a\n"
+    "      run to end_time at that rate.\n";
 
 static const char usage_validate[] =
     "  hemosph validate [--quick] [--case NAME] [--solver wcsph|dfsph] [--threads N] [--out DIR]\n"
@@ -66,13 +69,14 @@ static const char usage_bench[] =
     "                steps, and the median step), steps/s, the ms per step of each phase and bytes per\n"
     "                particle (through the allocator hook), then a scaling table per tension setting\n"
     "                (ns per particle-step per thread count, speed-up, cost relative to 30k, MiB).\n"
-    "                --csv writes one row per size and thread count: the tension-on run, then the\n"
-    "                tension-off run as off_* columns.\n"
+    "                --csv writes one row per run: size, thread count, tension (on or off), its\n"
+    "                columns.\n"
     "      surface   the free-surface extraction (cells of 0.5 h and 0.25 h) on the dam breaks of\n"
     "                --surface-sizes (default: the --sizes up to 30000; 'none' skips it)\n"
     "      fem       the tissue FEM on the 576-tetrahedron vessel of scenes/vessel.ini (element and\n"
-    "                vertex rotations, and none)\n"
-    "      scene     scenes/vessel_flow.ini (coupling) with its phases (--no-scene skips it too)\n"
+    "                vertex rotations, and none): --steps (default 500) after --warmup (50)\n"
+    "      scene     scenes/vessel_flow.ini (coupling) with its phases (--no-scene skips it too):\n"
+    "                --steps (default 1000) after --warmup (200)\n"
     "      render    the renderer (OSMesa builds only): ms per 640 x 480 frame of the dam break\n"
     "      realtime  the real-time table of issues 19 and 20: for each of --scenes (default\n"
     "                vessel_flow,injured_vessel,suction,haemorrhage,dam:100000: NAME is\n"

@@ -202,6 +202,14 @@ double hsph_cli_now(void)
 	return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+double hsph_cli_thread_cpu_now(void)
+{
+	struct timespec ts;
+	if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0)
+		return 0.0;
+	return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 // Scene errors are bad input (exit 2); running out of memory is a runtime failure (exit 1).
 static int exit_status_of(hsph_result r)
 {
