@@ -1,7 +1,7 @@
 # hemosph — top-level build. Everything goes to build/ (build/sanitize/ for the sanitizer build).
 #
 #   make               libraries (build/lib) and the CLI (build/bin/hemosph)
-#   make check         the Check test suite and the CLI end-to-end tests
+#   make check         the Check test suite, the CLI end-to-end tests and the Python package's tests
 #   make check-sanitize  the same under AddressSanitizer + UBSan, and the trainer example under TSan
 #   make demo          the built-in dam break into build/demo/
 #   make bench         the timing harness
@@ -268,6 +268,7 @@ else
 	@echo "check: OSMesa not found, the render tests were skipped (apt-get install libosmesa6-dev)"
 endif
 	LSAN_OPTIONS=suppressions=$(abspath tests/render/lsan.supp) sh tests/cli_test.sh $(abspath $(CLI)) $(BUILD)/cli-test
+	sh tests/python/run.sh $(abspath $(LIB_SO)) $(abspath $(CLI))
 	$(BUILD)/bin/minimal_host > $(BUILD)/minimal_host.out && tail -n 1 $(BUILD)/minimal_host.out
 	$(BUILD)/bin/trainer_host $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host.out && tail -n 2 $(BUILD)/trainer_host.out
 	$(BUILD)/bin/trainer_host_cpp $(EXAMPLE_FRAMES) > $(BUILD)/trainer_host_cpp.out && tail -n 2 $(BUILD)/trainer_host_cpp.out

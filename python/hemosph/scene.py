@@ -55,8 +55,10 @@ def with_value(text, section, key, value):
     section = " ".join(section.split())
     line = f"{key} = {_format_value(value)}"
     lines = text.split("\n")
+    # After a final line break split() gives an empty piece that is no line of the file.
+    real = len(lines) - 1 if lines[-1] == "" else len(lines)
     current, header, blank, found = None, None, None, False
-    for i, raw in enumerate(lines):
+    for i, raw in enumerate(lines[:real]):
         stripped = raw.strip()
         name = _section_of(stripped)
         if name is not None:
@@ -77,9 +79,7 @@ def with_value(text, section, key, value):
     elif header is not None:
         lines.insert(header + 1, line)
     else:
-        if lines and lines[-1] != "":
-            lines.append("")
-        lines[-1:] = [f"[{section}]", line, ""]
+        lines[real:] = [f"[{section}]", line, ""]
     return "\n".join(lines)
 
 
