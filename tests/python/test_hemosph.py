@@ -329,5 +329,25 @@ class Errors(unittest.TestCase):
             self.assertEqual(failure["result"], 5)
 
 
+class Example(unittest.TestCase):
+    def test_viscosity_sweep_runs(self):
+        # A short version of python/examples/viscosity_sweep.py, so the example does not rot.
+        script = os.path.join(ROOT, "python", "examples", "viscosity_sweep.py")
+        with tempfile.TemporaryDirectory() as tmp:
+            png = os.path.join(tmp, "sweep.png")
+            r = subprocess.run([sys.executable, "-B", script, "--viscosities", "0.001", "5", "--time", "0.04",
+                                "--samples", "2", "--out", png], capture_output=True, text=True, timeout=120)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            lines = r.stdout.splitlines()
+            self.assertEqual(len([ln for ln in lines if ln.split()[:1] in (["0.001"], ["5"])]), 2, r.stdout)
+            try:
+                import matplotlib  # noqa: F401
+            except ImportError:
+                self.assertIn("matplotlib not found: no plot", r.stdout)
+            else:
+                with open(png, "rb") as f:
+                    self.assertEqual(f.read(8), b"\x89PNG\r\n\x1a\n")
+
+
 if __name__ == "__main__":
     unittest.main(verbosity=1)
