@@ -189,6 +189,29 @@ class Stepping(unittest.TestCase):
             self.assertEqual(st["dt"], 1e-4)
             self.assertEqual(_abi.DT_LIMITS[st["dt_limit"]], "fixed")
 
+    def test_worlds_in_threads_step_as_alone(self):
+        # ctypes lets go of the GIL during a call: worlds in threads of their own step side by side,
+        # bitwise as they do one after the other (and with any thread count of their own).
+        import threading
+
+        def run(viscosity, threads, out):
+            with small_dam(**{"fluid.viscosity": viscosity}) as world:
+                world.set_num_threads(threads)
+                out.append(world.run_until(0.01)["e_kin"])
+
+        alone = []
+        for mu in (0.001, 0.5):
+            run(mu, 1, alone)
+        together = [[], []]
+        workers = [threading.Thread(target=run, args=(mu, 2, out)) for mu, out in zip((0.001, 0.5), together)]
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join()
+        for a, (b,) in zip(alone, together):
+            np.testing.assert_array_equal(a, b)
+        self.assertFalse(np.array_equal(alone[0], alone[1]))
+
     def test_volume_stats(self):
         with small_dam() as world:
             world.step()
