@@ -35,7 +35,8 @@ parser.add_argument("--time", type=float, default=0.3, help="simulated time of e
 parser.add_argument("--samples", type=int, default=30, help="front measurements per run")
 parser.add_argument("--threads", type=int, default=0, help="threads per world (0: the library's default)")
 parser.add_argument("--out", default="viscosity_sweep.png", help="the plot (PNG)")
-args = parser.parse_args()
+# In a notebook the kernel's own arguments are in sys.argv: take the defaults there (edit them in this cell).
+args = parser.parse_args([] if "ipykernel" in sys.modules else None)
 
 
 # %% The measurement

@@ -1,6 +1,8 @@
 """Worlds: step them and read particles, statistics and tool feedback as NumPy arrays."""
 
 import ctypes
+import functools
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +64,17 @@ def _vec(values, n, what):
     return (ctypes.c_float * n)(*values)
 
 
+def _locked(method):
+    # A world is not thread-safe (hemosph.h): two Python threads calling into one world at once could
+    # crash the process. Each world's calls are serialised by its lock instead; different worlds
+    # still step in parallel (ctypes releases the GIL during a call).
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+    return call
+
+
 class World:
     """A simulation world (hemosph.h: hsph_world). Make one with World.from_scene() or
     Scene.create_world(); free it with close() or a `with` block.
@@ -74,6 +87,7 @@ class World:
         self._handle = handle
         self.name = name
         self._lib = library()
+        self._lock = threading.RLock()
 
     @classmethod
     def from_scene(cls, path, overrides=None, num_threads=None, **limits):
@@ -105,10 +119,12 @@ class World:
             raise HemosphError(result, detail, function)
 
     @property
+    @_locked
     def last_error(self):
         """hsph_world_last_error(): detail of the world's last error, "" if none."""
         return self._lib.hsph_world_last_error(self._live()).decode(errors="replace")
 
+    @_locked
     def close(self):
         """Destroy the world (hsph_world_destroy()); closing twice is a no-op."""
         if self._handle:
@@ -131,6 +147,7 @@ class World:
         except Exception:
             pass    # at interpreter shutdown the library may be gone already
 
+    @_locked
     def set_num_threads(self, num_threads):
         """Threads of later steps (0: OMP_NUM_THREADS or the cores); results are bitwise the same."""
         self._check(self._lib.hsph_world_set_num_threads(self._live(), int(num_threads)),
@@ -138,17 +155,20 @@ class World:
 
     # -- stepping -------------------------------------------------------------------------------------
 
+    @_locked
     def step(self, dt=None):
         """One step of `dt` seconds, or an adaptive one (None: HSPH_DT_AUTO). Returns step_stats()."""
         self._check(self._lib.hsph_world_step(self._live(), 0.0 if dt is None else float(dt)), "hsph_world_step")
         return self.step_stats()
 
+    @_locked
     def step_toward(self, end_time):
         """One adaptive step toward the simulated time `end_time` (s), landing exactly on it at the end
         (hsph_world_step_toward()). Returns step_stats()."""
         self._check(self._lib.hsph_world_step_toward(self._live(), float(end_time)), "hsph_world_step_toward")
         return self.step_stats()
 
+    @_locked
     def advance(self, duration, max_steps=_DEFAULT_MAX_STEPS):
         """Advance by `duration` seconds in adaptive sub-steps, the last one ending exactly on the target
         (hsph_world_advance()). Returns the number of steps taken."""
@@ -157,6 +177,7 @@ class World:
                     "hsph_world_advance")
         return steps.value
 
+    @_locked
     def run_until(self, end_time, callback=None):
         """Adaptive steps until the simulated time `end_time` (s), as `hemosph run` takes them
         (hsph_world_step_toward()). Returns the statistics of every step as a NumPy structured array
@@ -175,12 +196,14 @@ class World:
         return np.frombuffer(b"".join(rows), dtype=STEP_STATS_DTYPE).copy()
 
     @property
+    @_locked
     def time(self):
         """Simulated time, s."""
         return self._lib.hsph_world_time(self._live())
 
     # -- reading --------------------------------------------------------------------------------------
 
+    @_locked
     def step_stats(self):
         """Statistics of the last step (hsph_step_stats, zeros before the first) as a dict."""
         raw = _abi.StepStats()
@@ -188,6 +211,7 @@ class World:
                     "hsph_world_get_step_stats")
         return _struct_dict(raw)
 
+    @_locked
     def info(self):
         """Derived quantities (hsph_world_info: particle mass, sound speed, step limits, ...) as a dict."""
         raw = _abi.WorldInfo()
@@ -195,6 +219,7 @@ class World:
                     "hsph_world_get_info")
         return _struct_dict(raw)
 
+    @_locked
     def failure(self):
         """The last blow-up (hsph_failure_info) as a dict, or None when there was none."""
         raw = _abi.FailureInfo()
@@ -203,6 +228,7 @@ class World:
             self._check(r, "hsph_world_get_failure")
         return _struct_dict(raw) if raw.kind != 0 else None
 
+    @_locked
     def particles(self, sort_by_id=False):
         """A copy of the fluid particles (Particles); `sort_by_id` orders the rows by particle id."""
         view = _abi.ParticleView()
@@ -220,6 +246,7 @@ class World:
                           p.id[order], p.phase[order])
         return p
 
+    @_locked
     def volume_stats(self, phase=None):
         """Where the fluid of one phase (None: all) came from and went (hsph_volume_stats) as a dict."""
         raw = _abi.VolumeStats()
@@ -230,6 +257,7 @@ class World:
 
     # -- tools ----------------------------------------------------------------------------------------
 
+    @_locked
     def add_tool(self, shape="sphere", position=(0.0, 0.0, 0.0), radius=None, half_length=None,
                  half_extents=None, orientation=None, stiffness=None):
         """Add a rigid tool (host.h: hsph_world_add_tool()) and return it as a Tool. `shape` is "sphere"
@@ -256,6 +284,7 @@ class World:
                     "hsph_world_add_tool")
         return Tool(self, tool)
 
+    @_locked
     def suction_tools(self):
         """The world's suction tools (a scene's [suction NAME] sections, in file order), as Suction."""
         out = []
@@ -273,7 +302,9 @@ class Tool:
         self.world = world
         self.id = (tool_id.index, tool_id.generation)
         self._id = tool_id
+        self._lock = world._lock   # its calls are calls on the world
 
+    @_locked
     def set_pose(self, position, orientation=None, velocity=None, angular_velocity=None):
         """Pose (m, unit quaternion x y z w) and velocity (m/s, rad/s) during the next step."""
         w = self.world
@@ -281,6 +312,7 @@ class Tool:
                                            _vec(orientation, 4, "orientation"), _vec(velocity, 3, "velocity"),
                                            _vec(angular_velocity, 3, "angular_velocity")), "hsph_tool_set_pose")
 
+    @_locked
     def feedback(self):
         """Force (N) and torque (N m, about the tool's position) of the fluid on the tool in the last
         step, as {"force": array(3), "torque": array(3), "time": s, "step": n}."""
@@ -299,7 +331,9 @@ class Suction:
         self.world = world
         self.id = (suction_id.index, suction_id.generation)
         self._id = suction_id
+        self._lock = world._lock   # its calls are calls on the world
 
+    @_locked
     def stats(self, phase=None):
         """Counters of the tool (hsph_sink_stats) for one phase (None: all) as a dict; force, position
         and velocity as arrays."""

@@ -212,6 +212,16 @@ class Stepping(unittest.TestCase):
             np.testing.assert_array_equal(a, b)
         self.assertFalse(np.array_equal(alone[0], alone[1]))
 
+    def test_one_world_in_two_threads_is_serialised(self):
+        import threading
+        with small_dam() as world:
+            workers = [threading.Thread(target=lambda: [world.step() for _ in range(10)]) for _ in range(2)]
+            for w in workers:
+                w.start()
+            for w in workers:
+                w.join()
+            self.assertEqual(world.info()["steps"], 20)
+
     def test_volume_stats(self):
         with small_dam() as world:
             world.step()
