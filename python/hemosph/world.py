@@ -79,8 +79,8 @@ class World:
     """A simulation world (hemosph.h: hsph_world). Make one with World.from_scene() or
     Scene.create_world(); free it with close() or a `with` block.
 
-    Every failing call raises HemosphError with the world's hsph_world_last_error() message. A world is
-    not thread-safe (hemosph.h): use it from one thread at a time.
+    Every failing call raises HemosphError with the world's hsph_world_last_error() message. The C world
+    is not thread-safe (hemosph.h); this one serialises the calls made on it (and its tools) by a lock.
     """
 
     def __init__(self, handle, name="<world>"):
@@ -94,6 +94,8 @@ class World:
         """Parse the scene file `path` (with `overrides`, Scene.load()) and build its world; the scene
         is freed again. `num_threads` overrides the scene's thread count (results do not depend on it).
         `limits`: max_particles, max_memory_mib, allow_plugins as in Scene.create_world()."""
+        if isinstance(path, Scene) and overrides:
+            raise ValueError("overrides apply to a scene file's text: pass a path, or parse the Scene with them")
         scene = path if isinstance(path, Scene) else Scene.load(path, overrides)
         try:
             world = scene.create_world(**limits)
@@ -101,7 +103,11 @@ class World:
             if scene is not path:
                 scene.close()
         if num_threads is not None:
-            world.set_num_threads(num_threads)
+            try:
+                world.set_num_threads(num_threads)
+            except BaseException:
+                world.close()
+                raise
         return world
 
     # -- errors and life cycle ------------------------------------------------------------------------
