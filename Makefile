@@ -36,18 +36,35 @@ PNG_PKG   := libpng
 PNG_CFLAGS = $(shell pkg-config --cflags $(PNG_PKG) 2>/dev/null)
 PNG_LIBS   = $(shell pkg-config --libs $(PNG_PKG) 2>/dev/null || echo -lpng)
 
-# Optional: the renderer (libhemosph_render, `hemosph render`, snapshots) is built when OSMesa is
-# found. tools/deps.sh installs it when run as root, else prints the command; without it everything
-# else still builds and the CLI says how to get rendering. config.mk records what was found; make
-# re-reads it once it has been (re)made.
+# Optional: the renderer (libhemosph_render, `hemosph render`, snapshots), built on OSMesa or, where
+# the system has no OSMesa (Mesa dropped it in 25.0), on EGL (Mesa's surfaceless platform). RENDER picks
+# the back end: auto (default: OSMesa where it is installed, else EGL), osmesa, egl, or none.
+# tools/deps.sh installs OSMesa when run as root (else EGL, if OSMesa cannot be had), or prints the
+# command; without either everything else still builds and the CLI says how to get rendering.
+# config.mk records what was found; make re-reads it once it has been (re)made.
 # `make` alone builds everything (the config.mk rule below must not become the default goal).
 .DEFAULT_GOAL := all
 
 -include $(BUILD)/config.mk
-$(BUILD)/config.mk: tools/deps.sh $(wildcard /usr/include/GL/osmesa.h)
+$(BUILD)/config.mk: tools/deps.sh $(wildcard /usr/include/GL/osmesa.h /usr/include/EGL/egl.h)
 	@mkdir -p $(dir $@)
 	@sh tools/deps.sh optional osmesa
-	@if pkg-config --exists osmesa 2>/dev/null; then echo "HAVE_OSMESA := 1"; else echo "HAVE_OSMESA :="; fi > $@
+	@pkg-config --exists osmesa 2>/dev/null || sh tools/deps.sh optional egl gl
+	@{ if pkg-config --exists osmesa 2>/dev/null; then echo "HAVE_OSMESA_PC := 1"; else echo "HAVE_OSMESA_PC :="; fi; \
+	   if pkg-config --exists egl gl 2>/dev/null; then echo "HAVE_EGL_PC := 1"; else echo "HAVE_EGL_PC :="; fi; } > $@
+
+RENDER ?= auto
+RENDER_BACKEND := $(if $(filter auto,$(RENDER)),$(if $(HAVE_OSMESA_PC),osmesa,$(if $(HAVE_EGL_PC),egl)),$(filter-out none,$(RENDER)))
+HAVE_RENDER := $(if $(RENDER_BACKEND),1)
+RENDER_PKGS_osmesa := osmesa
+RENDER_PKGS_egl := egl gl
+RENDER_PKGS := $(RENDER_PKGS_$(RENDER_BACKEND))
+# The back end of the last build: the render libraries are relinked when it changes.
+RENDER_STAMP := $(BUILD)/render-backend
+ifeq ($(filter clean uninstall,$(MAKECMDGOALS)),)
+$(shell mkdir -p $(BUILD) && { [ "$$(cat $(RENDER_STAMP) 2>/dev/null)" = '$(RENDER_BACKEND)' ] || \
+    printf '%s\n' '$(RENDER_BACKEND)' > $(RENDER_STAMP); })
+endif
 
 WARN    := -std=c99 -Wall -Wextra -pedantic -Wshadow -Wstrict-prototypes -Wmissing-prototypes
 # -fno-math-errno lets sqrtf be one instruction; the library never reads errno after maths.
@@ -74,7 +91,9 @@ EXAMPLE_CXX_SRC := $(wildcard tools/examples/*.cpp)
 PLUGIN_SRC := $(wildcard plugins/*.c)
 TEST_PLUGIN_SRC := $(wildcard tests/plugins/*.c)
 TEST_SRC  := $(wildcard tests/*.c)
-RENDER_SRC := $(wildcard src/render/*.c)
+# One context file, the back end's (src/render/context.h).
+RENDER_SRC := $(filter-out src/render/context_%.c,$(wildcard src/render/*.c)) \
+    $(if $(RENDER_BACKEND),src/render/context_$(RENDER_BACKEND).c)
 RENDER_TEST_SRC := $(wildcard tests/render/*.c)
 
 # The one object that depends on the install's paths (PLUGINDIR is compiled in) is always this build's.
@@ -97,8 +116,8 @@ TESTS   := $(BUILD)/bin/check_hemosph
 RENDER_A  := $(BUILD)/lib/libhemosph_render.a
 RENDER_SO := $(BUILD)/lib/libhemosph_render.so.$(VERSION)
 RENDER_TESTS := $(BUILD)/bin/check_render
-RENDER_LIBS = $(shell pkg-config --libs osmesa 2>/dev/null || echo -lOSMesa)
-ifeq ($(HAVE_OSMESA),1)
+RENDER_LIBS = $(shell pkg-config --libs $(RENDER_PKGS) 2>/dev/null)
+ifeq ($(HAVE_RENDER),1)
 RENDER_TARGETS := $(RENDER_A) $(RENDER_SO)
 CLI_RENDER := $(RENDER_A)
 $(CLI_OBJ): CFLAGS_EXTRA += -DHSPH_HAVE_RENDER
@@ -107,7 +126,7 @@ RENDER_TARGETS :=
 CLI_RENDER :=
 endif
 
-.PHONY: all check check-sanitize check-layers check-install demo bench install uninstall deps deps-test clean \
+.PHONY: all check check-sanitize check-render-backends check-layers check-install demo bench install uninstall deps deps-test clean \
 	abi-check abi-baseline
 
 all: $(LIB_A) $(LIB_SO) $(RENDER_TARGETS) $(CLI) $(EXAMPLES) $(PLUGINS)
@@ -188,12 +207,12 @@ $(CLI): $(CLI_OBJ) $(VALIDATE_OBJ) $(LIB_A) $(CLI_RENDER)
 	    $(if $(CLI_RENDER),$(RENDER_LIBS)) $(LDFLAGS)
 
 # The renderer is a host of the core: public headers only, its own library.
-$(RENDER_A): $(RENDER_OBJ)
+$(RENDER_A): $(RENDER_OBJ) $(RENDER_STAMP)
 	@mkdir -p $(dir $@)
 	rm -f $@
-	ar rcs $@ $^
+	ar rcs $@ $(RENDER_OBJ)
 
-$(RENDER_SO): $(RENDER_OBJ) $(LIB_SO)
+$(RENDER_SO): $(RENDER_OBJ) $(LIB_SO) $(RENDER_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) -shared -Wl,-soname,libhemosph_render.so.$(SONAME_MAJOR) -Wl,--no-undefined -o $@ $(RENDER_OBJ) \
 	    -L$(BUILD)/lib -lhemosph $(RENDER_LIBS) -lm $(LDFLAGS)
@@ -259,13 +278,16 @@ $(TESTS): $(TEST_OBJ) $(VALIDATE_OBJ) $(LIB_A)
 
 # The trainer examples run 24 frames (0.4 s), 12 in the sanitizer build (several times slower).
 EXAMPLE_FRAMES = $(if $(filter 1,$(HSPH_SHORT_TESTS)),12)
-check: all $(TESTS) $(TEST_PLUGINS) $(if $(HAVE_OSMESA),$(RENDER_TESTS))
+check: all $(TESTS) $(TEST_PLUGINS) $(if $(HAVE_RENDER),$(RENDER_TESTS))
 	HSPH_SHORT_TESTS=$(HSPH_SHORT_TESTS) HSPH_CLI=$(abspath $(CLI)) HSPH_SCENES=$(abspath scenes) \
 	    HSPH_PLUGINS=$(abspath $(BUILD)/plugins) HSPH_TEST_PLUGINS=$(abspath $(BUILD)/test-plugins) $(TESTS)
-ifeq ($(HAVE_OSMESA),1)
+ifeq ($(HAVE_RENDER),1)
 	LSAN_OPTIONS=suppressions=$(abspath tests/render/lsan.supp) HSPH_SCENES=$(abspath scenes) $(RENDER_TESTS)
+ifeq ($(HAVE_OSMESA_PC)$(HAVE_EGL_PC)$(RENDER_BACKEND),11osmesa)
+	$(MAKE) --no-print-directory check-render-backends
+endif
 else
-	@echo "check: OSMesa not found, the render tests were skipped (apt-get install libosmesa6-dev)"
+	@echo "check: neither OSMesa nor EGL found, the render tests were skipped (apt-get install libosmesa6-dev)"
 endif
 	LSAN_OPTIONS=suppressions=$(abspath tests/render/lsan.supp) sh tests/cli_test.sh $(abspath $(CLI)) $(BUILD)/cli-test
 	sh tests/python/run.sh $(abspath $(LIB_SO)) $(abspath $(CLI))
@@ -281,6 +303,17 @@ ifneq ($(HSPH_SHORT_TESTS),1)
 	$(MAKE) --no-print-directory check-tsan
 endif
 
+# Where both OSMesa and EGL are installed: the render tests built on EGL too (build/egl, sharing the
+# objects), and their pictures compared with OSMesa's (tests/render: test_same_pictures_on_every_backend).
+RENDER_FRAMES := $(BUILD)/render-frames
+check-render-backends: $(RENDER_TESTS)
+	$(MAKE) --no-print-directory BUILD=$(BUILD)/egl OBJ=$(OBJ) RENDER=egl $(BUILD)/egl/bin/check_render
+	@rm -rf $(RENDER_FRAMES) && mkdir -p $(RENDER_FRAMES)
+	LSAN_OPTIONS=suppressions=$(abspath tests/render/lsan.supp) HSPH_RENDER_FRAMES_OUT=$(RENDER_FRAMES) \
+	    $(RENDER_TESTS) >/dev/null
+	LSAN_OPTIONS=suppressions=$(abspath tests/render/lsan.supp) HSPH_RENDER_FRAMES_REF=$(abspath $(RENDER_FRAMES)) \
+	    HSPH_SCENES=$(abspath scenes) $(BUILD)/egl/bin/check_render
+
 check-sanitize: deps-test
 	$(MAKE) BUILD=build/sanitize OPT="-O1 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined" \
 	    LDFLAGS="-fsanitize=address,undefined" HSPH_SHORT_TESTS=1 check
@@ -289,8 +322,8 @@ check-sanitize: deps-test
 demo: all
 	@mkdir -p $(BUILD)/demo
 	$(CLI) run scenes/dam_break.ini --out $(BUILD)/demo --stats $(BUILD)/demo/stats.csv --dump-every 100 \
-	    $(if $(HAVE_OSMESA),--snapshot-every 100)
-	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps$(if $(HAVE_OSMESA), and pictures (frame_*.ppm)) in $(BUILD)/demo/"
+	    $(if $(HAVE_RENDER),--snapshot-every 100)
+	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps$(if $(HAVE_RENDER), and pictures (frame_*.ppm)) in $(BUILD)/demo/"
 
 bench: all
 	$(CLI) bench
@@ -307,7 +340,7 @@ SUBST = sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' -e 's|@SON
     -e 's|@PC_LIBDIR@|$(call PC_PATH,$(LIBDIR))|g' -e 's|@PC_INCLUDEDIR@|$(call PC_PATH,$(INCLUDEDIR))|g' \
     -e 's|@PC_PLUGINDIR@|$(call PC_PATH,$(PLUGINDIR))|g' -e 's|@PC_DATADIR@|$(call PC_PATH,$(DATADIR))|g' \
     -e 's|@LIBDIR@|$(LIBDIR)|g' -e 's|@INCLUDEDIR@|$(INCLUDEDIR)|g' -e 's|@PLUGINDIR@|$(PLUGINDIR)|g' \
-    -e 's|@DATADIR@|$(DATADIR)|g'
+    -e 's|@DATADIR@|$(DATADIR)|g' -e 's|@RENDER_REQUIRES@|$(RENDER_PKGS)|g'
 INSTALL_HEADERS := $(notdir $(wildcard include/hemosph/*.h))
 INSTALL_SCENES  := $(notdir $(wildcard scenes/*.ini))
 INSTALL_DOCS    := $(patsubst docs/%,%,$(wildcard docs/*.md docs/images/* docs/data/*))
@@ -333,7 +366,7 @@ install: $(LIB_A) $(LIB_SO) $(RENDER_TARGETS) $(CLI) $(PLUGINS)
 	    || exit 1; done
 	for f in $(INSTALL_DOCS); do install -m 644 docs/$$f $(D)$(DATADIR)/docs/$$f || exit 1; done
 	install -m 644 README.md $(D)$(DATADIR)/
-ifeq ($(HAVE_OSMESA),1)
+ifeq ($(HAVE_RENDER),1)
 	install -m 644 $(RENDER_A) $(D)$(LIBDIR)/
 	install -m 755 $(RENDER_SO) $(D)$(LIBDIR)/
 	ln -sf libhemosph_render.so.$(VERSION) $(D)$(LIBDIR)/libhemosph_render.so.$(SONAME_MAJOR)
@@ -367,7 +400,7 @@ check-install: all
 	@sh tests/install_test.sh prepare $(INSTALL_TEST)/prefix $(INSTALL_TEST)/work
 	@$(MAKE) --no-print-directory $(INSTALL_TEST_VARS) install > $(INSTALL_TEST)/install.log 2>&1 || \
 	    { cat $(INSTALL_TEST)/install.log; exit 1; }
-	CC="$(CC)" CXX="$(CXX)" CFLAGS="$(OPT)" LDFLAGS="$(LDFLAGS)" HAVE_OSMESA=$(HAVE_OSMESA) \
+	CC="$(CC)" CXX="$(CXX)" CFLAGS="$(OPT)" LDFLAGS="$(LDFLAGS)" HAVE_RENDER=$(HAVE_RENDER) \
 	    LSAN_OPTIONS=suppressions=$(abspath tests/render/lsan.supp) \
 	    sh tests/install_test.sh installed $(INSTALL_TEST)/prefix $(INSTALL_TEST)/work
 	@$(MAKE) --no-print-directory $(INSTALL_TEST_VARS) uninstall > $(INSTALL_TEST)/uninstall.log 2>&1 || \

@@ -21,6 +21,8 @@ for pc in "$@"; do
 	libpng) deb=libpng-dev ;;
 	check)  deb="check libsubunit-dev" ;;
 	osmesa) deb=libosmesa6-dev what=rendering ;;
+	egl)    deb=libegl-dev what=rendering ;;
+	gl)     deb=libgl-dev what=rendering ;;
 	cmake)  command -v cmake >/dev/null 2>&1 || { need cmake; without="$without, the CMake package check"; }
 	        continue ;;
 	*)      deb=$pc ;;

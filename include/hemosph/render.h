@@ -40,6 +40,10 @@ typedef struct hsph_render_scene {
 /// load it optionally. Returns 1.
 HSPH_API int hsph_render_available(void);
 
+/// The off-screen OpenGL this render library was built on: "osmesa" or "egl" (Mesa's surfaceless EGL,
+/// for systems without OSMesa; docs/rendering.md). A static string.
+HSPH_API const char *hsph_render_backend(void);
+
 /// Create a renderer for frames of settings->width x settings->height. HSPH_ERROR_INVALID_ARGUMENT for
 /// bad settings (the message names the field), HSPH_ERROR_UNSUPPORTED when no OSMesa context can be made.
 HSPH_API hsph_result hsph_renderer_create(const hsph_render_settings *settings, hsph_renderer **out_renderer,

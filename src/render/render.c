@@ -1,10 +1,8 @@
-// The OSMesa renderer (hemosph/render.h, docs/rendering.md). Fixed-function OpenGL 1.x, which every
-// OSMesa build has: particles are camera-facing quads textured with a lit sphere (impostors: one quad
+// The off-screen renderer (hemosph/render.h, docs/rendering.md), on OSMesa or EGL (context.h).
+// Fixed-function OpenGL 1.x, which every Mesa build has: particles are camera-facing quads textured with a lit sphere (impostors: one quad
 // per particle instead of ~100 triangles, so 30k particles cost what 60k triangles do), the free
 // surface and the tissue are lit triangle meshes, the box is lines, and text is drawn on the CPU after
 // read-back (overlay.c).
-#include <GL/osmesa.h>
-
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -33,6 +31,11 @@ static void set_error(char *error, size_t size, const char *fmt, ...)
 int hsph_render_available(void)
 {
 	return 1;
+}
+
+const char *hsph_render_backend(void)
+{
+	return hsph__render_context_backend();
 }
 
 static int finite3(const float v[3])
@@ -148,21 +151,14 @@ hsph_result hsph_renderer_create(const hsph_render_settings *settings, hsph_rend
 	rd->width = settings->width;
 	rd->height = settings->height;
 	size_t pixels = (size_t)rd->width * (size_t)rd->height;
-	rd->rgba = malloc(4 * pixels);
 	rd->rgb = calloc(3, pixels);
-	if (rd->rgba == NULL || rd->rgb == NULL) {
+	if (rd->rgb == NULL) {
 		hsph_renderer_destroy(rd);
 		return HSPH_ERROR_OUT_OF_MEMORY;
 	}
-	rd->context = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, NULL);
+	rd->context = hsph__render_context_create(rd->width, rd->height, error, size);
 	if (rd->context == NULL) {
 		hsph_renderer_destroy(rd);
-		set_error(error, size, "render: OSMesa could not create an RGBA context with a 24-bit depth buffer");
-		return HSPH_ERROR_UNSUPPORTED;
-	}
-	if (!OSMesaMakeCurrent(rd->context, rd->rgba, GL_UNSIGNED_BYTE, rd->width, rd->height)) {
-		hsph_renderer_destroy(rd);
-		set_error(error, size, "render: OSMesa refused a frame of %d x %d pixels", rd->width, rd->height);
 		return HSPH_ERROR_UNSUPPORTED;
 	}
 	uint8_t texels[4 * SPHERE_TEXTURE_SIZE * SPHERE_TEXTURE_SIZE];
@@ -183,9 +179,7 @@ void hsph_renderer_destroy(hsph_renderer *rd)
 {
 	if (rd == NULL)
 		return;
-	if (rd->context)
-		OSMesaDestroyContext(rd->context);
-	free(rd->rgba);
+	hsph__render_context_destroy(rd->context);
 	free(rd->rgb);
 	free(rd->vertices);
 	free(rd->colors);
@@ -536,7 +530,7 @@ hsph_result hsph_render_draw(hsph_renderer *rd, const hsph_render_scene *scene)
 	if (rd == NULL || scene == NULL || !scene_is_valid(scene))
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	const hsph_render_settings *s = &rd->settings;
-	if (!OSMesaMakeCurrent(rd->context, rd->rgba, GL_UNSIGNED_BYTE, rd->width, rd->height))
+	if (!hsph__render_context_make_current(rd->context))
 		return HSPH_ERROR_UNSUPPORTED;
 	camera c;
 	frame_camera(s, scene, &c);
@@ -558,9 +552,10 @@ hsph_result hsph_render_draw(hsph_renderer *rd, const hsph_render_scene *scene)
 	if (s->draw_meshes && !draw_meshes(rd, scene))
 		return HSPH_ERROR_OUT_OF_MEMORY;
 	glFinish();
-	// OSMesa's rows run bottom to top; the image's top to bottom.
+	// GL's rows run bottom to top; the image's top to bottom.
+	const uint8_t *rgba = hsph__render_context_pixels(rd->context);
 	for (int y = 0; y < rd->height; ++y) {
-		const uint8_t *src = rd->rgba + 4 * (size_t)(rd->height - 1 - y) * (size_t)rd->width;
+		const uint8_t *src = rgba + 4 * (size_t)(rd->height - 1 - y) * (size_t)rd->width;
 		uint8_t *dst = rd->rgb + 3 * (size_t)y * (size_t)rd->width;
 		for (int x = 0; x < rd->width; ++x)
 			memcpy(dst + 3 * x, src + 4 * x, 3);

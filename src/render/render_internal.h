@@ -2,10 +2,11 @@
 #ifndef HSPH_RENDER_INTERNAL_H
 #define HSPH_RENDER_INTERNAL_H
 
-#include <GL/osmesa.h>
+#include <GL/gl.h>
 
 #include "hemosph/hemosph.h"
 #include "hemosph/render.h"
+#include "render/context.h"
 
 #if defined(__GNUC__)
 #define HSPH_RENDER_PRINTF(f, a) __attribute__((format(printf, f, a)))
@@ -16,8 +17,7 @@
 struct hsph_renderer {
 	hsph_render_settings settings;
 	int width, height;
-	OSMesaContext context;
-	uint8_t *rgba;        // OSMesa's colour buffer, rows bottom to top
+	render_context *context; // the off-screen GL context of the build's back end (context.h)
 	uint8_t *rgb;         // the finished image, rows top to bottom
 	GLuint sphere_texture;
 	// Vertex arrays of a frame, grown as needed and kept.

@@ -1,5 +1,5 @@
-// Tests of the OSMesa renderer (tools/render). Its own runner: the render library is optional and
-// links OSMesa, which the core tests must not need.
+// Tests of the off-screen renderer (src/render/). Its own runner: the render library is optional and
+// links OSMesa or EGL, which the core tests must not need.
 #include <check.h>
 #include <math.h>
 #include <stdio.h>
@@ -273,6 +273,94 @@ START_TEST(test_meshes_and_surface)
 }
 END_TEST
 
+// The same pictures on either back end (docs/rendering.md): a frame of the block world with the box
+// and the legend, and the tissue scene of test_meshes_and_surface, written as PPM to
+// $HSPH_RENDER_FRAMES_OUT when it is set, and compared with the frames in $HSPH_RENDER_FRAMES_REF when
+// that is set (`make check` renders them with OSMesa, then with an EGL build of the same tests:
+// check-render-backends). The tolerance, fixed before the first comparison: at most 1 % of the
+// pixels may differ by more than 16 in some channel, and the mean difference over all channels be at
+// most 1 (rasterisers may round an edge pixel differently; a wrong colour, transform or depth test
+// would differ in far more).
+static void backend_frame(int k, hsph_renderer **out, hsph_world **world)
+{
+	*world = NULL;
+	if (k == 0) {
+		hsph_render_settings s;
+		hsph_render_settings_init(&s, sizeof s);
+		s.width = 320;
+		s.height = 240;
+		*out = make_renderer(&s);
+		*world = make_block_world();
+		ck_assert_int_eq(hsph_render_world(*out, *world, NULL), HSPH_OK);
+		return;
+	}
+	hsph_render_settings s = plain_settings(120, 100);
+	s.mesh_opacity = 0.6f;
+	*out = make_renderer(&s);
+	static const float nodes[12] = { -0.2f, -0.2f, -0.2f, 0.2f, -0.2f, -0.2f, 0.0f, 0.2f, -0.2f, 0.0f, 0.0f, 0.2f };
+	static const uint32_t tris[12] = { 0, 2, 1, 0, 1, 3, 1, 2, 3, 2, 0, 3 };
+	hsph_mesh_view m;
+	memset(&m, 0, sizeof m);
+	m.node_count = 4;
+	m.positions = nodes;
+	m.triangle_count = 4;
+	m.triangles = tris;
+	hsph_render_scene sc = unit_scene();
+	sc.meshes = &m;
+	sc.mesh_count = 1;
+	ck_assert_int_eq(hsph_render_draw(*out, &sc), HSPH_OK);
+}
+
+START_TEST(test_same_pictures_on_every_backend)
+{
+	const char *out_dir = getenv("HSPH_RENDER_FRAMES_OUT"), *ref_dir = getenv("HSPH_RENDER_FRAMES_REF");
+	printf("render: back end %s\n", hsph_render_backend());
+	ck_assert(strcmp(hsph_render_backend(), "osmesa") == 0 || strcmp(hsph_render_backend(), "egl") == 0);
+	for (int k = 0; k < 2; ++k) {
+		hsph_renderer *r;
+		hsph_world *w;
+		backend_frame(k, &r, &w);
+		char path[4096], error[256];
+		if (out_dir) {
+			snprintf(path, sizeof path, "%s/frame_%d.ppm", out_dir, k);
+			ck_assert_msg(hsph_renderer_write_ppm(r, path, error, sizeof error) == HSPH_OK, "%s", error);
+		}
+		if (ref_dir) {
+			snprintf(path, sizeof path, "%s/frame_%d.ppm", ref_dir, k);
+			size_t size = 0;
+			unsigned char *ref = read_file(path, &size);
+			ck_assert_msg(ref != NULL, "no reference frame %s", path);
+			int width = 0, height = 0;
+			const uint8_t *px = hsph_renderer_pixels(r, &width, &height);
+			char header[64];
+			int header_len = snprintf(header, sizeof header, "P6\n%d %d\n255\n", width, height);
+			ck_assert_uint_eq(size, (size_t)header_len + 3u * (size_t)width * (size_t)height);
+			ck_assert(memcmp(ref, header, (size_t)header_len) == 0);
+			size_t n = 3u * (size_t)width * (size_t)height, far = 0;
+			double sum = 0.0;
+			for (size_t i = 0; i < n; i += 3) {
+				int worst = 0;
+				for (int c = 0; c < 3; ++c) {
+					int d = abs((int)px[i + c] - (int)ref[header_len + i + c]);
+					sum += d;
+					worst = d > worst ? d : worst;
+				}
+				far += worst > 16;
+			}
+			double far_fraction = (double)far / (double)(n / 3), mean = sum / (double)n;
+			printf("render: frame %d on %s against %s: %.4f of the pixels differ by > 16, mean difference %.3f\n", k,
+			       hsph_render_backend(), ref_dir, far_fraction, mean);
+			ck_assert_msg(far_fraction <= 0.01 && mean <= 1.0, "frame %d: %.4f of the pixels differ by > 16, mean %.3f",
+			              k, far_fraction, mean);
+			free(ref);
+		}
+		hsph_renderer_destroy(r);
+		if (w)
+			hsph_world_destroy(w);
+	}
+}
+END_TEST
+
 START_TEST(test_bad_settings)
 {
 	hsph_render_settings s;
@@ -308,6 +396,7 @@ int main(void)
 	tcase_add_test(tc, test_ppm_and_reproducible);
 	tcase_add_test(tc, test_meshes_and_surface);
 	tcase_add_test(tc, test_bad_settings);
+	tcase_add_test(tc, test_same_pictures_on_every_backend);
 	suite_add_tcase(s, tc);
 	SRunner *runner = srunner_create(s);
 	srunner_run_all(runner, CK_NORMAL);

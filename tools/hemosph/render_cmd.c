@@ -17,8 +17,9 @@
 #endif
 
 static const char no_render[] =
-    "rendering is not available in this build: OSMesa was not found when hemosph was built.\n"
-    "    Install it (Debian: sudo apt-get install libosmesa6-dev) and rebuild with 'make'.";
+    "rendering is not available in this build: neither OSMesa nor EGL was found when hemosph was built.\n"
+    "    Install one (Debian: sudo apt-get install libosmesa6-dev, or libegl-dev libgl-dev) and rebuild with\n"
+    "    'make'.";
 
 #ifdef HSPH_HAVE_RENDER
 
