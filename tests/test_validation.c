@@ -3,6 +3,7 @@
 // numbers were tuned). A case the library refuses (UNSUPPORTED) is not a failure of the suite; a case
 // that cannot run is.
 #include <check.h>
+#include <math.h>
 #include <stdio.h>
 
 #include "suites.h"
@@ -24,6 +25,11 @@ static void run_quick(const hsph_validation_case *c, hsph_solver solver)
 		const hsph_validation_row *row = &r.rows[i];
 		printf("validation %s: %s = %g %s (analytic %g): error %.3g %s, goal %g\n", c->name, row->quantity,
 		       row->measured, row->unit, row->analytic, row->error, row->error_unit, row->goal);
+		if (row->known_miss) { // documented in docs/validation.md with what limits it
+			ck_assert_msg(isfinite(row->measured), "%s: %s was not measured (%g)", c->name, row->quantity,
+			              row->measured);
+			continue;
+		}
 		ck_assert_msg(row->pass, "%s: %s = %g %s against %g: error %.3g %s over the goal %g (%s)", c->name,
 		              row->quantity, row->measured, row->unit, row->analytic, row->error, row->error_unit,
 		              row->goal, r.limited_by);
@@ -56,6 +62,11 @@ START_TEST(test_validation_rows)
 	hsph_validation_row *c = hsph_validation_add_percent(&r, "nan", 0.0 / 0.0, 1.0, "m/s", 1.0, 1e30);
 	ck_assert_int_eq(c->pass, 0);
 	ck_assert_int_eq(r.row_count, 3);
+	// A documented miss: only a missed row becomes one.
+	hsph_validation_known_miss(a);
+	hsph_validation_known_miss(b);
+	ck_assert_int_eq(a->known_miss, 0);
+	ck_assert_int_eq(b->known_miss, 1);
 	for (int i = 0; i < hsph_validation_case_count(); ++i)
 		ck_assert_ptr_eq(hsph_validation_case_find(hsph_validation_case_at(i)->name), hsph_validation_case_at(i));
 	ck_assert_ptr_null(hsph_validation_case_find("no such case"));

@@ -22,10 +22,10 @@ static void print_result(const hsph_validation_case *c, const hsph_validation_re
 		const hsph_validation_row *row = &r->rows[i];
 		printf("%-14s %-44s %12.5g %12.5g %-6s %8.3g %-3s %6.3g  %s\n", i == 0 ? c->name : "", row->quantity,
 		       row->measured, row->analytic, row->unit, row->error, row->error_unit, row->goal,
-		       row->pass ? "pass" : "MISSED");
+		       row->pass ? "pass" : row->known_miss ? "MISSED (documented)" : "MISSED");
 		if (csv)
 			fprintf(csv, "%s,%s,%s,\"%s\",%.9g,%.9g,%s,%.6g,%s,%.6g,%s\n", c->name, solver_name,
-			        row->pass ? "pass" : "missed", row->quantity, row->measured, row->analytic, row->unit,
+			        row->pass ? "pass" : row->known_miss ? "missed_documented" : "missed", row->quantity, row->measured, row->analytic, row->unit,
 			        row->error, row->error_unit, row->goal, "");
 	}
 	if (r->limited_by[0])

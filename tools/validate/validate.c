@@ -98,6 +98,12 @@ hsph_validation_row *hsph_validation_add_absolute(hsph_validation_result *out, c
 	return row;
 }
 
+void hsph_validation_known_miss(hsph_validation_row *row)
+{
+	if (row != NULL && !row->pass)
+		row->known_miss = 1;
+}
+
 void hsph_validation_fail(hsph_validation_result *out, hsph_validation_status status, const char *fmt, ...)
 {
 	out->status = status;

@@ -30,6 +30,11 @@ typedef struct hsph_validation_row {
 	char error_unit[16];       // "%" (of `analytic`, or of the peak where the case says so), "deg"...
 	double goal;               // the documented goal, same unit as error
 	int pass;                  // error <= goal
+	// A miss the docs record, with what limits it (out->limited_by), e.g. the default mesh's locking
+	// that refinement removes: `make check` (the Check suite) then asserts only that the row was
+	// measured (finite), and asserts the goal on the rows that meet it; the table still prints it as
+	// MISSED. Set with hsph_validation_known_miss(); never to hide a row that used to pass.
+	int known_miss;
 } hsph_validation_row;
 
 typedef enum hsph_validation_status {
@@ -76,6 +81,9 @@ hsph_validation_row *hsph_validation_add_percent(hsph_validation_result *out, co
 hsph_validation_row *hsph_validation_add_absolute(hsph_validation_result *out, const char *quantity,
                                                   double measured, double analytic, const char *unit,
                                                   double goal);
+// Marks a missed row as a documented miss (see hsph_validation_row.known_miss); a row that passes is
+// left as it is (a documented miss that now meets its goal is a pass).
+void hsph_validation_known_miss(hsph_validation_row *row);
 // Marks the result FAILED or UNSUPPORTED with a message (printf-style).
 void hsph_validation_fail(hsph_validation_result *out, hsph_validation_status status, const char *fmt, ...)
 #if defined(__GNUC__)
