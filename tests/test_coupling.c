@@ -755,6 +755,129 @@ START_TEST(test_vessel_flow_scene)
 }
 END_TEST
 
+// scenes/vessel_flow.ini's text with `mesh_extra` inserted after its [mesh vessel] line, `sim_extra`
+// after its [simulation] line (either may be NULL) and, when drop_fixed is set, its `fixed =` lines
+// removed; parsed into a world.
+static hsph_world *vessel_flow_variant(const char *sim_extra, const char *mesh_extra, int drop_fixed)
+{
+	char path[1024], error[1024];
+	FILE *f = fopen(test_scene_path("vessel_flow.ini", path, sizeof path), "r");
+	ck_assert_msg(f != NULL, "cannot open %s", path);
+	size_t cap = 1 << 16, len = 0;
+	char *text = malloc(cap), line[1024];
+	text[0] = '\0';
+	while (fgets(line, sizeof line, f)) {
+		if (drop_fixed && strncmp(line, "fixed", 5) == 0)
+			continue;
+		const char *extra = strcmp(line, "[simulation]\n") == 0 ? sim_extra
+		                    : strcmp(line, "[mesh vessel]\n") == 0 ? mesh_extra : NULL;
+		size_t n = strlen(line), m = extra ? strlen(extra) : 0;
+		ck_assert(len + n + m + 1 < cap);
+		memcpy(text + len, line, n);
+		memcpy(text + len + n, extra, m);
+		len += n + m;
+		text[len] = '\0';
+	}
+	fclose(f);
+	hsph_scene *scene = NULL;
+	ck_assert_msg(hsph_scene_parse(text, len, "vessel_flow_variant.ini", &scene, error, sizeof error) == HSPH_OK, "%s",
+	              error);
+	free(text);
+	hsph_world *w = NULL;
+	ck_assert_msg(hsph_scene_create_world(scene, &w, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_scene_destroy(scene);
+	return w;
+}
+
+// A rigid copy of scenes/vessel_flow.ini's vessel (`rigid = true`, its `fixed` boxes removed), with
+// each solver: while the pulsatile inflow runs through it, every node stays bitwise at its rest
+// position, every node is fixed, the FEM is not run (0 iterations, 0 ms in the mesh's statistics),
+// and the fluid's force on the wall is still reported (finite, equal and opposite to the wall's on
+// the fluid, and nonzero: the flow drags on it along +x and gravity presses the blood on its floor).
+static void rigid_vessel(hsph_solver solver)
+{
+	hsph_world *w = vessel_flow_variant(solver == HSPH_SOLVER_DFSPH ? "solver = dfsph\n" : NULL, "rigid = true\n", 1);
+	hsph_world_info info;
+	ck_assert_int_eq(hsph_world_get_info(w, &info, sizeof info), HSPH_OK);
+	ck_assert_int_eq(info.solver, (int32_t)solver);
+	hsph_mesh_id id = hsph_world_mesh_at(w, 0);
+	hsph_mesh_view mv;
+	ck_assert_int_eq(hsph_mesh_get_view(w, id, &mv, sizeof mv), HSPH_OK);
+	size_t fixed = 0;
+	for (size_t i = 0; i < mv.node_count; ++i)
+		fixed += mv.fixed[i] != 0;
+	ck_assert_uint_eq(fixed, mv.node_count);
+	const float lo[3] = { -1, -1, -1 }, hi[3] = { 1, 1, 1 };
+	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(w, id, lo, hi, 0, NULL), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "rigid"));
+	const int steps = (int)test_run_time(150, 20);
+	double force_x = 0.0, force_y = 0.0;
+	float v_max = 0.0f;
+	for (int s = 0; s < steps; ++s) {
+		test_step_ok(w, HSPH_DT_AUTO);
+		ck_assert_int_eq(hsph_mesh_get_view(w, id, &mv, sizeof mv), HSPH_OK);
+		ck_assert_int_eq(memcmp(mv.positions, mv.rest_positions, 3 * mv.node_count * sizeof(float)), 0);
+		for (size_t k = 0; k < 3 * mv.node_count; ++k)
+			ck_assert(mv.velocities[k] == 0.0f);
+		hsph_mesh_stats ms;
+		ck_assert_int_eq(hsph_mesh_get_stats(w, id, &ms, sizeof ms), HSPH_OK);
+		ck_assert_uint_eq(ms.cg_iterations, 0);
+		ck_assert(ms.rotation_ms == 0.0 && ms.assembly_ms == 0.0 && ms.solve_ms == 0.0);
+		ck_assert(ms.elastic_energy == 0.0 && ms.kinetic_energy == 0.0);
+		hsph_coupling_stats cs;
+		ck_assert_int_eq(hsph_mesh_get_coupling_stats(w, id, &cs, sizeof cs), HSPH_OK);
+		for (int a = 0; a < 3; ++a) {
+			ck_assert(isfinite(cs.force[a]));
+			ck_assert(cs.force[a] == -cs.fluid_force[a]);
+		}
+		ck_assert_uint_gt(cs.pairs, 0);
+		force_x += cs.force[0];
+		force_y += cs.force[1];
+		hsph_step_stats st;
+		ck_assert_int_eq(hsph_world_get_step_stats(w, &st, sizeof st), HSPH_OK);
+		v_max = st.v_max > v_max ? st.v_max : v_max;
+	}
+	printf("coupling: rigid vessel (%s), %d steps to t = %.4f s: nodes unmoved, mean fluid force on it (%.3g, %.3g) N, "
+	       "v_max %.3f m/s\n",
+	       solver == HSPH_SOLVER_DFSPH ? "dfsph" : "wcsph", steps, hsph_world_time(w), force_x / steps, force_y / steps,
+	       (double)v_max);
+	ck_assert(v_max > 0.01f);        // the blood flows (the mean inflow is 0.14 m/s)
+	ck_assert(force_y / steps < 0.0); // the blood's weight (~2e-3 N) rests on the floor of the tube
+	hsph_world_destroy(w);
+}
+
+START_TEST(test_rigid_vessel)
+{
+	rigid_vessel(_i == 0 ? HSPH_SOLVER_WCSPH : HSPH_SOLVER_DFSPH);
+}
+END_TEST
+
+// `rigid = false` is the default: the shipped scene and the one that says so step bitwise alike
+// (particles and mesh).
+START_TEST(test_rigid_false_is_the_default)
+{
+	hsph_world *a = vessel_flow_variant(NULL, NULL, 0);
+	hsph_world *b = vessel_flow_variant(NULL, "rigid = false\n", 0);
+	for (int s = 0; s < 40; ++s) { // ~1.5 ms: the tissue steps every 1 ms (step_interval)
+		test_step_ok(a, HSPH_DT_AUTO);
+		test_step_ok(b, HSPH_DT_AUTO);
+	}
+	hsph_particle_view pa, pb;
+	ck_assert_int_eq(hsph_world_get_particles(a, &pa, sizeof pa), HSPH_OK);
+	ck_assert_int_eq(hsph_world_get_particles(b, &pb, sizeof pb), HSPH_OK);
+	ck_assert_uint_eq(pa.count, pb.count);
+	ck_assert_int_eq(memcmp(pa.x, pb.x, pa.count * sizeof *pa.x), 0);
+	ck_assert_int_eq(memcmp(pa.vy, pb.vy, pa.count * sizeof *pa.vy), 0);
+	hsph_mesh_view ma, mb;
+	ck_assert_int_eq(hsph_mesh_get_view(a, hsph_world_mesh_at(a, 0), &ma, sizeof ma), HSPH_OK);
+	ck_assert_int_eq(hsph_mesh_get_view(b, hsph_world_mesh_at(b, 0), &mb, sizeof mb), HSPH_OK);
+	ck_assert_int_eq(memcmp(ma.positions, mb.positions, 3 * ma.node_count * sizeof(float)), 0);
+	ck_assert_int_ne(memcmp(ma.positions, ma.rest_positions, 3 * ma.node_count * sizeof(float)), 0); // tissue moves
+	hsph_world_destroy(a);
+	hsph_world_destroy(b);
+}
+END_TEST
+
 // A tube under static internal pressure p against the Lame thick-walled cylinder (plane strain):
 // u_r(a) = (1 + nu) p a^2 / (E (b^2 - a^2)) [(1 - 2 nu) a + b^2 / a]. The pressure is the load the
 // fluid puts on the wall (applied here as node forces p A n on the inner triangles, the way the
@@ -905,5 +1028,10 @@ Suite *coupling_suite(void)
 	tcase_add_test(tc, test_lame_cylinder);
 	tcase_add_test(tc, test_coupling_errors);
 	suite_add_tcase(s, tc);
+	TCase *rigid = tcase_create("rigid"); // rigid meshes (hsph_mesh_def.rigid)
+	tcase_set_timeout(rigid, 600);
+	tcase_add_loop_test(rigid, test_rigid_vessel, 0, 2);
+	tcase_add_test(rigid, test_rigid_false_is_the_default);
+	suite_add_tcase(s, rigid);
 	return s;
 }

@@ -527,6 +527,79 @@ START_TEST(test_fixed_nodes_follow_their_targets)
 }
 END_TEST
 
+// hsph_mesh_def.rigid: every node fixed from the start, no FEM (no rotations, factor or CG: 0
+// iterations, 0 ms), unmoved under gravity and host forces; a host may move it as a kinematic body
+// (the nodes reach their targets, v = (target - x) / dt, then rest again); its nodes cannot be freed
+// and rigid must be 0 or 1.
+START_TEST(test_rigid_mesh_is_held_without_fem)
+{
+	hsph_world *w = empty_world(-9.81f);
+	hsph_mesh_data data = beam(0.1f, 0.02f, 5, 1, 1);
+	hsph_mesh_def def;
+	hsph_mesh_def_init(&def, sizeof def);
+	ck_assert_int_eq(def.rigid, 0);
+	def.rigid = 2;
+	def.node_count = data.node_count;
+	def.nodes = data.nodes;
+	def.tet_count = data.tet_count;
+	def.tets = data.tets;
+	hsph_mesh_id id;
+	ck_assert_int_eq(hsph_world_add_mesh(w, &def, &id), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "rigid = 2"));
+	def.rigid = 1;
+	id = add(w, &data, &def);
+	fem_mesh *m = mesh_of(w, id);
+	hsph_mesh_view view;
+	ck_assert_int_eq(hsph_mesh_get_view(w, id, &view, sizeof view), HSPH_OK);
+	for (size_t i = 0; i < view.node_count; ++i)
+		ck_assert_uint_eq(view.fixed[i], 1);
+	const size_t n3 = 3 * view.node_count;
+	uint32_t *all = malloc(view.node_count * sizeof *all);
+	float *push = malloc(n3 * sizeof *push), *to = malloc(n3 * sizeof *to);
+	for (size_t i = 0; i < view.node_count; ++i) {
+		all[i] = (uint32_t)i;
+		for (int a = 0; a < 3; ++a) {
+			push[3 * i + (size_t)a] = a == 1 ? 5.0f : 0.0f;                                // N, upwards
+			to[3 * i + (size_t)a] = view.rest_positions[3 * i + (size_t)a] + (a == 0 ? 0.002f : 0.0f); // 2 mm along x
+		}
+	}
+	for (int s = 0; s < 5; ++s) {
+		ck_assert_int_eq(hsph_mesh_add_node_forces(w, id, view.node_count, all, push), HSPH_OK);
+		test_step_ok(w, 0.01);
+		ck_assert_int_eq(hsph_mesh_get_view(w, id, &view, sizeof view), HSPH_OK);
+		ck_assert_int_eq(memcmp(view.positions, view.rest_positions, n3 * sizeof(float)), 0);
+		hsph_mesh_stats st;
+		ck_assert_int_eq(hsph_mesh_get_stats(w, id, &st, sizeof st), HSPH_OK);
+		ck_assert_uint_eq(st.cg_iterations, 0);
+		ck_assert(st.rotation_ms == 0.0 && st.assembly_ms == 0.0 && st.solve_ms == 0.0);
+	}
+	ck_assert_uint_eq(m->step_count, 0);       // unmoved: the coupling keeps its pseudo-particles
+	ck_assert_uint_eq(m->factor.count, 0);     // never factored: no FEM
+	// A kinematic move.
+	ck_assert_int_eq(hsph_mesh_move_fixed_nodes(w, id, view.node_count, all, to), HSPH_OK);
+	test_step_ok(w, 0.01);
+	ck_assert_int_eq(hsph_mesh_get_view(w, id, &view, sizeof view), HSPH_OK);
+	ck_assert_int_eq(memcmp(view.positions, to, n3 * sizeof(float)), 0);
+	for (size_t i = 0; i < view.node_count; ++i)
+		ck_assert_float_eq_tol(view.velocities[3 * i], 0.2f, 1e-4f); // 2 mm in 10 ms
+	ck_assert_uint_eq(m->step_count, 1);
+	test_step_ok(w, 0.01);
+	ck_assert_int_eq(hsph_mesh_get_view(w, id, &view, sizeof view), HSPH_OK);
+	ck_assert_int_eq(memcmp(view.positions, to, n3 * sizeof(float)), 0);
+	for (size_t k = 0; k < n3; ++k)
+		ck_assert(view.velocities[k] == 0.0f); // at rest again
+	ck_assert_uint_eq(m->step_count, 2);
+	const float lo[3] = { -1, -1, -1 }, hi[3] = { 1, 1, 1 };
+	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(w, id, lo, hi, 0, NULL), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_nonnull(strstr(hsph_world_last_error(w), "is rigid"));
+	free(all);
+	free(push);
+	free(to);
+	hsph_mesh_data_free(&data);
+	hsph_world_destroy(w);
+}
+END_TEST
+
 START_TEST(test_add_mesh_refuses_bad_input)
 {
 	hsph_world *w = empty_world(-9.81f);
@@ -985,6 +1058,7 @@ Suite *fem_suite(void)
 	add_case(s, "momentum", test_free_mesh_conserves_momentum);
 	add_case(s, "step_interval", test_step_interval_keeps_the_impulse);
 	add_case(s, "fixed_nodes", test_fixed_nodes_follow_their_targets);
+	add_case(s, "rigid", test_rigid_mesh_is_held_without_fem);
 	add_case(s, "bad_input", test_add_mesh_refuses_bad_input);
 	add_case(s, "failed_step", test_failed_step_names_mesh_and_element);
 	add_case(s, "threads", test_meshes_are_deterministic_across_thread_counts);

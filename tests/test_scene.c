@@ -301,6 +301,20 @@ START_TEST(test_mesh_wound_and_coupling)
 	ck_assert_msg(strstr(error, ":12: [mesh v] wound") != NULL, "%s", error);
 	hsph_scene_destroy(s);
 	expect_error("[mesh v]\ngenerator = tube\nadhesion = 2\n", HSPH_ERROR_INVALID_ARGUMENT, 3, "[mesh v] adhesion = 2");
+	// rigid = true: every node fixed, the world's mesh stats show no FEM; a `fixed` box on it is refused
+	// at its line, a wound is not; rigid takes only the bool words.
+	snprintf(text, sizeof text, "%srigid = true\nwound = 0.008 0 0  0.012 0.003 0.01\n", tube);
+	s = parse_ok(text);
+	ck_assert_msg(hsph_scene_create_world(s, &w, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_mesh_view mv;
+	ck_assert_int_eq(hsph_mesh_get_view(w, hsph_world_mesh_at(w, 0), &mv, sizeof mv), HSPH_OK);
+	for (size_t i = 0; i < mv.node_count; ++i)
+		ck_assert_uint_eq(mv.fixed[i], 1);
+	hsph_world_destroy(w);
+	hsph_scene_destroy(s);
+	snprintf(text, sizeof text, "%srigid = yes\nfixed = 0 0 0  0.001 0.01 0.01\n", tube);
+	expect_error(text, HSPH_ERROR_INVALID_ARGUMENT, 13, "[mesh v] fixed: the mesh is rigid (line 12)");
+	expect_error("[mesh v]\ngenerator = tube\nrigid = 2\n", HSPH_ERROR_PARSE, 3, "[mesh v] rigid = 2: expected one of: true");
 }
 END_TEST
 

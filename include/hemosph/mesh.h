@@ -69,6 +69,19 @@ typedef struct hsph_mesh_def {
 	/// of ~0.5-1 ms (a haptic rate) instead of the fluid's ~50 us saves most of the FEM's time in
 	/// a coupled scene (docs/fem.md, "Tissue steps longer than the fluid's").
 	float step_interval;
+	/// Ignored. It fills the struct's tail padding of version 1.0 (104 bytes, up to step_interval), for
+	/// the same reason as reserved_padding: `rigid` lies beyond an older host's struct_size.
+	uint32_t reserved_padding_2;
+	/// 0 (default): deformable tissue. 1: a rigid mesh. Every node is held where it is (the
+	/// `fixed` flags of hsph_mesh_get_view() are all set and hsph_mesh_fix_nodes_in_box() cannot
+	/// free them) and the FEM is not run for it (its hsph_mesh_stats report 0 iterations and 0 ms);
+	/// the material, damping, solver and step_interval fields are checked but unused. It still
+	/// couples with the fluid like tissue: its pseudo-particles are a no-slip wall for either
+	/// solver, and the fluid's force on it is summed in hsph_mesh_get_coupling_stats(). A host may
+	/// still move it with hsph_mesh_move_fixed_nodes() (a kinematic body: the nodes reach their
+	/// targets at the end of the next step). Set at hsph_world_add_mesh() only;
+	/// hsph_mesh_set_parameters() ignores it.
+	int32_t rigid;
 } hsph_mesh_def;
 
 /// Read-only view of a mesh, valid until the next call that changes the world.

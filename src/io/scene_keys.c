@@ -395,6 +395,7 @@ enum {
 	MESH_PLASTIC_CREEP,
 	MESH_PLASTIC_MAX,
 	MESH_STEP_INTERVAL,
+	MESH_RIGID,
 	MESH_FIXED,
 	MESH_WOUND,
 	MESH_COUPLING,
@@ -454,6 +455,12 @@ static int finish_mesh(parser *p)
 		{ MESH_SEGMENTS_ALONG, "segments_along", GENERATOR_TUBE, 0 },
 		{ MESH_LAYERS, "layers", GENERATOR_TUBE, 0 },
 	};
+	// A rigid mesh holds every node already: a `fixed` box would say something that cannot happen.
+	for (size_t k = 0; m->def.rigid && k < m->fixed_count; ++k)
+		if (!m->fixed[k].wound)
+			return hsph__scene_fail_line(p, HSPH_ERROR_INVALID_ARGUMENT, m->fixed[k].line,
+			                 "[%s] fixed: the mesh is rigid (line %d): every node is held already; remove the key",
+			                 p->section_label, kl[MESH_RIGID]);
 	const char *generator_name[3] = { "none", "box", "tube" };
 	for (size_t i = 0; i < COUNT(owner); ++i) {
 		const char *key = owner[i].name;
@@ -702,6 +709,7 @@ static const key_spec mesh_keys[MESH_KEY_COUNT] = {
 	[MESH_PLASTIC_MAX] = { "plastic_max", hsph__scene_apply_float, MESH(def.plastic_max), PARAM(HSPH_PARAM_MESH_PLASTIC_MAX), NULL },
 	[MESH_STEP_INTERVAL] = { "step_interval", hsph__scene_apply_float, MESH(def.step_interval), PARAM(HSPH_PARAM_MESH_STEP_INTERVAL),
 	                         NULL },
+	[MESH_RIGID] = { "rigid", hsph__scene_apply_enum, MESH(def.rigid), WORDS, bool_words },
 	[MESH_FIXED] = { "fixed", hsph__scene_apply_fixed_box, TARGET_MESH, 0, POSITION, NULL },
 	[MESH_WOUND] = { "wound", hsph__scene_apply_fixed_box, TARGET_MESH, 0, POSITION, NULL },
 	[MESH_COUPLING] = { "coupling", hsph__scene_apply_enum, MESH(coupling.enabled), WORDS, bool_words },

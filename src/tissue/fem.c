@@ -8,6 +8,8 @@
 //      warm-started from v, with the velocities of fixed nodes prescribed;
 //   4. x+ = x + dt v+, checked (finite, no inverted tetrahedron) before anything is committed.
 // Every mesh is solved before any is committed, so a failed step leaves every mesh as it was.
+// A rigid mesh (hsph_mesh_def.rigid) skips 1-4: all its nodes are fixed, so the step is its targets
+// (rigid_commit).
 // The FEM is serial: a 560-tet vessel takes well under a millisecond, and a serial loop is bitwise
 // the same for any thread count.
 #include <math.h>
@@ -277,6 +279,9 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 	fem_params params;
 	if ((r = params_from_def(w, who, &d, &params)) != HSPH_OK || (r = check_geometry(w, name, &d)) != HSPH_OK)
 		return r;
+	if (d.rigid != 0 && d.rigid != 1)
+		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: rigid = %d must be 0 (tissue) or 1 (rigid)", who,
+		                       (int)d.rigid);
 
 	// Mesh ids are 32-bit; a million meshes is far beyond any scene.
 	fem_mesh **grown = w->mesh_count < (1u << 20)
@@ -316,6 +321,10 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 		m->x0[k] = m->x[k] = m->target[k] = d.nodes[k];
 		m->x0f[k] = d.nodes[k];
 	}
+	// A rigid mesh holds every node at its target (its rest position until a host moves it).
+	m->rigid = d.rigid;
+	if (m->rigid)
+		memset(m->fixed, 1, d.node_count);
 	hsph__fem_rest_shape(m);
 	hsph__fem_derive_params(m);
 	if (hsph__fem_build_pattern(m) != 0) {
@@ -376,6 +385,10 @@ hsph_result hsph_mesh_fix_nodes_in_box(hsph_world *w, hsph_mesh_id id, const flo
 			                       "%s: box [%g %g %g]-[%g %g %g] m is not finite or has max below min", __func__,
 			                       (double)min[0], (double)min[1], (double)min[2], (double)max[0], (double)max[1],
 			                       (double)max[2]);
+	if (m->rigid && !fixed)
+		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
+		                       "%s: mesh %s is rigid (hsph_mesh_def.rigid): its nodes are always fixed", __func__,
+		                       m->name);
 	size_t changed = 0;
 	uint8_t flag = fixed ? 1 : 0;
 	for (uint32_t i = 0; i < m->node_count; ++i) {
@@ -673,6 +686,49 @@ static void commit_mesh(fem_mesh *m)
 	update_view(m);
 }
 
+// The step of a rigid mesh: no FEM. Every node is fixed, so the implicit solve would only prescribe
+// v = (target - x) / dt and x+ = target; this is that, without the solve. An unmoved mesh keeps its
+// step count, so the coupling keeps its pseudo-particles where they are (placement_version); a moved
+// one (a host's hsph_mesh_move_fixed_nodes) counts a step, and so does the step that brings it to
+// rest again, so that the pseudo-particles take its new velocity. The forces on it (f_ext: the
+// coupling's, the host's) were summed into the coupling's statistics already; a rigid body takes them
+// up, so they are dropped.
+static void rigid_commit(fem_mesh *m, double dt)
+{
+	const size_t n3 = 3 * (size_t)m->node_count;
+	int moved = 0;
+	for (size_t k = 0; k < n3 && !moved; ++k)
+		moved = m->target[k] != m->x[k];
+	memset(m->f_ext, 0, n3 * sizeof *m->f_ext);
+	memset(m->impulse, 0, n3 * sizeof *m->impulse);
+	m->pending_dt = 0.0;
+	hsph_mesh_stats *st = &m->stats;
+	st->cg_iterations = 0;
+	st->cg_residual = 0.0f;
+	st->inverted_tets = 0;
+	st->elastic_energy = 0.0; // no strain: the mesh has no elasticity
+	st->rotation_ms = st->assembly_ms = st->solve_ms = 0.0;
+	if (!moved && !m->rigid_moving)
+		return;
+	double kinetic = 0.0;
+	for (size_t i = 0; i < m->node_count; ++i)
+		for (int a = 0; a < 3; ++a) {
+			size_t k = 3 * i + (size_t)a;
+			m->v[k] = (m->target[k] - m->x[k]) / dt;
+			m->x[k] = m->target[k];
+			kinetic += 0.5 * m->mass[i] * m->v[k] * m->v[k];
+		}
+	double volume = 0.0;
+	for (uint32_t t = 0; t < m->tet_count; ++t)
+		volume += hsph__fem_tet_volume(m, m->x, t);
+	st->volume = volume;
+	st->kinetic_energy = kinetic;
+	m->rigid_moving = moved;
+	m->rot_current = 0;
+	m->step_count++;
+	update_view(m);
+}
+
 // Whether mesh m takes a step at the end of this world step of dt, and of how long (*mesh_dt). With a
 // step interval the forces of the world steps since its last step are kept as impulses, f_ext dt,
 // and the step applies their sum over its own duration: the momentum the coupling gave the fluid
@@ -708,6 +764,8 @@ hsph_result hsph__fem_step(hsph_world *w, double dt)
 	// All meshes are solved before any is committed, so a failure leaves every mesh where it was.
 	for (uint32_t i = 0; i < w->mesh_count; ++i) {
 		fem_mesh *m = w->meshes[i];
+		if (m->rigid)
+			continue; // rigid_commit, below: it cannot fail
 		double mesh_dt;
 		m->step_due = mesh_step_due(m, dt, &mesh_dt);
 		if (!m->step_due)
@@ -717,7 +775,9 @@ hsph_result hsph__fem_step(hsph_world *w, double dt)
 			return r;
 	}
 	for (uint32_t i = 0; i < w->mesh_count; ++i)
-		if (w->meshes[i]->step_due)
+		if (w->meshes[i]->rigid)
+			rigid_commit(w->meshes[i], dt);
+		else if (w->meshes[i]->step_due)
 			commit_mesh(w->meshes[i]);
 	return HSPH_OK;
 }

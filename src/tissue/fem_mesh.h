@@ -110,6 +110,8 @@ typedef struct fem_mesh {
 	double *eps_new;      // 6 per tet: the plastic strain of the step under way
 	double *rot;          // 9 per tet (element mode) or per node (vertex mode): rotations of the last step
 	int rot_current;      // element mode: rot holds the rotations at x (computed after the last step)
+	int rigid;            // hsph_mesh_def.rigid: every node fixed, no FEM step (fem.c, rigid_commit)
+	int rigid_moving;     // rigid: its last step moved it (v is not all zero)
 
 	// Work arrays of a step (fem_solver.c)
 	fem_csr K;            // the system matrix M + dt C + dt^2 K'

@@ -141,6 +141,8 @@ int main(void)
 	FIELD(hsph_mesh_def, plastic_max);
 	FIELD(hsph_mesh_def, reserved_padding);
 	FIELD(hsph_mesh_def, step_interval);
+	FIELD(hsph_mesh_def, reserved_padding_2);
+	FIELD(hsph_mesh_def, rigid);
 	STRUCT(hsph_mesh_view, GROW);
 	FIELD(hsph_mesh_view, node_count);
 	FIELD(hsph_mesh_view, positions);
