@@ -14,7 +14,7 @@
 # tests/cmake_consumer/ built and run), or a line saying it was skipped when cmake is missing.
 # uninstalled: only the other packages' files are left, and none of hemosph's folders.
 # Environment: CC, CXX, CFLAGS, LDFLAGS (the build's, so a sanitizer build links its hosts alike),
-# HAVE_OSMESA (1 when the renderer was installed).
+# HAVE_RENDER (1 when the renderer was installed).
 set -u
 
 if [ $# -ne 3 ]; then
@@ -82,7 +82,7 @@ for f in bin/hemosph include/hemosph/hemosph.h include/hemosph/plugin.h lib/libh
 	share/hemosph/docs/images/haemorrhage.png share/hemosph/README.md; do
 	check "installed $f" [ -e "$p/$f" ]
 done
-if [ "${HAVE_OSMESA:-}" = 1 ]; then
+if [ "${HAVE_RENDER:-}" = 1 ]; then
 	for f in lib/libhemosph_render.so.1 lib/pkgconfig/hemosph-render.pc; do
 		check "installed $f" [ -e "$p/$f" ]
 	done
@@ -133,12 +133,12 @@ check "pkg-config --libs hemosph" [ "$(pc --libs hemosph)" = "-L$p/lib -lhemosph
 check "pkg-config --static --libs hemosph has inih (Requires.private)" contains "$(pc --static --libs hemosph)" "-linih"
 check "pkg-config --variable=plugindir hemosph" [ "$(pc --variable=plugindir hemosph)" = "$plugindir" ]
 check "pkg-config --variable=pkgdatadir hemosph" [ "$(pc --variable=pkgdatadir hemosph)" = "$p/share/hemosph" ]
-if [ "${HAVE_OSMESA:-}" = 1 ]; then
+if [ "${HAVE_RENDER:-}" = 1 ]; then
 	check "pkg-config --libs hemosph-render" contains "$(pc --libs hemosph-render)" "-L$p/lib -lhemosph_render"
 fi
 # The host: the CMake consumer's program, built here with pkg-config's flags and variables instead.
 render_pc= render_def=
-if [ "${HAVE_OSMESA:-}" = 1 ]; then render_pc=hemosph-render render_def=-DHAVE_HEMOSPH_RENDER; fi
+if [ "${HAVE_RENDER:-}" = 1 ]; then render_pc=hemosph-render render_def=-DHAVE_HEMOSPH_RENDER; fi
 # shellcheck disable=SC2046,SC2086 # the flags are words
 if $CXX $CFLAGS $render_def -DHEMOSPH_PLUGINDIR="\"$(pc --variable=plugindir hemosph)\"" \
 	-DHEMOSPH_DATADIR="\"$(pc --variable=pkgdatadir hemosph)\"" -o "$work/pc_host" \
