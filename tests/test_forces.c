@@ -3,11 +3,14 @@
 // rest density on a lattice with walls.
 #include <check.h>
 #include <math.h>
+#include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 
 #include "fluid/neighbours.h"
 #include "base/parallel.h"
 #include "suites.h"
+#include "test_util.h"
 #include "world/world.h"
 
 static uint64_t rng_state = 88172645463325252ull;
@@ -183,6 +186,62 @@ START_TEST(test_lattice_pressure_gradient)
 }
 END_TEST
 
+// Acceleration of the centre particle of a lattice block under the shear flow v_x = C (y - y_c)^2,
+// no pressure, divided by the exact nu lap v_x = 2 nu C (the viscous operator of eq. 10 on the
+// lattice; the calibrated volumes of the density pass).
+static double lattice_viscous_ratio(int density_kernel, int corrected)
+{
+	hsph_world *w = make_world(HSPH_PRESSURE_SYMMETRIC, density_kernel, 0.0f);
+	if (!corrected)
+		w->sph.visc_lap = w->sph.kern.visc_lap; // eq. 10 as printed
+	hsph_block_def b;
+	hsph_block_def_init(&b, sizeof b);
+	for (int a = 0; a < 3; ++a) {
+		b.min[a] = 0.4f;
+		b.max[a] = 0.51f;
+	}
+	ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
+	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
+	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
+	particle_store *ps = &w->particles;
+	const float C = 100.0f; // 1/(m s)
+	size_t centre = SIZE_MAX;
+	for (size_t i = 0; i < ps->count; ++i) {
+		float dy = ps->y[i] - 0.455f;
+		ps->vx[i] = C * dy * dy;
+		ps->vy[i] = ps->vz[i] = 0.0f;
+		ps->p[i] = 0.0f;
+		ps->p_term[i] = 0.0f;
+		if (fabsf(ps->x[i] - 0.455f) < 1e-4f && fabsf(dy) < 1e-4f && fabsf(ps->z[i] - 0.455f) < 1e-4f)
+			centre = i;
+	}
+	ck_assert(centre != SIZE_MAX);
+	hsph__density_pack(w);
+	float a_max, v_max;
+	ck_assert_int_eq(hsph__force_pass(w, &a_max, &v_max), HSPH_OK);
+	double exact = 2.0 * (w->sph.viscosity / w->sph.rho0) * C;
+	double ratio = ps->ax[centre] / exact;
+	hsph_world_destroy(w);
+	return ratio;
+}
+
+START_TEST(test_lattice_viscous_laplacian)
+{
+	// Corrected (the default), eq. 10's sum gives nu lap v on the lattice within 1 %, with either
+	// density kernel; as printed it gives the lattice moment computed here (0.80 with spiky, 0.98 with
+	// poly6), within 1 %: the fluid's viscosity would be that fraction of mu (docs/physics.md).
+	for (int poly6 = 0; poly6 <= 1; ++poly6) {
+		int kernel = poly6 ? HSPH_DENSITY_POLY6 : HSPH_DENSITY_SPIKY;
+		double corrected = lattice_viscous_ratio(kernel, 1), printed = lattice_viscous_ratio(kernel, 0);
+		double moment = test_lattice_viscous_moment(poly6);
+		printf("viscous sum on the lattice, %s density: %.5f corrected, %.5f as printed (moment %.5f)\n",
+		       poly6 ? "poly6" : "spiky", corrected, printed, moment);
+		ck_assert_msg(fabs(corrected - 1.0) < 0.01, "corrected %.5f", corrected);
+		ck_assert_msg(fabs(printed - moment) < 0.01 * moment, "printed %.5f, moment %.5f", printed, moment);
+	}
+}
+END_TEST
+
 START_TEST(test_lattice_rest_density_with_walls)
 {
 	// A block filling a box corner: every particle, including those beside walls, edges and the
@@ -214,6 +273,7 @@ Suite *forces_suite(void)
 	tcase_add_test(tc, test_momentum_conserved_symmetric);
 	tcase_add_test(tc, test_momentum_conserved_paper);
 	tcase_add_test(tc, test_lattice_pressure_gradient);
+	tcase_add_test(tc, test_lattice_viscous_laplacian);
 	tcase_add_test(tc, test_lattice_rest_density_with_walls);
 	suite_add_tcase(s, tc);
 	return s;

@@ -579,7 +579,16 @@ START_TEST(test_model_shorthand)
 	ck_assert_int_eq(d->density_kernel, HSPH_DENSITY_POLY6);
 	ck_assert_int_eq(d->pressure_form, HSPH_PRESSURE_PAPER);
 	ck_assert_int_eq(d->gradient_correction, 0);
+	ck_assert_int_eq(d->viscosity_correction, 0);
 	hsph_scene_destroy(s);
+	s = parse_ok("[fluid]\nviscosity_correction = yes\nmodel = paper\n");
+	ck_assert_int_eq(hsph_scene_world_def(s)->viscosity_correction, 1);
+	hsph_scene_destroy(s);
+	s = parse_ok("[fluid]\nviscosity_correction = off\n");
+	ck_assert_int_eq(hsph_scene_world_def(s)->viscosity_correction, 0);
+	hsph_scene_destroy(s);
+	expect_error("[fluid]\nviscosity_correction = 2\n", HSPH_ERROR_PARSE, 2,
+	             "[fluid] viscosity_correction = 2: expected one of: true, false, yes, no, on, off, 1, 0");
 
 	// Explicit keys win whether they come before or after the shorthand.
 	s = parse_ok("[fluid]\ngradient_correction = on\nmodel = paper\n");

@@ -38,6 +38,27 @@ static inline hsph_world *test_world_from_scene(const char *name, hsph_scene **o
 // Simulated time of the long physics runs. The sanitizer build (make check-sanitize sets
 // HSPH_SHORT_TESTS=1) looks for memory errors and undefined behaviour, for which a fraction of the run
 // covers the same code; `make check` runs them in full and holds the physics tolerances there.
+// The lattice second moment of eq. 10's viscous sum with the calibrated volumes, at h = 2 dx, in
+// double from eq. 16 and the density kernel (eq. 13 or 14), independently of the library's code:
+// sum_j V x_j^2 lap W(r_j) / 2 with V = 1 / sum_j W (dx = 1). Eq. 10 as printed gives this fraction
+// of nu lap v on the lattice; the viscosity correction scales by its inverse (docs/physics.md).
+static inline double test_lattice_viscous_moment(int poly6)
+{
+	const double h = 2.0, cl = 45.0 / (3.14159265358979323846 * pow(h, 6));
+	double sum_w = 0.0, moment = 0.0;
+	for (int i = -2; i <= 2; ++i)
+		for (int j = -2; j <= 2; ++j)
+			for (int l = -2; l <= 2; ++l) {
+				double r2 = (double)(i * i + j * j + l * l), r = sqrt(r2);
+				if (r >= h)
+					continue;
+				sum_w += poly6 ? 315.0 / (64.0 * 3.14159265358979323846 * pow(h, 9)) * pow(h * h - r2, 3)
+				               : 15.0 / (3.14159265358979323846 * pow(h, 6)) * pow(h - r, 3);
+				moment += (double)(i * i) * cl * (h - r);
+			}
+	return moment / sum_w / 2.0;
+}
+
 static inline double test_run_time(double full, double short_run)
 {
 	const char *s = getenv("HSPH_SHORT_TESTS");

@@ -109,6 +109,7 @@ typedef struct hsph_world_def {
 	float divergence_tolerance; ///< dfsph: average |D rho / Dt| dt / rho0 the divergence-free solve stops at; default 1e-3
 	uint32_t max_solver_iterations; ///< dfsph: iteration cap of each solve (at least 2 are always done); default 100
 	float step_budget_ms;     ///< wall-clock ms a step may take before dfsph stops its solves early (after their 2 sweeps), flagged in hsph_step_stats.solver_capped; 0 (default) = none. With a budget the iteration counts depend on the machine's speed, so results are no longer reproducible run to run (docs/embedding.md)
+	int32_t viscosity_correction; ///< nonzero (default): scale eq. 10's viscous sum so that it gives the Laplacian exactly on the lattice with the calibrated particle volumes (without it the fluid acts as 0.80 mu at h = 2 dx with the spiky density kernel; docs/physics.md); 0: eq. 10 as printed
 } hsph_world_def;
 
 /// A box of fluid filled on a cubic lattice with the world's spacing. Initialise with

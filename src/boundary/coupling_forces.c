@@ -62,7 +62,7 @@ static pair_constants pair_constants_of(const coupling_state *c, const sph_setti
 {
 	const f4 zero = f4_zero();
 	pair_constants k = { f4_set1(c->r0), f4_set1(c->r_adhesion), f4_set1(1e-3f * c->r0), f4_set1(s->kern.h),
-		                 f4_set1(c->inv_adhesion_width), f4_set1(s->kern.spiky_grad), f4_set1(s->kern.visc_lap),
+		                 f4_set1(c->inv_adhesion_width), f4_set1(s->kern.spiky_grad), f4_set1(s->visc_lap),
 		                 s->force_pressure > 0.0f ? f4_less(zero, f4_set1(1.0f)) : zero };
 	return k;
 }

@@ -42,6 +42,20 @@ float hsph__surface_band_integral(const kernel_coeffs *k, float dx, float volume
 	return (float)integral;
 }
 
+float hsph__lattice_viscosity_scale(const kernel_coeffs *k, float dx, float volume)
+{
+	int reach = (int)ceilf(k->h / dx);
+	double moment = 0.0; // sum_j V x_j^2 lap W(r_j), 1/m^2 * m^2: dimensionless; 2 in the continuum
+	for (int i = -reach; i <= reach; ++i)
+		for (int j = -reach; j <= reach; ++j)
+			for (int l = -reach; l <= reach; ++l) {
+				double x = dx * (double)i, r = dx * sqrt((double)(i * i + j * j + l * l));
+				if (r < k->h)
+					moment += (double)volume * x * x * (double)k->visc_lap * ((double)k->h - r);
+			}
+	return moment > 0.0 ? (float)(2.0 / moment) : 1.0f;
+}
+
 int hsph__lattice_neighbours(float h, float dx)
 {
 	int reach = (int)ceilf(h / dx), count = 0;

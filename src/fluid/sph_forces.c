@@ -198,7 +198,7 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		uint32_t count, images;
 		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &count, &images);
 		// mu V_i / m_i lap W (eq. 10 / rho_i: V_i / m_i = 1 / rho_i); times V_j and (v_j - v_i) per pair.
-		const float visc_i = (mixed_viscosity ? 0.5f : mu) * vol_i * inv_m_i * s->kern.visc_lap;
+		const float visc_i = (mixed_viscosity ? 0.5f : mu) * vol_i * inv_m_i * s->visc_lap;
 		// Symmetric pressure: -(alpha / m_i) (p_i V_i^2 + p_j V_j^2) grad W.
 		const float pressure_i = alpha * inv_m_i;
 		const float h = s->kern.h;

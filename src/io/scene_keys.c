@@ -55,6 +55,7 @@ enum {
 	FLUID_SURFACE_TENSION,
 	FLUID_SURFACE_TENSION_MODEL,
 	FLUID_SURFACE_THRESHOLD,
+	FLUID_VISCOSITY_CORRECTION,
 	FLUID_KEY_COUNT
 };
 
@@ -69,6 +70,7 @@ static int finish_fluid(parser *p)
 			m.density_kernel = HSPH_DENSITY_POLY6;
 			m.pressure_form = HSPH_PRESSURE_PAPER;
 			m.gradient_correction = 0;
+			m.viscosity_correction = 0;
 			m.surface_tension_model = HSPH_TENSION_PAPER;
 		}
 		if (!p->key_line[FLUID_DENSITY_KERNEL])
@@ -77,6 +79,8 @@ static int finish_fluid(parser *p)
 			d->pressure_form = m.pressure_form;
 		if (!p->key_line[FLUID_GRADIENT_CORRECTION])
 			d->gradient_correction = m.gradient_correction;
+		if (!p->key_line[FLUID_VISCOSITY_CORRECTION])
+			d->viscosity_correction = m.viscosity_correction;
 		if (!p->key_line[FLUID_SURFACE_TENSION_MODEL])
 			d->surface_tension_model = m.surface_tension_model;
 	}
@@ -575,6 +579,8 @@ static const key_spec fluid_keys[FLUID_KEY_COUNT] = {
 	                                  tension_model_words },
 	[FLUID_SURFACE_THRESHOLD] = { "surface_threshold", hsph__scene_apply_float, DEF(surface_threshold),
 	                              PARAM(HSPH_PARAM_SURFACE_THRESHOLD), NULL },
+	[FLUID_VISCOSITY_CORRECTION] = { "viscosity_correction", hsph__scene_apply_enum, DEF(viscosity_correction), WORDS,
+	                                 bool_words },
 };
 
 static const key_spec domain_keys[] = {

@@ -41,6 +41,7 @@ void hsph_world_def_init(hsph_world_def *def, size_t struct_size)
 	d.density_kernel = HSPH_DENSITY_SPIKY;
 	d.pressure_form = HSPH_PRESSURE_SYMMETRIC;
 	d.gradient_correction = 1;
+	d.viscosity_correction = 1;
 	d.num_threads = 0;
 	d.max_particles = 0;
 	d.surface_tension = 0.055f; // blood-air, 0.052-0.058 N/m

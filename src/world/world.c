@@ -57,6 +57,8 @@ static void derive_settings(hsph_world *w)
 	s->phase_mu[0] = s->viscosity;
 	s->w_self = density_kernel_at(&s->kern, s->density_kernel, 0.0f);
 	s->tension_band = hsph__surface_band_integral(&s->kern, s->dx, s->volume, s->tension_threshold);
+	s->visc_lap = s->kern.visc_lap *
+	              (d->viscosity_correction ? hsph__lattice_viscosity_scale(&s->kern, s->dx, s->volume) : 1.0f);
 	memcpy(s->gravity, d->gravity, sizeof s->gravity);
 	memcpy(s->walls.min, d->domain_min, sizeof s->walls.min);
 	memcpy(s->walls.max, d->domain_max, sizeof s->walls.max);
@@ -395,21 +397,25 @@ hsph_result hsph_world_get_particles(const hsph_world *w, hsph_particle_view *vi
 // largest mu_i / rho0_i the last force pass saw, or any phase's before the first step. Infinite
 // without viscosity. A phase, a clotting plugin or a host may make some particles far more viscous
 // than phase 0: a step from phase 0's viscosity alone blew up at step 3 with one phase of 500 Pa s.
+// The limit is of the viscosity the force pass applies: with the viscosity correction (lattice.h)
+// that is mu times the correction's scale (1.25 at h = 2 dx), so the step keeps the margin it had
+// against the uncorrected sum (whose fluid acted as 0.80 mu).
 static double viscous_dt(const hsph_world *w)
 {
 	const sph_settings *s = &w->sph;
+	const double applied = (double)s->visc_lap / (double)s->kern.visc_lap;
 	if (s->uniform_viscosity) {
 		float rho0 = s->rho0;
 		for (uint32_t k = 1; k < s->phase_count; ++k)
 			rho0 = s->phase_rho0[k] < rho0 ? s->phase_rho0[k] : rho0;
-		return s->viscosity > 0.0f ? 0.125 * s->h2 * rho0 / s->viscosity : INFINITY;
+		return s->viscosity > 0.0f ? 0.125 * s->h2 * rho0 / (s->viscosity * applied) : INFINITY;
 	}
 	float nu = w->nu_max;
 	for (uint32_t k = 0; k < s->phase_count; ++k) {
 		float nu_k = s->phase_mu[k] / s->phase_rho0[k];
 		nu = w->step_count == 0 && nu_k > nu ? nu_k : nu;
 	}
-	return nu > 0.0f ? 0.125 * s->h2 / nu : INFINITY;
+	return nu > 0.0f ? 0.125 * s->h2 / (nu * applied) : INFINITY;
 }
 
 // Adaptive step (section 3.7 and PHYSICS.md): CFL, force and viscous limits, capped by max_dt.

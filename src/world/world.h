@@ -46,6 +46,9 @@ typedef struct sph_settings {
 	int density_kernel;     // hsph_density_kernel
 	int pressure_form;      // hsph_pressure_form
 	int gradient_correction;
+	// mu V_i V_j lap W's coefficient of the force pass and the coupling (eq. 10 with eq. 16's
+	// 45 / (pi h^6)), times the lattice's viscosity scale when viscosity_correction is on (lattice.h).
+	float visc_lap;
 	int clamp_negative_pressure;
 	float surface_tension;  // sigma, N/m (0: no tension pass)
 	int tension_model;      // hsph_surface_tension_model

@@ -359,6 +359,7 @@ int main(void)
 	FIELD(hsph_world_def, divergence_tolerance);
 	FIELD(hsph_world_def, max_solver_iterations);
 	FIELD(hsph_world_def, step_budget_ms);
+	FIELD(hsph_world_def, viscosity_correction);
 	STRUCT(hsph_block_def, GROW);
 	FIELD(hsph_block_def, struct_size);
 	FIELD(hsph_block_def, internal_cookie);
