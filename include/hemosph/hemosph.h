@@ -114,6 +114,13 @@ HSPH_API hsph_result hsph_world_remove_particles(hsph_world *world, size_t count
 HSPH_API hsph_result hsph_world_get_particles(const hsph_world *world, hsph_particle_view *view,
                                               size_t view_size);
 
+/// Wrap `count` points (interleaved xyz, m) into [domain_min, domain_max) along the world's periodic
+/// axes (hsph_world_def.periodic_axes), by the rule the step applies at each neighbour-list build;
+/// the other coordinates are left as they are, bit for bit. Between builds a particle of the view may
+/// lie up to 0.1 support beyond a periodic face: a host that draws or writes positions wraps them
+/// with this (the VTK dumps do). Non-finite coordinates are left alone.
+HSPH_API hsph_result hsph_world_wrap_points(const hsph_world *world, float *xyz, size_t count);
+
 /// @}
 
 /// @defgroup stepping Time stepping

@@ -108,7 +108,21 @@ typedef struct hsph_world_def {
 	float divergence_tolerance; ///< dfsph: average |D rho / Dt| dt / rho0 the divergence-free solve stops at; default 1e-3
 	uint32_t max_solver_iterations; ///< dfsph: iteration cap of each solve (at least 2 are always done); default 100
 	float step_budget_ms;     ///< wall-clock ms a step may take before dfsph stops its solves early (after their 2 sweeps), flagged in hsph_step_stats.solver_capped; 0 (default) = none. With a budget the iteration counts depend on the machine's speed, so results are no longer reproducible run to run (docs/embedding.md)
+	/// Periodic axes: a mask of HSPH_PERIODIC_X | _Y | _Z; default 0 (walls on every face). A periodic
+	/// axis has no walls at domain_min / domain_max: the fluid leaving at one face comes back at the
+	/// other, and particles see their neighbours across the seam (docs/physics.md, "Periodic axes").
+	/// Positions are wrapped into [domain_min, domain_max) at each neighbour-list build, so between
+	/// builds a particle may lie up to 0.1 support beyond a periodic face (the dumps wrap).
+	/// @note The extent along a periodic axis should be a whole number of spacings, or the lattice has
+	/// a gap or an overlap at the seam. Tissue meshes are refused in a periodic world
+	/// (HSPH_ERROR_UNSUPPORTED); rigid tools and host surfaces do not see across the seam.
+	uint32_t periodic_axes;
 } hsph_world_def;
+
+/// Bits of hsph_world_def.periodic_axes.
+#define HSPH_PERIODIC_X 1u
+#define HSPH_PERIODIC_Y 2u
+#define HSPH_PERIODIC_Z 4u
 
 /// A box of fluid filled on a cubic lattice with the world's spacing. Initialise with
 /// hsph_block_def_init(&def, sizeof def).

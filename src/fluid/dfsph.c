@@ -80,8 +80,8 @@ static inline float grad_factor(const kernel_coeffs *k, float r2)
 }
 
 // Entry e of a list with `fluid` fluid entries then images (walls.h): the neighbour j and where it
-// is, x_j or its image across the faces of `face`; returns the reflected axes (0 for a fluid entry).
-static inline unsigned entry_at(const particle_store *ps, const float face[3], const uint32_t *list, uint32_t e,
+// is, x_j or its image across the faces of the frame; returns the image code (0 for a fluid entry).
+static inline unsigned entry_at(const particle_store *ps, const wall_frame *frame, const uint32_t *list, uint32_t e,
                                 uint32_t fluid, float xj[3], uint32_t *j)
 {
 	*j = list[e] & WALL_INDEX_MASK;
@@ -91,7 +91,7 @@ static inline unsigned entry_at(const particle_store *ps, const float face[3], c
 		return 0;
 	}
 	const unsigned code = list[e] >> WALL_IMAGE_SHIFT;
-	wall_reflect(face, code, pj, xj);
+	wall_image(frame, code, pj, xj);
 	return code;
 }
 
@@ -158,8 +158,7 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &fluid, &images);
 		const float xi[3] = { ps->x[i], ps->y[i], ps->z[i] };
 		float sum[3] = { 0.0f, 0.0f, 0.0f }, sum2 = 0.0f;
-		float face[3];
-		wall_faces(&s->walls, ps->wall_sides[i], face);
+		const wall_frame frame = wall_frame_of(&s->walls, ps->wall_sides[i]);
 		const uint32_t start = dc->first[i];
 		uint32_t at = start, image_start = start;
 		for (uint32_t e = 0; e < fluid + images; ++e) {
@@ -170,16 +169,17 @@ static void alpha_range(void *context, size_t begin, size_t end, int chunk)
 			}
 			uint32_t j;
 			float xj[3];
-			const unsigned code = entry_at(ps, face, list, e, fluid, xj, &j);
+			const unsigned code = entry_at(ps, &frame, list, e, fluid, xj, &j);
 			const float d[3] = { xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2] };
 			const float r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
 			const float mg = s->phase_mass[ps->phase[j]] * grad_factor(&s->kern, r2);
 			if (mg == 0.0f)
 				continue;
-			dc->entry[at] = j | (uint32_t)code << WALL_IMAGE_SHIFT;
-			dc->hydro[at] = code ? s->gravity[0] * (xj[0] - ps->x[j]) + s->gravity[1] * (xj[1] - ps->y[j]) +
-			                           s->gravity[2] * (xj[2] - ps->z[j])
-			                     : 0.0f;
+			// The cache keeps the reflected axes only: those whose velocity component the image flips
+			// (residual_range); a seam's image moves with its particle (walls.h).
+			dc->entry[at] = j | (uint32_t)wall_mirrored(&frame, code) << WALL_IMAGE_SHIFT;
+			const float pj[3] = { ps->x[j], ps->y[j], ps->z[j] };
+			dc->hydro[at] = code ? wall_hydrostatic(&frame, s->gravity, xj, pj) : 0.0f;
 			dc->gx[at] = mg * d[0];
 			dc->gy[at] = mg * d[1];
 			dc->gz[at] = mg * d[2];

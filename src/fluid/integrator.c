@@ -102,8 +102,9 @@ static void particle_statistics(const hsph_world *w, size_t i, float half_prev, 
 	const float v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
 	const unsigned phase = ps->phase[i];
 	const double m = s->phase_mass[phase];
-	const double height = (double)s->gravity[0] * (ps->x[i] - lo[0]) + (double)s->gravity[1] * (ps->y[i] - lo[1]) +
-	                      (double)s->gravity[2] * (ps->z[i] - lo[2]);
+	const float *g = s->energy_gravity;
+	const double height = (double)g[0] * (ps->x[i] - lo[0]) + (double)g[1] * (ps->y[i] - lo[1]) +
+	                      (double)g[2] * (ps->z[i] - lo[2]);
 	add_to_lane(acc, l, m, 0.5 * m * v2, m * height, m * internal_energy(s, ps->rho[i], s->phase_rho0[phase]),
 	            ps->rho[i], v2);
 }
@@ -152,7 +153,8 @@ static void block_statistics(const hsph_world *w, size_t b0, size_t b1, float ha
 	const particle_store *ps = &w->particles;
 	const sph_settings *s = &w->sph;
 	const float *lo = s->walls.min;
-	const f4 g0 = f4_set1(s->gravity[0]), g1 = f4_set1(s->gravity[1]), g2 = f4_set1(s->gravity[2]);
+	const float *g = s->energy_gravity;
+	const f4 g0 = f4_set1(g[0]), g1 = f4_set1(g[1]), g2 = f4_set1(g[2]);
 	const f4 lo0 = f4_set1(lo[0]), lo1 = f4_set1(lo[1]), lo2 = f4_set1(lo[2]), half_prev4 = f4_set1(half_prev);
 	stat_lanes acc; // the particles taken one by one
 	memset(&acc, 0, sizeof acc);
@@ -300,7 +302,8 @@ static void integrate_range(void *context, size_t begin, size_t end, int chunk)
 	const sph_settings *s = &w->sph;
 	const float dt = (float)ic->dt, half_dt = 0.5f * (float)ic->dt;
 	const float half_prev = 0.5f * (float)w->dt_prev;
-	const float *lo = s->walls.min, *hi = s->walls.max;
+	// The box, open on periodic axes (walls.h: the list build wraps those instead).
+	const float *lo = s->walls.clamp_min, *hi = s->walls.clamp_max;
 	const f4 dt4 = f4_set1(dt), half_dt4 = f4_set1(half_dt), half_prev4 = f4_set1(half_prev);
 	const f4 lo0 = f4_set1(lo[0]), lo1 = f4_set1(lo[1]), lo2 = f4_set1(lo[2]);
 	const f4 hi0 = f4_set1(hi[0]), hi1 = f4_set1(hi[1]), hi2 = f4_set1(hi[2]);
@@ -419,7 +422,7 @@ static void drift_range(void *context, size_t begin, size_t end, int chunk)
 	hsph_world *w = ic->w;
 	particle_store *ps = &w->particles;
 	const float dt = (float)ic->dt;
-	const float *lo = w->sph.walls.min, *hi = w->sph.walls.max;
+	const float *lo = w->sph.walls.clamp_min, *hi = w->sph.walls.clamp_max; // (integrate_range)
 	for (size_t b0 = begin; b0 < end; b0 += PARALLEL_BLOCK) {
 		size_t b1 = b0 + PARALLEL_BLOCK < end ? b0 + PARALLEL_BLOCK : end;
 		block_stats *st = &w->blocks[b0 / PARALLEL_BLOCK];

@@ -136,15 +136,16 @@ static void build_range(void *context, size_t begin, size_t end, int chunk)
 		int failed = gather(w, nb, p, 0, i, reach, &count);
 		uint32_t fluid = count;
 		unsigned sides = wall_near_sides(&s->walls, p, reach);
-		float face[3];
-		wall_faces(&s->walls, sides, face);
+		const wall_frame frame = wall_frame_of(&s->walls, sides);
 		for (unsigned code = 1; code < 8 && !failed; ++code) {
 			if (code & ~sides)
 				continue;
 			float q[3];
-			wall_reflect(face, code, p, q);
-			failed = w->lists_inside_walls ? filter_images(nb, ps, fluid, q, code, i, reach, &count)
-			                               : gather(w, nb, q, code, i, reach, &count);
+			wall_query(&frame, code, p, q);
+			// Across a seam the images are particles near the far face, not in p's own list.
+			failed = w->lists_inside_walls && !(code & s->walls.periodic)
+			             ? filter_images(nb, ps, fluid, q, code, i, reach, &count)
+			             : gather(w, nb, q, code, i, reach, &count);
 		}
 		if (failed) {
 			nb->failed = 1;
@@ -294,6 +295,21 @@ static hsph_result lists_too_large(hsph_world *w, uint64_t need, uint64_t entrie
 	                       (double)room / mib, w->def.max_memory_mib);
 }
 
+// Positions back into [min, max) along the periodic axes (walls.h, wall_wrap), before the sort: only
+// here, so that the lists, whose images were chosen from the positions at their build, stay valid
+// until the next one (a particle then lies at most skin h / 2 beyond a seam).
+static void wrap_periodic(particle_store *ps, const wall_box *wb)
+{
+	float *axis[3] = { ps->x, ps->y, ps->z };
+	for (int a = 0; a < 3; ++a) {
+		if (!(wb->periodic >> a & 1u))
+			continue;
+		float *x = axis[a];
+		for (size_t i = 0; i < ps->count; ++i)
+			x[i] = wall_wrap(wb, a, x[i]);
+	}
+}
+
 hsph_result hsph__neighbours_build(hsph_world *w)
 {
 	particle_store *ps = &w->particles;
@@ -306,6 +322,7 @@ hsph_result hsph__neighbours_build(hsph_world *w)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for %d neighbour buffers", chunks);
 	const uint64_t room = hsph__world_list_room(w); // UINT64_MAX without a limit
 	bound_growth(w, chunks);
+	wrap_periodic(ps, &w->sph.walls);
 	hsph__grid_sort(&w->grid, ps);
 	w->lists_inside_walls = all_inside_walls(ps, &w->sph.walls);
 	w->nbr_chunks = chunks;

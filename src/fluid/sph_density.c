@@ -118,14 +118,13 @@ static void density_range(void *context, size_t begin, size_t end, int chunk)
 		                                : fluid_terms(ps, k, poly6, i, list, fluid, &sum_w, &moment, &within, 0, NULL);
 		uint32_t near_count = near_fluid;
 		if (images) {
-			float face[3];
-			wall_faces(&s->walls, ps->wall_sides[i], face);
+			const wall_frame frame = wall_frame_of(&s->walls, ps->wall_sides[i]);
 			for (uint32_t e = fluid; e < fluid + images; ++e) {
 				const uint32_t j = list[e] & WALL_INDEX_MASK;
 				const unsigned code = list[e] >> WALL_IMAGE_SHIFT;
 				const float pj[3] = { ps->x[j], ps->y[j], ps->z[j] };
 				float g[3];
-				wall_reflect(face, code, pj, g);
+				wall_image(&frame, code, pj, g);
 				float dx = xi - g[0], dy = yi - g[1], dz = zi - g[2];
 				float r2 = dx * dx + dy * dy + dz * dz;
 				pair_terms(k, poly6, r2, &sum_w, &moment);

@@ -264,26 +264,31 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 			// Wall images (walls.h): j reflected across the faces near i, with j's density, the
 			// hydrostatic continuation of j's pressure and velocity -v_j (no-slip). The colour field
 			// counts them too, so a wall is not a surface.
-			float face[3];
-			wall_faces(&s->walls, ps->wall_sides[i], face);
+			// Across a seam (walls.h) the image is j itself, moved: j's velocity, no continuation.
+			const wall_frame frame = wall_frame_of(&s->walls, ps->wall_sides[i]);
 			for (uint32_t k = count; k < count + images; ++k) {
 				const uint32_t entry = list[k];
 				const uint32_t j = entry & WALL_INDEX_MASK;
 				const unsigned code = entry >> WALL_IMAGE_SHIFT;
 				const float pj[3] = { ps->x[j], ps->y[j], ps->z[j] };
 				float xg[3];
-				wall_reflect(face, code, pj, xg);
+				wall_image(&frame, code, pj, xg);
 				float dx = xi - xg[0], dy = yi - xg[1], dz = zi - xg[2];
 				float r2 = dx * dx + dy * dy + dz * dz;
 				float r = sqrtf(r2);
 				float hr = h - r > 0.0f ? h - r : 0.0f;
 				float vol_j = ps->vol[j];
 				float visc = visc_i * (mixed_viscosity ? mu_i + ps->mu[j] : 1.0f) * vol_j * hr;
-				ax -= visc * (ps->vx[j] + vxi);
-				ay -= visc * (ps->vy[j] + vyi);
-				az -= visc * (ps->vz[j] + vzi);
-				float p_g = ps->p[j] + ps->rho[j] * (s->gravity[0] * (xg[0] - pj[0]) + s->gravity[1] * (xg[1] - pj[1]) +
-				                                     s->gravity[2] * (xg[2] - pj[2]));
+				if (wall_mirrored(&frame, code)) {
+					ax -= visc * (ps->vx[j] + vxi);
+					ay -= visc * (ps->vy[j] + vyi);
+					az -= visc * (ps->vz[j] + vzi);
+				} else {
+					ax += visc * (ps->vx[j] - vxi);
+					ay += visc * (ps->vy[j] - vyi);
+					az += visc * (ps->vz[j] - vzi);
+				}
+				float p_g = ps->p[j] + ps->rho[j] * wall_hydrostatic(&frame, s->gravity, xg, pj);
 				if (p_g < 0.0f && s->clamp_negative_pressure)
 					p_g = 0.0f;
 				float g = s->kern.spiky_grad * hr * hr / (r > min_r ? r : min_r);
@@ -363,7 +368,7 @@ static void tension_range(void *context, size_t begin, size_t end, int chunk)
 			bs->tension_force[1] += (double)m_i * tension[1];
 			bs->tension_force[2] += (double)m_i * tension[2];
 			bs->tension_measure += (double)ps->vol[i] * ps->normal_len[i];
-			bs->tension_walls |= ps->wall_sides[i] & 7u;
+			bs->tension_walls |= ps->wall_sides[i] & 7u & ~s->walls.periodic; // (a seam holds nothing)
 		}
 		finish_particle(w, i, ax, ay, az, limits, res);
 	}

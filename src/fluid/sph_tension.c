@@ -8,21 +8,22 @@
 
 // One neighbour of a particle as the curvature sum sees it: the pair vector x_i - x_j (to the
 // image of j where the entry is an image), (h^2 - r^2) clamped at the support, and which axes the
-// image reflects.
+// image reflects (not those it translates across a seam, walls.h).
 typedef struct pair {
 	uint32_t j;
 	unsigned code;
 	float dx, dy, dz, r2, dq;
 } pair;
 
-static void pair_at(const particle_store *ps, const float face[3], float xi, float yi, float zi, float h2,
+static void pair_at(const particle_store *ps, const wall_frame *frame, float xi, float yi, float zi, float h2,
                     uint32_t entry, pair *out)
 {
 	out->j = entry & WALL_INDEX_MASK;
-	out->code = entry >> WALL_IMAGE_SHIFT;
+	const unsigned code = entry >> WALL_IMAGE_SHIFT;
+	out->code = wall_mirrored(frame, code);
 	const float pj[3] = { ps->x[out->j], ps->y[out->j], ps->z[out->j] };
 	float g[3];
-	wall_reflect(face, out->code, pj, g);
+	wall_image(frame, code, pj, g);
 	out->dx = xi - g[0];
 	out->dy = yi - g[1];
 	out->dz = zi - g[2];
@@ -44,8 +45,7 @@ float hsph__tension_curvature(const hsph_world *w, const uint32_t *list, uint32_
 	// surface, where half the neighbourhood is missing).
 	const uint32_t entries = fluid + images;
 	const float ni[3] = { ps->normal_x[i], ps->normal_y[i], ps->normal_z[i] };
-	float face[3];
-	wall_faces(&s->walls, ps->wall_sides[i], face);
+	const wall_frame frame = wall_frame_of(&s->walls, ps->wall_sides[i]);
 	float divergence = 0.0f, shepard = ps->vol[i] * k->poly6 * h2 * h2 * h2;
 	// The fluid entries in lanes (simd.h), reading x y z V from the density pass's packed records;
 	// then the images in list order.
@@ -78,7 +78,7 @@ float hsph__tension_curvature(const hsph_world *w, const uint32_t *list, uint32_
 	}
 	for (uint32_t e = fluid; e < entries; ++e) {
 		pair q;
-		pair_at(ps, face, ps->x[i], ps->y[i], ps->z[i], h2, list[e], &q);
+		pair_at(ps, &frame, ps->x[i], ps->y[i], ps->z[i], h2, list[e], &q);
 		if (!(ps->normal_len[q.j] > threshold))
 			continue;
 		// An image's normal is the mirror image of j's: reflected components change sign.

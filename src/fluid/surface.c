@@ -107,9 +107,8 @@ static void source_position(const extract_ctx *x, uint32_t source, float p[3])
 		memcpy(p, q, sizeof q);
 		return;
 	}
-	float face[3];
-	wall_faces(&x->walls, wall_near_sides(&x->walls, q, x->walls.h), face);
-	wall_reflect(face, code, q, p);
+	const wall_frame frame = wall_frame_of(&x->walls, wall_near_sides(&x->walls, q, x->walls.h));
+	wall_query(&frame, code, q, p);
 }
 
 static void scatter_range(void *context, size_t begin, size_t end, int chunk)

@@ -218,13 +218,12 @@ static unsigned particle_images(const extract_ctx *x, const float p[3], float im
                                 unsigned code[MAX_IMAGES])
 {
 	const unsigned sides = wall_near_sides(&x->walls, p, x->walls.h);
-	float face[3];
-	wall_faces(&x->walls, sides, face);
+	const wall_frame frame = wall_frame_of(&x->walls, sides);
 	unsigned n = 0;
 	for (unsigned c = 0; c < 8; ++c) {
 		if ((c & sides & 7u) != c)
 			continue;
-		wall_reflect(face, c, p, img[n]);
+		wall_query(&frame, c, p, img[n]); // (p's own image: across a seam, p moved to the far side)
 		code[n++] = c;
 	}
 	return n;

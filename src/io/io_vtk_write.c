@@ -89,6 +89,33 @@ static void out_floats(vtk_out *o, size_t count, int ncomp, const float *a, cons
 	}
 }
 
+// The positions, wrapped into the domain along its periodic axes (hsph_world_wrap_points: between
+// list builds a particle may lie a little beyond a seam); on other axes the values as they are.
+static void out_positions(vtk_out *o, const hsph_world *world, size_t count, const float *x, const float *y,
+                          const float *z)
+{
+	float p[OUT_BUFFER / 12][3];
+	const size_t per = sizeof p / sizeof p[0];
+	size_t i = 0;
+	while (i < count && !o->err) {
+		size_t n = count - i < per ? count - i : per;
+		for (size_t k = 0; k < n; ++k) {
+			p[k][0] = x[i + k];
+			p[k][1] = y[i + k];
+			p[k][2] = z[i + k];
+		}
+		hsph_world_wrap_points(world, &p[0][0], n);
+		for (size_t k = 0; k < n; ++k)
+			for (int m = 0; m < 3; ++m) {
+				uint32_t u;
+				memcpy(&u, &p[k][m], 4);
+				put_be32(o->buf + 12 * k + 4 * (size_t)m, u);
+			}
+		out_bytes(o, o->buf, 12 * n);
+		i += n;
+	}
+}
+
 static void out_u32(vtk_out *o, size_t count, const uint32_t *v)
 {
 	size_t per = OUT_BUFFER / 4, i = 0;
@@ -171,7 +198,7 @@ hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, 
 	out_text(o, "FIELD FieldData 1\nTIME 1 1 double\n");
 	out_double(o, time);
 	out_text(o, "\nPOINTS %zu float\n", n);
-	out_floats(o, n, 3, v.x, v.y, v.z);
+	out_positions(o, world, n, v.x, v.y, v.z);
 	out_text(o, "\nVERTICES %zu %zu\n", n, 2 * n);
 	out_vertices(o, n);
 	out_text(o, "\nPOINT_DATA %zu\nVECTORS velocity float\n", n);

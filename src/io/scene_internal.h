@@ -247,6 +247,7 @@ int hsph__scene_in_range(double v, const value_range *r);
 const char *hsph__scene_describe_range(const value_range *r, char *buf, size_t size);
 apply_fn hsph__scene_apply_float, hsph__scene_apply_double, hsph__scene_apply_dt, hsph__scene_apply_int;
 apply_fn hsph__scene_apply_vec3, hsph__scene_apply_enum, hsph__scene_apply_uint, hsph__scene_apply_uint3;
+apply_fn hsph__scene_apply_axes;
 apply_fn hsph__scene_apply_fixed_box, hsph__scene_apply_mesh_file, hsph__scene_apply_phase_ref;
 
 // ---------------------------------------------------------------------------------------------------

@@ -104,7 +104,7 @@ static int finish_fluid(parser *p)
 	return 1;
 }
 
-enum { DOMAIN_MIN, DOMAIN_MAX };
+enum { DOMAIN_MIN, DOMAIN_MAX, DOMAIN_PERIODIC };
 
 static int finish_domain(parser *p)
 {
@@ -580,6 +580,8 @@ static const key_spec fluid_keys[FLUID_KEY_COUNT] = {
 static const key_spec domain_keys[] = {
 	[DOMAIN_MIN] = { "min", hsph__scene_apply_vec3, DEF(domain_min), PARAM(HSPH_PARAM_DOMAIN), NULL },
 	[DOMAIN_MAX] = { "max", hsph__scene_apply_vec3, DEF(domain_max), PARAM(HSPH_PARAM_DOMAIN), NULL },
+	// hsph_world_def.periodic_axes: a set of axes (hsph__scene_apply_axes), no range.
+	[DOMAIN_PERIODIC] = { "periodic", hsph__scene_apply_axes, DEF(periodic_axes), WORDS, NULL },
 };
 
 static const key_spec block_keys[] = {

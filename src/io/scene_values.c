@@ -274,6 +274,43 @@ static int parse_list(parser *p, const char *value, int n, const char *names, do
 	return 1;
 }
 
+// A set of axes, `x`, `x z`, `x y z` (blank-separated, each once) or `none`, as a uint32_t mask of
+// bit 0 x, 1 y, 2 z (hsph_world_def.periodic_axes).
+int hsph__scene_apply_axes(parser *p, const key_spec *k, const char *value)
+{
+	uint32_t mask = 0;
+	int words = 0, none = 0;
+	for (const char *s = value; *s;) {
+		while (hsph__scene_is_blank(*s))
+			++s;
+		if (*s == '\0')
+			break;
+		const char *end = s;
+		while (*end && !hsph__scene_is_blank(*end))
+			++end;
+		const size_t len = (size_t)(end - s);
+		++words;
+		char word[8] = "";
+		if (len < sizeof word)
+			memcpy(word, s, len);
+		if (len == 4 && hsph__scene_word_equals(word, "none"))
+			none = 1;
+		else if (len == 1 && (*s == 'x' || *s == 'y' || *s == 'z' || *s == 'X' || *s == 'Y' || *s == 'Z')) {
+			const uint32_t bit = 1u << ((*s | 0x20) - 'x');
+			if (mask & bit)
+				return hsph__scene_fail_key(p, HSPH_ERROR_PARSE, "axis %c is named twice", *s | 0x20);
+			mask |= bit;
+		} else
+			return hsph__scene_fail_key(p, HSPH_ERROR_PARSE, "\"%.*s\" is not an axis: expected x, y and z "
+			                            "(blank-separated, e.g. \"x z\") or none", (int)(len < 40 ? len : 40), s);
+		s = end;
+	}
+	if (words == 0 || (none && words > 1))
+		return hsph__scene_fail_key(p, HSPH_ERROR_PARSE, "expected x, y and z (blank-separated, e.g. \"x z\") or none");
+	*(uint32_t *)target_of(p, k) = mask;
+	return 1;
+}
+
 // Three whole numbers (cells along x y z) for a uint32_t[3] field.
 int hsph__scene_apply_uint3(parser *p, const key_spec *k, const char *value)
 {

@@ -264,6 +264,11 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 	if (r != HSPH_OK)
 		return r;
 	const char *name = d.name ? d.name : "mesh";
+	if (w->def.periodic_axes != 0)
+		return hsph__world_fail(w, HSPH_ERROR_UNSUPPORTED,
+		                       "hsph_world_add_mesh: mesh %.80s: tissue meshes are not supported in a world with "
+		                       "periodic axes (periodic_axes = 0x%x: the coupling does not see across the seam)",
+		                       name, (unsigned)w->def.periodic_axes);
 	if (!valid_name(name))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
 		                       "hsph_world_add_mesh: name \"%.80s\" must be 1 to %d letters, digits, '_' or '-' (it "

@@ -59,6 +59,7 @@ void hsph_world_def_init(hsph_world_def *def, size_t struct_size)
 	// Typical solves take 2-10 iterations; 100 is far beyond a healthy step and still bounded
 	// (hitting it is reported in the step statistics and by the CLI).
 	d.max_solver_iterations = 100;
+	d.periodic_axes = 0; // a closed box: walls on every face
 	memcpy(def, &d, d.struct_size);
 }
 
@@ -431,6 +432,14 @@ hsph_result hsph__world_def_copy(const hsph_world_def *in, hsph_world_def *out, 
 	if (out->solver != HSPH_SOLVER_WCSPH && out->solver != HSPH_SOLVER_DFSPH) {
 		if (error && size)
 			snprintf(error, size, "solver = %d is not a hsph_solver (0 wcsph, 1 dfsph)", (int)out->solver);
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	if (out->periodic_axes & ~(HSPH_PERIODIC_X | HSPH_PERIODIC_Y | HSPH_PERIODIC_Z)) {
+		if (error && size)
+			snprintf(error, size,
+			         "periodic_axes = 0x%x has bits other than HSPH_PERIODIC_X (1), HSPH_PERIODIC_Y (2) and "
+			         "HSPH_PERIODIC_Z (4)",
+			         (unsigned)out->periodic_axes);
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	}
 	if (out->pressure_form != HSPH_PRESSURE_SYMMETRIC && out->pressure_form != HSPH_PRESSURE_PAPER) {

@@ -61,6 +61,15 @@ static void derive_settings(hsph_world *w)
 	memcpy(s->walls.min, d->domain_min, sizeof s->walls.min);
 	memcpy(s->walls.max, d->domain_max, sizeof s->walls.max);
 	s->walls.h = s->h;
+	s->walls.periodic = d->periodic_axes;
+	for (int a = 0; a < 3; ++a) {
+		const int seam = (d->periodic_axes >> a & 1u) != 0;
+		s->walls.length[a] = d->domain_max[a] - d->domain_min[a];
+		// A seam has nothing to clamp at: the list build wraps the position instead (neighbours.c).
+		s->walls.clamp_min[a] = seam ? -INFINITY : d->domain_min[a];
+		s->walls.clamp_max[a] = seam ? INFINITY : d->domain_max[a];
+		s->energy_gravity[a] = seam ? 0.0f : d->gravity[a];
+	}
 	s->force_pressure = d->solver == HSPH_SOLVER_DFSPH ? 0.0f : 1.0f;
 }
 
@@ -387,6 +396,19 @@ hsph_result hsph_world_get_particles(const hsph_world *w, hsph_particle_view *vi
 	v.id = ps->id;
 	v.phase = ps->phase;
 	memcpy(view, &v, view_size < sizeof v ? view_size : sizeof v);
+	return HSPH_OK;
+}
+
+hsph_result hsph_world_wrap_points(const hsph_world *w, float *xyz, size_t count)
+{
+	GUARD_WORLD(w);
+	if (xyz == NULL && count > 0)
+		return HSPH_ERROR_INVALID_ARGUMENT; // (a const world records nothing, as hsph_world_get_particles)
+	const wall_box *wb = &w->sph.walls;
+	for (int a = 0; a < 3; ++a)
+		if (wb->periodic >> a & 1u)
+			for (size_t i = 0; i < count; ++i)
+				xyz[3 * i + (size_t)a] = wall_wrap(wb, a, xyz[3 * i + (size_t)a]);
 	return HSPH_OK;
 }
 

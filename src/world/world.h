@@ -42,6 +42,9 @@ typedef struct sph_settings {
 	int uniform_viscosity;  // every particle has mu = viscosity: the force pass skips the per-pair mean
 	float sound_speed;      // sqrt(k), m/s
 	float gravity[3];       // m/s^2
+	// Gravity in the potential energy (hsph_step_stats.e_pot): 0 along periodic axes, where a
+	// height has no meaning (the fluid falls through the seam and comes back).
+	float energy_gravity[3];
 	float w_self;           // density kernel at r = 0
 	int density_kernel;     // hsph_density_kernel
 	int pressure_form;      // hsph_pressure_form
