@@ -11,6 +11,7 @@ typedef Suite *suite_fn(void);
 static suite_fn *const all_suites[] = {
 	kernels_suite,
 	grid_suite,
+	periodic_suite,
 	forces_suite,
 	hydrostatic_suite,
 	energy_suite,

@@ -6,6 +6,7 @@
 
 Suite *kernels_suite(void);
 Suite *grid_suite(void);
+Suite *periodic_suite(void);
 Suite *forces_suite(void);
 Suite *hydrostatic_suite(void);
 Suite *energy_suite(void);

@@ -119,8 +119,7 @@ static void check_world_lists(hsph_world *w, int threads)
 			size_t brute = 0, brute_images = 0;
 			const float p[3] = { ps->x[i], ps->y[i], ps->z[i] };
 			unsigned sides = wall_near_sides(&w->sph.walls, p, reach);
-			float face[3];
-			wall_faces(&w->sph.walls, sides, face);
+			const wall_frame frame = wall_frame_of(&w->sph.walls, sides);
 			ck_assert_uint_eq(ps->wall_sides[i], sides);
 			for (size_t j = 0; j < ps->count; ++j) {
 				float dx = p[0] - ps->x[j], dy = p[1] - ps->y[j], dz = p[2] - ps->z[j];
@@ -131,7 +130,7 @@ static void check_world_lists(hsph_world *w, int threads)
 					if (code & ~sides)
 						continue;
 					float pj[3] = { ps->x[j], ps->y[j], ps->z[j] }, g[3];
-					wall_reflect(face, code, pj, g);
+					wall_image(&frame, code, pj, g);
 					float ex = p[0] - g[0], ey = p[1] - g[1], ez = p[2] - g[2];
 					if (ex * ex + ey * ey + ez * ez < reach * reach)
 						++brute_images;
