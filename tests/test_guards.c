@@ -113,6 +113,7 @@ WRAP(hsph_world_step, w, 1e-4)
 WRAP(hsph_world_step_toward, w, 1.0)
 WRAP(hsph_world_advance, w, 1e-4, 10, NULL)
 WRAP_OUT(hsph_world_get_particles, hsph_particle_view, w)
+WRAP(hsph_world_wrap_points, w, f->point, 1)
 WRAP_OUT(hsph_world_get_step_stats, hsph_step_stats, w)
 WRAP_OUT(hsph_world_get_info, hsph_world_info, w)
 WRAP_OUT(hsph_world_get_failure, hsph_failure_info, w)
@@ -247,6 +248,7 @@ static const entry guarded[] = {
 	ENTRY(hsph_world_add_particles, MUTABLE),
 	ENTRY(hsph_world_remove_particles, MUTABLE),
 	ENTRY(hsph_world_get_particles, READ),
+	ENTRY(hsph_world_wrap_points, READ),
 	ENTRY(hsph_world_step, MUTABLE),
 	ENTRY(hsph_world_step_toward, MUTABLE),
 	ENTRY(hsph_world_advance, MUTABLE),

@@ -359,6 +359,7 @@ int main(void)
 	FIELD(hsph_world_def, divergence_tolerance);
 	FIELD(hsph_world_def, max_solver_iterations);
 	FIELD(hsph_world_def, step_budget_ms);
+	FIELD(hsph_world_def, periodic_axes);
 	STRUCT(hsph_block_def, GROW);
 	FIELD(hsph_block_def, struct_size);
 	FIELD(hsph_block_def, internal_cookie);
@@ -527,6 +528,9 @@ int main(void)
 	VALUE(HSPH_INSTABILITY_RECOVER);
 	VALUE(HSPH_SOLVER_WCSPH);
 	VALUE(HSPH_SOLVER_DFSPH);
+	VALUE(HSPH_PERIODIC_X);
+	VALUE(HSPH_PERIODIC_Y);
+	VALUE(HSPH_PERIODIC_Z);
 	VALUE(HSPH_FAILURE_NONE);
 	VALUE(HSPH_FAILURE_NONFINITE);
 	VALUE(HSPH_FAILURE_DENSITY);
