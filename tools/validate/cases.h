@@ -5,7 +5,12 @@
 
 #include "validate.h"
 
+extern const hsph_validation_case hsph_validation_case_poiseuille;
+extern const hsph_validation_case hsph_validation_case_taylor_green;
+
 #define HSPH_VALIDATION_CASE_LIST \
+	&hsph_validation_case_poiseuille, \
+	&hsph_validation_case_taylor_green, \
 	NULL
 
 #endif
