@@ -164,10 +164,9 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	missed |= row && !row->pass;
 	if (missed)
 		snprintf(out->limited_by, sizeof out->limited_by,
-		         "resolution (%d layers across the channel: the viscosity's kernel sum on the lattice, 0.988 nu at h = "
-		         "2 dx) and the mirror-image wall (the no-slip image continues u oddly: its curvature has the wrong "
-		         "sign within h of the wall)",
-		         layers);
+		         "the viscosity: on the lattice at h = 2 dx the library's Laplacian sum with the particle volume m / rho "
+		         "gives ~0.80 nu (V = 0.81 dx^3, docs/validation.md), so the profile grows ~25 %% too high%s",
+		         opts->solver == HSPH_SOLVER_DFSPH ? "; dfsph: layers break up in the transient (docs/validation.md)" : "");
 
 	FILE *csv = hsph_validation_open_output(opts, "poiseuille_profile.csv");
 	if (csv) {
