@@ -152,9 +152,15 @@ int hsph_cli_info(int argc, char **argv)
 	}
 	print_sources(world);
 	if (def != NULL)
-		printf("domain: %g %g %g to %g %g %g m\n", (double)def->domain_min[0], (double)def->domain_min[1],
+	{
+		printf("domain: %g %g %g to %g %g %g m", (double)def->domain_min[0], (double)def->domain_min[1],
 		       (double)def->domain_min[2], (double)def->domain_max[0], (double)def->domain_max[1],
 		       (double)def->domain_max[2]);
+		if (def->periodic_axes != 0) // (walls on every face otherwise, and the line as it always was)
+			printf(", periodic along%s%s%s", def->periodic_axes & HSPH_PERIODIC_X ? " x" : "",
+			       def->periodic_axes & HSPH_PERIODIC_Y ? " y" : "", def->periodic_axes & HSPH_PERIODIC_Z ? " z" : "");
+		printf("\n");
+	}
 	hsph_world_destroy(world);
 	hsph_scene_destroy(scene);
 	if (fflush(stdout) != 0) {
