@@ -5,9 +5,13 @@
 
 #include "validate.h"
 
+extern const hsph_validation_case hsph_validation_case_poiseuille;
+extern const hsph_validation_case hsph_validation_case_taylor_green;
 extern const hsph_validation_case hsph_validation_case_lame;
 
 #define HSPH_VALIDATION_CASE_LIST \
+	&hsph_validation_case_poiseuille, \
+	&hsph_validation_case_taylor_green, \
 	&hsph_validation_case_lame, \
 	NULL
 
