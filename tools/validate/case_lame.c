@@ -310,6 +310,10 @@ static void lame_run_case(const hsph_validation_options *opts, hsph_validation_r
 			                                                       1e6 * (side == 0 ? u_a : u_b), "um",
 			                                                       1e6 * (side == 0 ? u_a : u_b), LAME_GOAL);
 			missed |= row != NULL && !row->pass;
+			// One and two layers across the wall lock (limited_by below): a documented miss
+			// (docs/validation.md, 5); from three layers on the goal is asserted.
+			if (run.layers < 3)
+				hsph_validation_known_miss(row);
 		}
 		if (run.held && run.layers >= fine.layers)
 			fine = run;

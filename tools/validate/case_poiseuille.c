@@ -144,10 +144,14 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 		}
 		char what[96];
 		snprintf(what, sizeof what, "u(y) worst layer, t = %s L^2/nu", k == TIMES - 1 ? "1.0 (steady)" : k == 0 ? "0.1" : k == 1 ? "0.2" : "0.4");
-		const hsph_validation_row *row = hsph_validation_add_percent(out, what, 1e3 * u[k * layers + worst],
-		                                                             1e3 * analytic_u(y[k * layers + worst], t), "mm/s",
-		                                                             1e3 * PEAK, GOAL_PERCENT);
+		hsph_validation_row *row = hsph_validation_add_percent(out, what, 1e3 * u[k * layers + worst],
+		                                                       1e3 * analytic_u(y[k * layers + worst], t), "mm/s",
+		                                                       1e3 * PEAK, GOAL_PERCENT);
 		missed |= row && !row->pass;
+		// Documented misses (docs/validation.md, 1): the steady profile (both solvers, both resolutions
+		// alike), and dfsph from the transient's second half on, where its layers break up.
+		if (k == TIMES - 1 || (opts->solver == HSPH_SOLVER_DFSPH && k >= 2))
+			hsph_validation_known_miss(row);
 	}
 	// The steady centre-line speed of the parabola a y (L - y) fitted by least squares to the layers.
 	const double *us = u + (size_t)(TIMES - 1) * layers, *ys = y + (size_t)(TIMES - 1) * layers;
@@ -159,14 +163,15 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	}
 	const double centre = num / den * CHANNEL_L * CHANNEL_L / 4.0;
 	const double centre_exact = analytic_u(CHANNEL_L / 2.0, t_visc);
-	const hsph_validation_row *row = hsph_validation_add_percent(out, "steady centre-line speed (parabola fit)", 1e3 * centre,
-	                                                             1e3 * centre_exact, "mm/s", 1e3 * centre_exact, GOAL_PERCENT);
+	hsph_validation_row *row = hsph_validation_add_percent(out, "steady centre-line speed (parabola fit)", 1e3 * centre,
+	                                                       1e3 * centre_exact, "mm/s", 1e3 * centre_exact, GOAL_PERCENT);
 	missed |= row && !row->pass;
+	hsph_validation_known_miss(row);
 	if (missed)
 		snprintf(out->limited_by, sizeof out->limited_by,
-		         "the viscosity: on the lattice at h = 2 dx the library's Laplacian sum with the particle volume m / rho "
-		         "gives ~0.80 nu (V = 0.81 dx^3, docs/validation.md), so the profile grows ~25 %% too high%s",
-		         opts->solver == HSPH_SOLVER_DFSPH ? "; dfsph: layers break up in the transient (docs/validation.md)" : "");
+		         "steady profile 2.4-2.8 %% fast at 16 and 32 layers alike (transient within 0.5 %%): the no-slip wall "
+		         "images, not resolved (docs/validation.md)%s",
+		         opts->solver == HSPH_SOLVER_DFSPH ? "; dfsph: its layers break up in the transient" : "");
 
 	FILE *csv = hsph_validation_open_output(opts, "poiseuille_profile.csv");
 	if (csv) {

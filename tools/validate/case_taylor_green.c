@@ -134,8 +134,8 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	                            exact[SAMPLES - 1] / e0, 1e30);
 	if (row && !row->pass)
 		snprintf(out->limited_by, sizeof out->limited_by,
-		         "the viscosity: on the lattice at h = 2 dx the library's Laplacian sum with the particle volume m / rho "
-		         "gives ~0.80 nu (docs/validation.md, case 1), so the vortex decays ~20 %% too slowly");
+		         "resolution and the particle disorder the vortex leaves (the viscosity's lattice sum is corrected, "
+		         "docs/physics.md; before it the vortex decayed ~20 %% too slowly)");
 
 	FILE *csv = hsph_validation_open_output(opts, "taylor_green_energy.csv");
 	if (csv) {
