@@ -189,7 +189,9 @@ Suite *parallel_suite(void)
 {
 	Suite *s = suite_create("parallel");
 	TCase *tc = tcase_create("pool");
-	tcase_set_timeout(tc, 60);
+	// 5 s alone; its 3000 loops wait for chunks that descheduled threads hold, so on a loaded machine
+	// (load average 8 on 2 cores, twice in the tenth session) it took over 60 s.
+	tcase_set_timeout(tc, 300);
 	tcase_add_test(tc, pool_runs_every_chunk_once);
 	tcase_add_test(tc, pool_nested_loop_runs);
 	tcase_add_test(tc, parallel_for_chunks_whoever_runs_them);
