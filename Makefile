@@ -31,7 +31,8 @@ VERSION := 1.0.0
 
 PKGS      := inih
 TEST_PKGS := check
-# libpng: the PNG writer of the validation plots (README, "Dependencies").
+# libpng: the tools' one PNG writer (tools/png/): snapshots, `hemosph render`, the validation plots
+# (README, "Dependencies").
 PNG_PKG   := libpng
 PNG_CFLAGS = $(shell pkg-config --cflags $(PNG_PKG) 2>/dev/null)
 PNG_LIBS   = $(shell pkg-config --libs $(PNG_PKG) 2>/dev/null || echo -lpng)
@@ -69,6 +70,8 @@ CLI_SRC   := $(wildcard tools/hemosph/*.c)
 # The validation cases (tools/validate/): public headers only, linked into the CLI (`hemosph validate`)
 # and the test runner (the Check suite `validation`); libpng writes their plots.
 VALIDATE_SRC := $(wildcard tools/validate/*.c)
+# The tools' PNG writer (tools/png/README.md): linked wherever tools/validate/ is, and by the CLI.
+PNGW_SRC := $(wildcard tools/png/*.c)
 EXAMPLE_SRC := $(wildcard tools/examples/*.c)
 EXAMPLE_CXX_SRC := $(wildcard tools/examples/*.cpp)
 PLUGIN_SRC := $(wildcard plugins/*.c)
@@ -81,7 +84,7 @@ RENDER_TEST_SRC := $(wildcard tests/render/*.c)
 PATHS_OBJ := $(BUILD)/obj/src/io/scene_plugin.o
 LIB_OBJ   := $(filter-out $(OBJ)/src/io/scene_plugin.o,$(LIB_SRC:%.c=$(OBJ)/%.o)) $(PATHS_OBJ)
 CLI_OBJ   := $(CLI_SRC:%.c=$(OBJ)/%.o)
-VALIDATE_OBJ := $(VALIDATE_SRC:%.c=$(OBJ)/%.o)
+VALIDATE_OBJ := $(VALIDATE_SRC:%.c=$(OBJ)/%.o) $(PNGW_SRC:%.c=$(OBJ)/%.o)
 EXAMPLES  := $(EXAMPLE_SRC:tools/examples/%.c=$(BUILD)/bin/%) $(EXAMPLE_CXX_SRC:tools/examples/%.cpp=$(BUILD)/bin/%)
 PLUGINS   := $(PLUGIN_SRC:plugins/%.c=$(BUILD)/plugins/%.so)
 TEST_PLUGINS := $(TEST_PLUGIN_SRC:tests/plugins/%.c=$(BUILD)/test-plugins/%.so)

@@ -168,6 +168,37 @@ expect "run fixed dt" 0 run "$fixed" --stats "$out/fixed.csv" --quiet
 check "run fixed dt: 11 steps" [ "$(lines "$out/fixed.csv")" = 12 ]
 check "run fixed dt: ends on end_time" awk -F, 'END { d = $2 + $3 - 0.0021; if (d < -1e-12 || d > 1e-12) exit 1 }' "$out/fixed.csv"
 
+# Outputs by simulated time: the run lands a step on each k * DT, whatever the adaptive step is.
+# A dump after step N is at the time of the statistics row N + 1 (rows give the time a step starts).
+dump_times() { # DIR CSV: the simulated time of each dump in DIR, from its step number and the CSV
+	for f in "$1"/particles_*.vtk; do
+		n=$(basename "$f" .vtk | sed 's/^particles_0*//')
+		awk -F, -v n="${n:-0}" 'NR > 1 && $1 == n { print $2; found = 1 } END { if (!found) print "end" }' "$2"
+	done
+}
+expect "run --dump-dt (adaptive)" 0 run "$small" --dump-dt 0.002 --out "$out/ddt" --stats "$out/ddt.csv" --quiet
+check "run --dump-dt: 6 dumps for 0.01 s" [ "$(ls "$out/ddt" | grep -c '^particles_')" = 6 ]
+on_grid() { awk -v dt="$2" '$1 != "end" { k = $1 / dt; d = k - int(k + 0.5); if (d < -1e-9 || d > 1e-9) bad = 1 } END { exit bad }' "$1"; }
+dump_times "$out/ddt" "$out/ddt.csv" >"$out/ddt.times"
+check "run --dump-dt: each dump at k * 0.002 s" on_grid "$out/ddt.times" 0.002
+check "run --dump-dt: the steps are adaptive, not one per dump" [ "$(lines "$out/ddt.csv")" -gt 7 ]
+# Fixed dt 0.0002 s and dumps every 0.0005 s: the step that would pass each dump time is shortened
+# (two steps and a half per dump), 12 steps to 0.002 s and one of 0.0001 s to the end at 0.0021 s.
+expect "run --dump-dt (fixed dt)" 0 run "$fixed" --dump-dt 0.0005 --out "$out/fdt" --stats "$out/fdt.csv" --quiet
+check "run --dump-dt fixed: 13 steps" [ "$(lines "$out/fdt.csv")" = 14 ]
+check "run --dump-dt fixed: 6 dumps (0 to 2 ms and the end)" [ "$(ls "$out/fdt" | grep -c '^particles_')" = 6 ]
+dump_times "$out/fdt" "$out/fdt.csv" >"$out/fdt.times"
+check "run --dump-dt fixed: each dump at k * 0.0005 s" on_grid "$out/fdt.times" 0.0005
+expect "run --surface-dt" 0 run "$small" --time 0.004 --surface-dt 0.002 --out "$out/sdt" --quiet
+check "run --surface-dt: 3 meshes" [ "$(ls "$out/sdt" | grep -c '^surface_.*\.ply$')" = 3 ]
+expect "run: --dump-every with --dump-dt" 2 run "$small" --dump-every 2 --dump-dt 0.001
+check "run: --dump-every with --dump-dt is explained" stderr_has 'cannot be used together'
+expect "run: --snapshot-every with --snapshot-dt" 2 run "$small" --snapshot-every 2 --snapshot-dt 0.001
+expect "run: --dump-dt 0" 2 run "$small" --dump-dt 0
+expect "run: --surface-dt abc" 2 run "$small" --surface-dt abc
+expect "run: --fps 0" 2 run "$small" --fps 0
+expect "run: --movie with an empty path" 2 run "$small" --movie ''
+
 # Progress when stderr is not a terminal: a plain line every HEMOSPH_PROGRESS_INTERVAL seconds of
 # wall time (0: after every step), none with --quiet.
 line_re='^hemosph: t = [0-9.e+-]* s of 0.0021 s, [0-9]* steps, [0-9.]* steps/s, ETA [0-9.?]* s$'
@@ -361,12 +392,44 @@ if stderr_has "not available"; then
 	check "render: says how to install OSMesa" stderr_has "libosmesa6-dev"
 else
 	printf '[render]\nwidth = 64\nheight = 48\n' >>"$small"
+	# The width and height of a PNG: bytes 16 to 23 (IHDR), big-endian.
+	png_size() { od -An -tu1 -j16 -N8 "$1" | awk '{ print $1 * 16777216 + $2 * 65536 + $3 * 256 + $4, $5 * 16777216 + $6 * 65536 + $7 * 256 + $8 }'; }
+	is_png() { [ "$(od -An -tx1 -N8 "$1" | tr -d ' ')" = 89504e470d0a1a0a ]; }
 	expect "run --snapshot-every" 0 run "$small" --steps 4 --snapshot-every 2 --dump-every 4 --out "$out/pics" --quiet
-	check "run: snapshots at steps 0, 2, 4" [ -f "$out/pics/frame_000000.ppm" ] && [ -f "$out/pics/frame_000002.ppm" ] && [ -f "$out/pics/frame_000004.ppm" ]
-	check "run: snapshot is a 64x48 P6" [ "$(head -c 13 "$out/pics/frame_000004.ppm" | tr '\n' ' ')" = "P6 64 48 255 " ]
-	check "run: snapshot size" [ "$(wc -c <"$out/pics/frame_000004.ppm" | tr -d ' ')" = $((13 + 3 * 64 * 48)) ]
-	expect "render a dump" 0 render "$out/pics/particles_000004.vtk" -o "$out/pics/again.ppm" --scene "$small"
-	check "render: same picture as the run's snapshot" cmp -s "$out/pics/again.ppm" "$out/pics/frame_000004.ppm"
+	check "run: snapshots at steps 0, 2, 4" [ -f "$out/pics/frame_000000.png" ] && [ -f "$out/pics/frame_000002.png" ] && [ -f "$out/pics/frame_000004.png" ]
+	check "run: snapshots are PNG by default" is_png "$out/pics/frame_000004.png"
+	check "run: snapshot is 64 x 48" [ "$(png_size "$out/pics/frame_000004.png")" = "64 48" ]
+	expect "render a dump as PNG" 0 render "$out/pics/particles_000004.vtk" -o "$out/pics/again.png" --scene "$small"
+	check "render: same PNG as the run's snapshot (same fixed colour scale)" cmp -s "$out/pics/again.png" "$out/pics/frame_000004.png"
+	expect "run --snapshot-format ppm" 0 run "$small" --steps 4 --snapshot-every 2 --dump-every 4 --snapshot-format ppm --out "$out/ppm"
+	check "run: the summary states the fixed colour scale" stdout_has 'speed colours 0 to [0-9.]* m/s in every one: free fall across the domain'
+	check "run: PPM snapshots on request" [ -f "$out/ppm/frame_000002.ppm" ] && [ ! -f "$out/ppm/frame_000002.png" ]
+	check "run: snapshot is a 64x48 P6" [ "$(head -c 13 "$out/ppm/frame_000004.ppm" | tr '\n' ' ')" = "P6 64 48 255 " ]
+	check "run: snapshot size" [ "$(wc -c <"$out/ppm/frame_000004.ppm" | tr -d ' ')" = $((13 + 3 * 64 * 48)) ]
+	expect "render a dump as PPM" 0 render "$out/ppm/particles_000004.vtk" -o "$out/ppm/again.ppm" --scene "$small"
+	check "render: same PPM as the run's snapshot" cmp -s "$out/ppm/again.ppm" "$out/ppm/frame_000004.ppm"
+	expect "render: a picture neither .png nor .ppm" 2 render "$out/pics/particles_000004.vtk" -o "$out/pics/x.jpg"
+	check "render: the bad name is explained" stderr_has 'must end in .png or .ppm'
+	expect "render --speed-max" 0 render "$out/pics/particles_000004.vtk" -o "$out/pics/fast.png" --scene "$small" --speed-max 50
+	differs() { ! cmp -s "$1" "$2"; }
+	check "render: another scale, another picture" differs "$out/pics/fast.png" "$out/pics/frame_000004.png"
+	expect "render: bad --speed-max" 2 render "$out/pics/particles_000004.vtk" -o "$out/pics/x.png" --speed-max 0
+	expect "run: bad --snapshot-format" 2 run "$small" --snapshot-format gif
+	# --fps alone: a picture every 1/fps s of simulated time (0.01 s at 500 fps: 6 pictures).
+	expect "run --fps" 0 run "$small" --fps 500 --out "$out/fps" --quiet
+	check "run --fps 500: pictures at t = 0, 2, 4, 6, 8, 10 ms" [ "$(ls "$out/fps" | grep -c '^frame_.*\.png$')" = 6 ]
+	# --movie: ffmpeg when it is on PATH, else the command that makes the movie.
+	env PATH=/nonexistent "$cli" run "$small" --fps 500 --movie "$out/movie/m.mp4" --out "$out/nompeg" --quiet \
+		>"$out/stdout" 2>"$out/stderr" </dev/null
+	check "run --movie without ffmpeg: exit status 0" [ $? = 0 ]
+	check "run --movie without ffmpeg: says the command" stderr_has "ffmpeg -framerate 500 -pattern_type glob -i '$out/nompeg/frame_\*.png'"
+	check "run --movie without ffmpeg: no movie" [ ! -e "$out/movie/m.mp4" ]
+	if command -v ffmpeg >/dev/null 2>&1; then
+		expect "run --movie with ffmpeg" 0 run "$small" --fps 500 --movie "$out/movie/m.mp4" --out "$out/mpeg" --quiet
+		check "run --movie: the movie is there" [ -s "$out/movie/m.mp4" ]
+	else
+		echo "cli_test: ffmpeg not on PATH, the --movie run with ffmpeg was skipped"
+	fi
 	expect "render: missing dump" 2 render "$out/pics/nothing.vtk" -o "$out/pics/n.ppm"
 	check "render: missing dump is named" stderr_has "nothing.vtk"
 	expect "render: no output" 2 render "$out/pics/particles_000004.vtk"

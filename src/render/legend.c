@@ -1,5 +1,6 @@
 // What is printed over a frame: the simulated time in the top-left corner and, on the right, the
-// colour bar of the speed ramp with its end values (or the phase swatches).
+// colour bar of the speed ramp with its end values and whether its scale is fixed (or the phase
+// swatches).
 #include <stdio.h>
 
 #include "render/overlay.h"
@@ -13,7 +14,10 @@ static int text_scale(int height)
 	return height < 400 ? 1 : height < 1000 ? 2 : 3;
 }
 
-static void speed_bar(overlay_image *im, int scale, float speed_max)
+// Under the bar, whether its colours mean the same speed in every frame: "fixed" when the settings
+// give speed_max (hemosph run sets it for a run's pictures), "per frame" when each frame's fastest
+// particle sets it.
+static void speed_bar(overlay_image *im, int scale, float speed_max, int fixed)
 {
 	int bar_w = 10 * scale, bar_h = im->height / 3;
 	int x = im->width - bar_w - 12 * scale - 8 * OVERLAY_GLYPH_W * scale;
@@ -33,6 +37,7 @@ static void speed_bar(overlay_image *im, int scale, float speed_max)
 	overlay_text(im, tx, y, scale, label, text_color);
 	overlay_text(im, tx, y + bar_h - 7 * scale, scale, "0 m/s", text_color);
 	overlay_text(im, x, y - 10 * scale, scale, "speed", text_color);
+	overlay_text(im, x, y + bar_h + 4 * scale, scale, fixed ? "fixed" : "per frame", text_color);
 }
 
 static void phase_swatches(overlay_image *im, int scale)
@@ -58,5 +63,5 @@ void hsph__render_draw_legend(hsph_renderer *rd, const hsph_render_scene *scene,
 	if (rd->settings.color_by == HSPH_RENDER_COLOR_PHASE)
 		phase_swatches(&im, scale);
 	else
-		speed_bar(&im, scale, speed_max);
+		speed_bar(&im, scale, speed_max, rd->settings.speed_max > 0.0f);
 }

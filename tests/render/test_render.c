@@ -126,6 +126,39 @@ START_TEST(test_speed_ramp)
 }
 END_TEST
 
+// A fixed scale (speed_max > 0, what hemosph run sets for a run's pictures): the same speed gets the
+// same colour in two frames whose fastest particles differ. With the scale from each frame
+// (speed_max = 0) it does not, which is why runs fix it.
+START_TEST(test_fixed_scale)
+{
+	uint8_t centre[2][2][3]; // [fixed][frame]
+	for (int fixed = 0; fixed < 2; ++fixed) {
+		hsph_render_settings s = plain_settings(160, 120);
+		s.speed_max = fixed ? 2.0f : 0.0f;
+		hsph_renderer *r = make_renderer(&s);
+		for (int frame = 0; frame < 2; ++frame) {
+			// The particle at the centre moves at 1 m/s in both frames; the other at 0.2 m/s in the
+			// first, 1.8 m/s in the second.
+			float x[2] = { 0.0f, 0.3f }, y[2] = { 0, 0 }, z[2] = { 0, 0 };
+			float vx[2] = { 1.0f, frame == 0 ? 0.2f : 1.8f }, zero[2] = { 0, 0 };
+			hsph_render_scene sc = unit_scene();
+			sc.particle_count = 2;
+			sc.x = x, sc.y = y, sc.z = z, sc.vx = vx, sc.vy = zero, sc.vz = zero;
+			sc.particle_radius = 0.05f;
+			ck_assert_int_eq(hsph_render_draw(r, &sc), HSPH_OK);
+			memcpy(centre[fixed][frame], pixel(r, 80, 60), 3);
+			printf("render: %s scale, frame %d: 1 m/s at the centre is %u %u %u\n", fixed ? "fixed" : "per-frame",
+			       frame, centre[fixed][frame][0], centre[fixed][frame][1], centre[fixed][frame][2]);
+		}
+		hsph_renderer_destroy(r);
+	}
+	ck_assert_msg(memcmp(centre[1][0], centre[1][1], 3) == 0, "fixed scale: the same speed got two colours");
+	ck_assert_msg(centre[1][0][0] > 100 && abs((int)centre[1][0][1] - (int)centre[1][0][0] / 2) < 15,
+	              "fixed scale: 1 of 2 m/s should be half way up the ramp (g = r / 2)");
+	ck_assert_msg(memcmp(centre[0][0], centre[0][1], 3) != 0, "per-frame scale: expected the colours to differ");
+}
+END_TEST
+
 static size_t count_non_background(const hsph_renderer *r, const hsph_render_settings *s)
 {
 	int w, h;
@@ -304,6 +337,7 @@ int main(void)
 	tcase_set_timeout(tc, 120);
 	tcase_add_test(tc, test_depth_order);
 	tcase_add_test(tc, test_speed_ramp);
+	tcase_add_test(tc, test_fixed_scale);
 	tcase_add_test(tc, test_coverage_fraction);
 	tcase_add_test(tc, test_ppm_and_reproducible);
 	tcase_add_test(tc, test_meshes_and_surface);

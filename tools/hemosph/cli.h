@@ -30,10 +30,26 @@ int hsph_cli_bench(int argc, char **argv);
 int hsph_cli_render(int argc, char **argv);
 int hsph_cli_validate(int argc, char **argv);
 
-// Snapshots of a run (render_cmd.c): DIR/frame_NNNNNN.ppm. Without OSMesa in the build, open fails
-// with a message that says how to get rendering. Each function prints its own errors; 0 or -1.
+// Picture files: PNG (the tools' one PNG writer, tools/png/) or binary PPM (the renderer's writer).
+typedef enum hsph_cli_picture { HSPH_CLI_PNG = 0, HSPH_CLI_PPM = 1 } hsph_cli_picture;
+// The format a path names by its extension (.png or .ppm, any case); -1 for another.
+int hsph_cli_picture_of(const char *path);
+
+// The fastest of n velocities (m/s); 0 for none or NULL arrays.
+double hsph_cli_fastest(size_t n, const float *vx, const float *vy, const float *vz);
+// The fixed top of the speed colour ramp (m/s) of a run's pictures, the one rule for `hemosph run`
+// and `hemosph render --scene`: the scene's [render] speed_max when set; else the speed of a free
+// fall across the domain along gravity, sqrt(2 |g| L); else (no gravity) the fastest particle of
+// the first frame, `first_vmax`; else 1 m/s. *origin says which, for messages.
+double hsph_cli_speed_scale(const hsph_render_settings *settings, const hsph_world_def *def, double first_vmax,
+                            const char **origin);
+
+// Snapshots of a run (render_cmd.c): DIR/frame_NNNNNN.png (or .ppm). Without OSMesa in the build,
+// open fails with a message that says how to get rendering. Each function prints its own errors; 0
+// or -1.
 typedef struct hsph_cli_snapshots hsph_cli_snapshots;
-int hsph_cli_snapshots_open(const hsph_render_settings *settings, const char *dir, hsph_cli_snapshots **out);
+int hsph_cli_snapshots_open(const hsph_render_settings *settings, const char *dir, hsph_cli_picture format,
+                            hsph_cli_snapshots **out);
 int hsph_cli_snapshot(hsph_cli_snapshots *s, hsph_world *world, uint64_t step);
 unsigned hsph_cli_snapshot_count(const hsph_cli_snapshots *s);
 void hsph_cli_snapshots_close(hsph_cli_snapshots *s);

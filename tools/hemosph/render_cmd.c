@@ -1,7 +1,8 @@
-// hemosph render DUMP.vtk -o out.ppm, and the snapshots of `hemosph run --snapshot-every K`.
+// hemosph render DUMP.vtk -o out.png, and the snapshots of `hemosph run --snapshot-every K`.
 // Built with the renderer when OSMesa was found (HSPH_HAVE_RENDER); otherwise both say how to get it.
 #define _POSIX_C_SOURCE 200809L
 
+#include <ctype.h>
 #include <inttypes.h>
 #include <math.h>
 #include <stdio.h>
@@ -10,11 +11,59 @@
 
 #include "cli.h"
 #include "hemosph/io.h"
+#include "../png/png_write.h"
 
 #ifdef HSPH_HAVE_RENDER
 #include "hemosph/render.h"
 #include "hemosph/surface.h"
 #endif
+
+int hsph_cli_picture_of(const char *path)
+{
+	size_t n = strlen(path);
+	if (n < 4 || path[n - 4] != '.')
+		return -1;
+	char ext[4];
+	for (int k = 0; k < 3; ++k)
+		ext[k] = (char)tolower((unsigned char)path[n - 3 + (size_t)k]);
+	ext[3] = '\0';
+	return strcmp(ext, "png") == 0 ? HSPH_CLI_PNG : strcmp(ext, "ppm") == 0 ? HSPH_CLI_PPM : -1;
+}
+
+double hsph_cli_fastest(size_t n, const float *vx, const float *vy, const float *vz)
+{
+	double vmax = 0.0;
+	for (size_t i = 0; i < n && vx != NULL && vy != NULL && vz != NULL; ++i) {
+		double v = sqrt((double)vx[i] * vx[i] + (double)vy[i] * vy[i] + (double)vz[i] * vz[i]);
+		vmax = v > vmax ? v : vmax;
+	}
+	return vmax;
+}
+
+double hsph_cli_speed_scale(const hsph_render_settings *settings, const hsph_world_def *def, double first_vmax,
+                            const char **origin)
+{
+	if (settings->speed_max > 0.0f) {
+		*origin = "[render] speed_max";
+		return settings->speed_max;
+	}
+	// |g| L with L the domain's extent along g: the sum of |extent_a g_a| over the axes. A flow driven
+	// by gravity alone gets no faster than a fall across the whole domain, so the ramp's yellow end
+	// is within reach but rarely passed (pumped inflows can pass it: set speed_max for those).
+	double gl = 0.0;
+	for (int a = 0; a < 3; ++a)
+		gl += fabs((double)(def->domain_max[a] - def->domain_min[a]) * (double)def->gravity[a]);
+	if (gl > 0.0 && isfinite(gl)) {
+		*origin = "free fall across the domain";
+		return sqrt(2.0 * gl);
+	}
+	if (first_vmax > 0.0 && isfinite(first_vmax)) {
+		*origin = "the first frame's fastest particle";
+		return first_vmax;
+	}
+	*origin = "no gravity and nothing moving at the start";
+	return 1.0;
+}
 
 static const char no_render[] =
     "rendering is not available in this build: OSMesa was not found when hemosph was built.\n"
@@ -28,10 +77,30 @@ struct hsph_cli_snapshots {
 	char *path;
 	size_t path_size;
 	const char *dir;
+	hsph_cli_picture format;
 	unsigned frames;
 };
 
-int hsph_cli_snapshots_open(const hsph_render_settings *settings, const char *dir, hsph_cli_snapshots **out)
+// The renderer's last frame as `path`, in `format`: PNG through the tools' writer, PPM through the
+// renderer's own. 0, or -1 after a message.
+static int write_picture(const hsph_renderer *r, const char *path, hsph_cli_picture format)
+{
+	char error[1024];
+	int ok;
+	if (format == HSPH_CLI_PNG) {
+		int w = 0, h = 0;
+		const uint8_t *rgb = hsph_renderer_pixels(r, &w, &h);
+		ok = hsph_png_write(path, rgb, w, h, error, sizeof error) == 0;
+	} else {
+		ok = hsph_renderer_write_ppm(r, path, error, sizeof error) == HSPH_OK;
+	}
+	if (!ok)
+		hsph_cli_error("%s", error);
+	return ok ? 0 : -1;
+}
+
+int hsph_cli_snapshots_open(const hsph_render_settings *settings, const char *dir, hsph_cli_picture format,
+                            hsph_cli_snapshots **out)
 {
 	*out = NULL;
 	hsph_cli_snapshots *s = calloc(1, sizeof *s);
@@ -51,6 +120,7 @@ int hsph_cli_snapshots_open(const hsph_render_settings *settings, const char *di
 		return -1;
 	}
 	s->dir = dir;
+	s->format = format;
 	s->path_size = strlen(dir) + 40;
 	s->path = malloc(s->path_size);
 	if (s->path == NULL) {
@@ -81,12 +151,10 @@ int hsph_cli_snapshot(hsph_cli_snapshots *s, hsph_world *world, uint64_t step)
 		hsph_cli_error("snapshot at step %" PRIu64 ": rendering failed (%s)", step, hsph_result_string(r));
 		return -1;
 	}
-	char error[512];
-	snprintf(s->path, s->path_size, "%s/frame_%06" PRIu64 ".ppm", s->dir, step);
-	if (hsph_renderer_write_ppm(s->renderer, s->path, error, sizeof error) != HSPH_OK) {
-		hsph_cli_error("%s", error);
+	snprintf(s->path, s->path_size, "%s/frame_%06" PRIu64 ".%s", s->dir, step,
+	         s->format == HSPH_CLI_PNG ? "png" : "ppm");
+	if (write_picture(s->renderer, s->path, s->format) != 0)
 		return -1;
-	}
 	s->frames++;
 	return 0;
 }
@@ -112,7 +180,9 @@ typedef struct render_options {
 	const char *scene;
 	int have_radius;
 	double radius;
+	double speed_max;         // m/s, 0: the rule of hsph_cli_speed_scale() with --scene, else per frame
 	uint64_t width, height;
+	hsph_cli_picture format;  // from the output's extension
 } render_options;
 
 static int parse_render_options(int argc, char **argv, render_options *o)
@@ -137,7 +207,8 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 		int is_out = strcmp(name, "-o") == 0 || strcmp(name, "--output") == 0;
 		int is_scene = strcmp(name, "--scene") == 0, is_radius = strcmp(name, "--radius") == 0;
 		int is_width = strcmp(name, "--width") == 0, is_height = strcmp(name, "--height") == 0;
-		if (!(is_out || is_scene || is_radius || is_width || is_height)) {
+		int is_speed = strcmp(name, "--speed-max") == 0;
+		if (!(is_out || is_scene || is_radius || is_width || is_height || is_speed)) {
 			hsph_cli_error("render: unknown option '%s' (try 'hemosph render --help')", name);
 			return HSPH_EXIT_USAGE;
 		}
@@ -148,6 +219,9 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 		if (is_radius) {
 			bad = hsph_cli_parse_double(v, "render: --radius", 1e-9, 1e3, &o->radius);
 			o->have_radius = 1;
+		} else if (is_speed) {
+			// The scene key's range (docs/scene-format.md), without its 0 ("per frame": leave it out).
+			bad = hsph_cli_parse_double(v, "render: --speed-max", 1e-9, 1e6, &o->speed_max);
 		} else if (is_width) {
 			bad = hsph_cli_parse_u64(v, "render: --width", 16, 8192, &o->width);
 		} else if (is_height) {
@@ -164,9 +238,15 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 			return HSPH_EXIT_USAGE;
 	}
 	if (o->dump == NULL || o->output == NULL) {
-		hsph_cli_error("render: usage: hemosph render DUMP.vtk -o OUT.ppm [--scene SCENE]");
+		hsph_cli_error("render: usage: hemosph render DUMP.vtk -o OUT.png [--scene SCENE]");
 		return HSPH_EXIT_USAGE;
 	}
+	int format = hsph_cli_picture_of(o->output);
+	if (format < 0) {
+		hsph_cli_error("render: -o %s: the picture's name must end in .png or .ppm", o->output);
+		return HSPH_EXIT_USAGE;
+	}
+	o->format = (hsph_cli_picture)format;
 	return HSPH_EXIT_OK;
 }
 
@@ -224,10 +304,18 @@ int hsph_cli_render(int argc, char **argv)
 		memcpy(sc.domain_min, def->domain_min, sizeof sc.domain_min);
 		memcpy(sc.domain_max, def->domain_max, sizeof sc.domain_max);
 		sc.particle_radius = settings.particle_radius > 0.0f ? settings.particle_radius : 0.5f * def->spacing;
+		// The scale a run of this scene gives its pictures, so that a dump drawn again matches them;
+		// the dump stands for the first frame (only a scene without gravity uses it).
+		if (settings.color_by == HSPH_RENDER_COLOR_SPEED && o.speed_max <= 0.0) {
+			const char *origin;
+			settings.speed_max = (float)hsph_cli_speed_scale(&settings, def, hsph_cli_fastest(dump.count, dump.vx, dump.vy, dump.vz), &origin);
+		}
 		hsph_scene_destroy(scene);
 	}
 	if (o.have_radius)
 		sc.particle_radius = (float)o.radius;
+	if (o.speed_max > 0.0)
+		settings.speed_max = (float)o.speed_max;
 	if (o.width)
 		settings.width = (int32_t)o.width;
 	if (o.height)
@@ -242,9 +330,7 @@ int hsph_cli_render(int argc, char **argv)
 		hsph_cli_error("%s", error);
 	else if (hsph_render_draw(r, &sc) != HSPH_OK)
 		hsph_cli_error("render: drawing %s failed", o.dump);
-	else if (hsph_renderer_write_ppm(r, o.output, error, sizeof error) != HSPH_OK)
-		hsph_cli_error("%s", error);
-	else
+	else if (write_picture(r, o.output, o.format) == 0)
 		status = HSPH_EXIT_OK;
 	hsph_renderer_destroy(r);
 	hsph_particle_dump_free(&dump);
@@ -253,12 +339,14 @@ int hsph_cli_render(int argc, char **argv)
 
 #else // no OSMesa
 
-int hsph_cli_snapshots_open(const hsph_render_settings *settings, const char *dir, hsph_cli_snapshots **out)
+int hsph_cli_snapshots_open(const hsph_render_settings *settings, const char *dir, hsph_cli_picture format,
+                            hsph_cli_snapshots **out)
 {
 	(void)settings;
 	(void)dir;
+	(void)format;
 	*out = NULL;
-	hsph_cli_error("run: --snapshot-every: %s", no_render);
+	hsph_cli_error("run: snapshots (--snapshot-every, --snapshot-dt, --fps): %s", no_render);
 	return -1;
 }
 

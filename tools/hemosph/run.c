@@ -6,6 +6,12 @@
 // each step as hsph_world_step(HSPH_DT_AUTO) would, except that near the end it shortens the step
 // (or splits the rest in two) so that the run lands exactly on the end time.
 // Going one step per call keeps a statistics row and a dump opportunity for every step.
+//
+// Outputs by time (--dump-dt, --snapshot-dt, --surface-dt, --fps): each output has its next time
+// k * DT, and the run steps toward the nearest of them (and the end), so that a step lands on it
+// whatever the adaptive step would have been: frames evenly spaced in simulated time. Adaptive
+// steps land exactly (hsph_world_step_toward()); a fixed-dt scene shortens the step that would pass
+// the output time to what is left, landing there up to rounding.
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
@@ -15,6 +21,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "cli.h"
@@ -33,8 +40,20 @@ typedef struct run_options {
 	uint64_t dump_every;      // 0: no dumps
 	uint64_t snapshot_every;  // 0: no pictures
 	uint64_t surface_every;   // 0: no free-surface meshes
+	double dump_dt;           // s of simulated time between dumps; 0: none by time
+	double snapshot_dt;       // s between pictures; 0: none by time (--fps alone sets it to 1/fps)
+	double surface_dt;        // s between free-surface meshes; 0: none by time
+	uint64_t fps;             // frames per second of the movie; 0: not given (25)
+	int snapshot_format;      // hsph_cli_picture; PNG unless --snapshot-format ppm
+	const char *movie;        // --movie: the frames assembled by ffmpeg into this file
 	int quiet;
 } run_options;
+
+#define RUN_DEFAULT_FPS 25 // the movie's frame rate without --fps
+
+// Most a step may land short of an output time, as a fraction of the output interval, and still
+// count as landing on it: a fixed-dt run lands only up to rounding (in t + dt).
+#define OUTPUT_TIME_SLACK 1e-6
 
 // Set by SIGINT/SIGTERM: the run stops after the current step and still closes its files.
 static volatile sig_atomic_t interrupted = 0;
@@ -77,7 +96,11 @@ static int parse_options(int argc, char **argv, run_options *o)
 		int is_threads = strcmp(name, "--threads") == 0, is_out = strcmp(name, "--out") == 0;
 		int is_stats = strcmp(name, "--stats") == 0, is_dump = strcmp(name, "--dump-every") == 0;
 		int is_snapshot = strcmp(name, "--snapshot-every") == 0, is_surface = strcmp(name, "--surface-every") == 0;
-		if (!(is_time || is_steps || is_threads || is_out || is_stats || is_dump || is_snapshot || is_surface)) {
+		int is_dump_dt = strcmp(name, "--dump-dt") == 0, is_snapshot_dt = strcmp(name, "--snapshot-dt") == 0;
+		int is_surface_dt = strcmp(name, "--surface-dt") == 0, is_fps = strcmp(name, "--fps") == 0;
+		int is_format = strcmp(name, "--snapshot-format") == 0, is_movie = strcmp(name, "--movie") == 0;
+		if (!(is_time || is_steps || is_threads || is_out || is_stats || is_dump || is_snapshot || is_surface ||
+		      is_dump_dt || is_snapshot_dt || is_surface_dt || is_fps || is_format || is_movie)) {
 			hsph_cli_error("run: unknown option '%s' (try 'hemosph run --help')", name);
 			return HSPH_EXIT_USAGE;
 		}
@@ -100,11 +123,28 @@ static int parse_options(int argc, char **argv, run_options *o)
 			bad = hsph_cli_parse_u64(v, "run: --snapshot-every", 1, UINT32_MAX, &o->snapshot_every);
 		} else if (is_surface) {
 			bad = hsph_cli_parse_u64(v, "run: --surface-every", 1, UINT32_MAX, &o->surface_every);
+		} else if (is_dump_dt || is_snapshot_dt || is_surface_dt) {
+			// From a nanosecond (below any step a scene takes) to the longest --time.
+			double *dt = is_dump_dt ? &o->dump_dt : is_snapshot_dt ? &o->snapshot_dt : &o->surface_dt;
+			char what[40];
+			snprintf(what, sizeof what, "run: %s", name);
+			bad = hsph_cli_parse_double(v, what, 1e-9, 1e9, dt);
+		} else if (is_fps) {
+			bad = hsph_cli_parse_u64(v, "run: --fps", 1, 1000, &o->fps);
+		} else if (is_format) {
+			if (strcmp(v, "png") == 0 || strcmp(v, "ppm") == 0) {
+				o->snapshot_format = strcmp(v, "png") == 0 ? HSPH_CLI_PNG : HSPH_CLI_PPM;
+			} else {
+				hsph_cli_error("run: --snapshot-format: '%s' is not png or ppm", v);
+				bad = 1;
+			}
 		} else if (v[0] == '\0') {
 			hsph_cli_error("run: %s needs a non-empty path", name);
 			bad = 1;
 		} else if (is_out) {
 			o->out_dir = v;
+		} else if (is_movie) {
+			o->movie = v;
 		} else {
 			o->stats_path = v;
 		}
@@ -119,6 +159,22 @@ static int parse_options(int argc, char **argv, run_options *o)
 		hsph_cli_error("run: --time and --steps cannot be used together");
 		return HSPH_EXIT_USAGE;
 	}
+	static const char *const pairs[3][2] = { { "--dump-every", "--dump-dt" },
+	                                         { "--snapshot-every", "--snapshot-dt" },
+	                                         { "--surface-every", "--surface-dt" } };
+	const int both[3] = { o->dump_every > 0 && o->dump_dt > 0.0, o->snapshot_every > 0 && o->snapshot_dt > 0.0,
+	                      o->surface_every > 0 && o->surface_dt > 0.0 };
+	for (int k = 0; k < 3; ++k) {
+		if (both[k]) {
+			hsph_cli_error("run: %s and %s cannot be used together (one counts steps, the other seconds)",
+			               pairs[k][0], pairs[k][1]);
+			return HSPH_EXIT_USAGE;
+		}
+	}
+	// --fps (or --movie) without a picture interval: a picture every 1/fps s of simulated time, so
+	// that the movie plays in real time.
+	if ((o->fps > 0 || o->movie != NULL) && o->snapshot_every == 0 && o->snapshot_dt == 0.0)
+		o->snapshot_dt = 1.0 / (double)(o->fps > 0 ? o->fps : RUN_DEFAULT_FPS);
 	return HSPH_EXIT_OK;
 }
 
@@ -218,9 +274,50 @@ static void progress_show(progress *p, double fraction, double t, double end, ui
 	p->drawn = 1;
 }
 
+// When one kind of output is written: every `every` steps, or at the times k * dt. Besides, each is
+// written at step 0 and at the end.
+typedef struct schedule {
+	uint64_t every;           // steps; 0: not by steps
+	double dt;                // s; 0: not by time
+	double next;              // k of the next output time k * dt
+} schedule;
+
+static int schedule_on(const schedule *c)
+{
+	return c->every > 0 || c->dt > 0.0;
+}
+
+// k of the output time at t, or of the last one before it; a time that falls short of k * dt by at
+// most OUTPUT_TIME_SLACK of the interval is k * dt.
+static double time_index(const schedule *c, double t)
+{
+	return floor(t / c->dt + OUTPUT_TIME_SLACK);
+}
+
+static int schedule_due(const schedule *c, uint64_t steps, double t)
+{
+	if (c->every > 0)
+		return steps % c->every == 0;
+	return c->dt > 0.0 && time_index(c, t) >= c->next;
+}
+
+// After an output at t: the next one is at the next multiple of dt.
+static void schedule_advance(schedule *c, double t)
+{
+	if (c->dt > 0.0)
+		c->next = time_index(c, t) + 1.0;
+}
+
+// The next output time, s; INFINITY when the output is not by time.
+static double schedule_time(const schedule *c)
+{
+	return c->dt > 0.0 ? c->next * c->dt : INFINITY;
+}
+
 typedef struct run_state {
 	const run_options *o;
 	hsph_world *world;
+	schedule dump_when, snapshot_when, surface_when;
 	char *dump_path;          // buffer for DIR/particles_NNNNNN.vtk
 	size_t dump_path_size;
 	uint64_t last_dump;       // step of the last dump, UINT64_MAX before the first
@@ -237,7 +334,7 @@ typedef struct run_state {
 
 static int write_dump(run_state *s, uint64_t step)
 {
-	if (s->o->dump_every == 0 || s->last_dump == step)
+	if (!schedule_on(&s->dump_when) || s->last_dump == step)
 		return 0;
 	char error[1024];
 	snprintf(s->dump_path, s->dump_path_size, "%s/particles_%06" PRIu64 ".vtk", s->o->out_dir, step);
@@ -261,6 +358,7 @@ static int write_dump(run_state *s, uint64_t step)
 	}
 	s->last_dump = step;
 	s->dumps++;
+	schedule_advance(&s->dump_when, hsph_world_time(s->world));
 	return 0;
 }
 
@@ -273,6 +371,7 @@ static int write_snapshot(run_state *s, uint64_t step)
 		return -1;
 	}
 	s->last_snapshot = step;
+	schedule_advance(&s->snapshot_when, hsph_world_time(s->world));
 	return 0;
 }
 
@@ -299,7 +398,101 @@ static int write_surface(run_state *s, uint64_t step)
 	}
 	s->last_surface = step;
 	s->surfaces++;
+	schedule_advance(&s->surface_when, hsph_world_time(s->world));
 	return 0;
+}
+
+// Like --out, the folder of an output file (--stats, --movie) is created if needed. 0, or -1 after
+// a message.
+static int make_parent_dir(const char *path)
+{
+	const char *slash = strrchr(path, '/');
+	if (slash == NULL || slash == path)
+		return 0;
+	size_t n = (size_t)(slash - path);
+	char *dir = malloc(n + 1);
+	if (dir == NULL) {
+		hsph_cli_error("out of memory");
+		return -1;
+	}
+	memcpy(dir, path, n);
+	dir[n] = '\0';
+	int rc = hsph_cli_mkdir_p(dir);
+	if (rc != 0)
+		hsph_cli_error("%s: cannot create the directory: %s", dir, strerror(errno));
+	free(dir);
+	return rc;
+}
+
+// The full path of an executable `name` found on $PATH into buf; 0, or -1 when there is none.
+static int find_on_path(const char *name, char *buf, size_t size)
+{
+	const char *path = getenv("PATH");
+	if (path == NULL)
+		return -1;
+	while (*path) {
+		const char *colon = strchr(path, ':');
+		size_t n = colon ? (size_t)(colon - path) : strlen(path);
+		// An empty entry is the current folder.
+		int len = snprintf(buf, size, "%.*s%s%s", (int)n, path, n ? "/" : "", name);
+		if (len > 0 && (size_t)len < size && access(buf, X_OK) == 0)
+			return 0;
+		if (colon == NULL)
+			break;
+		path = colon + 1;
+	}
+	return -1;
+}
+
+// --movie: ffmpeg assembles DIR/frame_*.EXT, in the order of their names (the step numbers), at the
+// frame rate. ffmpeg is optional: without it on $PATH the run says the command that does it and
+// succeeds (the frames are there). 0, or -1 after a message when ffmpeg ran and failed.
+static int make_movie(const run_options *o)
+{
+	const unsigned fps = (unsigned)(o->fps > 0 ? o->fps : RUN_DEFAULT_FPS);
+	size_t size = strlen(o->out_dir) + 32;
+	char *pattern = malloc(size);
+	if (pattern == NULL) {
+		hsph_cli_error("out of memory");
+		return -1;
+	}
+	snprintf(pattern, size, "%s/frame_*.%s", o->out_dir, o->snapshot_format == HSPH_CLI_PNG ? "png" : "ppm");
+	char rate[24], ffmpeg[4096];
+	snprintf(rate, sizeof rate, "%u", fps);
+	// yuv420p, which every player reads, needs even sides: pad an odd one by a pixel.
+	static const char pad[] = "pad=ceil(iw/2)*2:ceil(ih/2)*2";
+	int rc = 0;
+	if (find_on_path("ffmpeg", ffmpeg, sizeof ffmpeg) != 0) {
+		hsph_cli_error("run: --movie: ffmpeg is not on PATH, so %s was not made; with ffmpeg installed this "
+		               "makes it from the pictures:\n    ffmpeg -framerate %u -pattern_type glob -i '%s' "
+		               "-vf '%s' -pix_fmt yuv420p '%s'",
+		               o->movie, fps, pattern, pad, o->movie);
+	} else if (make_parent_dir(o->movie) != 0) {
+		rc = -1;
+	} else {
+		char *argv[] = { ffmpeg, "-y", "-loglevel", "error", "-framerate", rate, "-pattern_type", "glob", "-i",
+		                 pattern, "-vf", (char *)pad, "-pix_fmt", "yuv420p", (char *)o->movie, NULL };
+		fflush(stdout);
+		fflush(stderr);
+		pid_t pid = fork();
+		if (pid == 0) {
+			execv(ffmpeg, argv);
+			_exit(127);
+		}
+		int wstatus = 0;
+		pid_t w = pid;
+		while (pid > 0 && (w = waitpid(pid, &wstatus, 0)) < 0 && errno == EINTR)
+			;
+		if (pid < 0 || w < 0 || !WIFEXITED(wstatus) || WEXITSTATUS(wstatus) != 0) {
+			hsph_cli_error("run: --movie: %s failed (%s %d) making %s from %s", ffmpeg,
+			               pid < 0 || w < 0 ? "error" : WIFEXITED(wstatus) ? "exit status" : "signal",
+			               pid < 0 || w < 0 ? errno : WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : WTERMSIG(wstatus),
+			               o->movie, pattern);
+			rc = -1;
+		}
+	}
+	free(pattern);
+	return rc;
 }
 
 int hsph_cli_run(int argc, char **argv)
@@ -324,6 +517,17 @@ int hsph_cli_run(int argc, char **argv)
 	// the destroyed scene).
 	const double step_budget_ms = (double)hsph_scene_world_def(scene)->step_budget_ms;
 	const unsigned max_solver_iterations = (unsigned)hsph_scene_world_def(scene)->max_solver_iterations;
+	// One speed scale for every picture of the run, so that a colour means the same speed in each
+	// (the legend says "fixed"); from the scene's gravity and domain, hence read before it goes.
+	const char *scale_origin = NULL;
+	const int snapshots_on = o.snapshot_every > 0 || o.snapshot_dt > 0.0;
+	if (snapshots_on && render.color_by == HSPH_RENDER_COLOR_SPEED) {
+		hsph_particle_view pv;
+		memset(&pv, 0, sizeof pv);
+		hsph_world_get_particles(world, &pv, sizeof pv);
+		render.speed_max = (float)hsph_cli_speed_scale(&render, hsph_scene_world_def(scene),
+		                                               hsph_cli_fastest(pv.count, pv.vx, pv.vy, pv.vz), &scale_origin);
+	}
 	hsph_scene_destroy(scene);
 
 	run_state s;
@@ -333,6 +537,9 @@ int hsph_cli_run(int argc, char **argv)
 	s.last_dump = UINT64_MAX;
 	s.last_snapshot = UINT64_MAX;
 	s.last_surface = UINT64_MAX;
+	s.dump_when.every = o.dump_every, s.dump_when.dt = o.dump_dt;
+	s.snapshot_when.every = o.snapshot_every, s.snapshot_when.dt = o.snapshot_dt;
+	s.surface_when.every = o.surface_every, s.surface_when.dt = o.surface_dt;
 	s.bar.mode = o.quiet ? PROGRESS_OFF : isatty(STDERR_FILENO) ? PROGRESS_BAR : PROGRESS_LINES;
 	if (s.bar.mode == PROGRESS_LINES && progress_interval(&s.bar.interval) != 0) {
 		status = HSPH_EXIT_USAGE;
@@ -349,30 +556,14 @@ int hsph_cli_run(int argc, char **argv)
 		goto done;
 	}
 	if (o.stats_path != NULL) {
-		// Like --out, the statistics file's directory is created if needed.
-		const char *slash = strrchr(o.stats_path, '/');
-		if (slash != NULL && slash != o.stats_path) {
-			size_t n = (size_t)(slash - o.stats_path);
-			char *dir = malloc(n + 1);
-			if (dir == NULL) {
-				hsph_cli_error("out of memory");
-				goto done;
-			}
-			memcpy(dir, o.stats_path, n);
-			dir[n] = '\0';
-			int rc = hsph_cli_mkdir_p(dir);
-			if (rc != 0)
-				hsph_cli_error("%s: cannot create the directory: %s", dir, strerror(errno));
-			free(dir);
-			if (rc != 0)
-				goto done;
-		}
+		if (make_parent_dir(o.stats_path) != 0)
+			goto done;
 		if (hsph_stats_csv_open(o.stats_path, &csv, error, sizeof error) != HSPH_OK) {
 			hsph_cli_error("%s", error);
 			goto done;
 		}
 	}
-	if (o.dump_every > 0 || o.snapshot_every > 0) {
+	if (schedule_on(&s.dump_when) || snapshots_on) {
 		if (hsph_cli_mkdir_p(o.out_dir) != 0) {
 			hsph_cli_error("%s: cannot create the output directory: %s", o.out_dir, strerror(errno));
 			goto done;
@@ -384,9 +575,10 @@ int hsph_cli_run(int argc, char **argv)
 		}
 	}
 
-	if (o.snapshot_every > 0 && hsph_cli_snapshots_open(&render, o.out_dir, &s.snapshots) != 0)
+	if (snapshots_on &&
+	    hsph_cli_snapshots_open(&render, o.out_dir, (hsph_cli_picture)o.snapshot_format, &s.snapshots) != 0)
 		goto done;
-	if (o.surface_every > 0) {
+	if (schedule_on(&s.surface_when)) {
 		if (hsph_cli_mkdir_p(o.out_dir) != 0) {
 			hsph_cli_error("%s: cannot create the output directory: %s", o.out_dir, strerror(errno));
 			goto done;
@@ -402,13 +594,9 @@ int hsph_cli_run(int argc, char **argv)
 	const double end = o.have_time ? o.time : settings.end_time;
 	int warned_cap = 0; // dfsph: one warning per run when a solve stops at its iteration cap
 	const double fixed_dt = settings.dt;
-	// Steps of a fixed-dt run to an end time: the last one takes what is left, and a remainder of
-	// rounding size (q a hair above an integer) does not become a sliver step of its own.
-	uint64_t planned = 0;
-	if (!o.have_steps && fixed_dt > 0.0 && end > t0) {
-		double q = (end - t0) / fixed_dt;
-		planned = q < 1.0 ? 1 : (uint64_t)ceil(q * (1.0 - 1e-9));
-	}
+	// A fixed-dt run to an end time stops within this of it: what is left then is rounding, not a
+	// step (the step before took it in).
+	const double end_slack = 1e-9 * fixed_dt;
 
 	struct sigaction sa;
 	memset(&sa, 0, sizeof sa);
@@ -427,27 +615,25 @@ int hsph_cli_run(int argc, char **argv)
 	for (;;) {
 		if (interrupted)
 			break;
+		double t = hsph_world_time(world);
+		if (o.have_steps ? steps >= o.steps : fixed_dt > 0.0 ? !(end - t > end_slack) : !(t < end))
+			break;
+		// The nearest of the end and the next output times: the step goes no further.
+		double target = o.have_steps ? INFINITY : end;
+		target = fmin(target, fmin(schedule_time(&s.dump_when),
+		                           fmin(schedule_time(&s.snapshot_when), schedule_time(&s.surface_when))));
 		hsph_result r;
-		if (o.have_steps) {
-			if (steps >= o.steps)
-				break;
-			r = hsph_world_step(world, fixed_dt > 0.0 ? fixed_dt : HSPH_DT_AUTO);
-		} else if (fixed_dt > 0.0) {
-			if (steps >= planned)
-				break;
-			double dt = fixed_dt;
-			if (steps + 1 == planned) {
-				dt = end - hsph_world_time(world);
-				if (!(dt > 0.0))
-					break;
-				if (dt > 1.0)
-					dt = fixed_dt;
-			}
+		if (fixed_dt > 0.0) {
+			// The step that reaches the target takes what is left: a hair more than dt (rounding in
+			// the times) too, rather than leave a sliver step after it.
+			double dt = fixed_dt, left = target - t;
+			if (left <= fixed_dt * (1.0 + 1e-9))
+				dt = left;
 			r = hsph_world_step(world, dt);
+		} else if (isfinite(target)) {
+			r = hsph_world_step_toward(world, target);
 		} else {
-			if (!(hsph_world_time(world) < end))
-				break;
-			r = hsph_world_step_toward(world, end);
+			r = hsph_world_step(world, HSPH_DT_AUTO);
 		}
 		if (r != HSPH_OK) {
 			progress_clear(&s.bar);
@@ -455,7 +641,7 @@ int hsph_cli_run(int argc, char **argv)
 			               hsph_result_string(r), hsph_world_last_error(world));
 			// Keep the state the failure left for diagnosis: the fluid as it was before the step after
 			// a fluid failure; after a mesh failure the fluid has moved and the meshes have not.
-			if (s.o->dump_every > 0 && s.last_dump != steps && write_dump(&s, steps) == 0)
+			if (schedule_on(&s.dump_when) && s.last_dump != steps && write_dump(&s, steps) == 0)
 				hsph_cli_error("wrote the state after the failed step to %s", s.dump_path);
 			goto done;
 		}
@@ -486,13 +672,13 @@ int hsph_cli_run(int argc, char **argv)
 			hsph_cli_error("%s: writing the statistics failed", o.stats_path);
 			goto done;
 		}
-		if (o.dump_every > 0 && steps % o.dump_every == 0 && write_dump(&s, steps) != 0)
+		t = hsph_world_time(world);
+		if (schedule_due(&s.dump_when, steps, t) && write_dump(&s, steps) != 0)
 			goto done;
-		if (o.snapshot_every > 0 && steps % o.snapshot_every == 0 && write_snapshot(&s, steps) != 0)
+		if (schedule_due(&s.snapshot_when, steps, t) && write_snapshot(&s, steps) != 0)
 			goto done;
-		if (o.surface_every > 0 && steps % o.surface_every == 0 && write_surface(&s, steps) != 0)
+		if (schedule_due(&s.surface_when, steps, t) && write_surface(&s, steps) != 0)
 			goto done;
-		double t = hsph_world_time(world);
 		double fraction = o.have_steps ? (o.steps ? (double)steps / (double)o.steps : 1.0)
 		                               : (end > t0 ? (t - t0) / (end - t0) : 1.0);
 		progress_show(&s.bar, fraction, t, o.have_steps ? -1.0 : end, steps, o.steps, 0);
@@ -528,8 +714,11 @@ int hsph_cli_run(int argc, char **argv)
 		printf("; %u particles at the end", (unsigned)info.particles);
 		if (s.dumps > 0)
 			printf("; %u dumps in %s/", s.dumps, o.out_dir);
-		if (hsph_cli_snapshot_count(s.snapshots) > 0)
+		if (hsph_cli_snapshot_count(s.snapshots) > 0) {
 			printf("; %u pictures in %s/", hsph_cli_snapshot_count(s.snapshots), o.out_dir);
+			if (scale_origin != NULL)
+				printf(" (speed colours 0 to %.3g m/s in every one: %s)", (double)render.speed_max, scale_origin);
+		}
 		if (s.surfaces > 0)
 			printf("; %u surface meshes in %s/", s.surfaces, o.out_dir);
 		if (o.stats_path != NULL)
@@ -548,6 +737,8 @@ int hsph_cli_run(int argc, char **argv)
 			goto done;
 		}
 	}
+	if (!interrupted && o.movie != NULL && make_movie(&o) != 0)
+		goto done;
 	if (interrupted) {
 		hsph_cli_error("run: interrupted after %" PRIu64 " steps at t = %.9g s", steps, hsph_world_time(world));
 		status = 128 + SIGINT;

@@ -1,13 +1,13 @@
 // hsph_validation_plot(): a line plot of a case's profiles as a PNG, for docs/validation.md and
 // `hemosph validate --out`. Deliberately small: axes, five ticks a side labelled with a 3x5 pixel
-// font, the measured series as dots, the analytic ones as lines. libpng writes the file (the README
-// says why libpng: the one PNG writer of the project, also the renderer's).
+// font, the measured series as dots, the analytic ones as lines. The file is written by the tools' one
+// PNG writer (tools/png/), which the CLI's snapshots use too.
 #define _POSIX_C_SOURCE 200809L
 
 #include "validate.h"
+#include "../png/png_write.h"
 
 #include <math.h>
-#include <png.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -82,29 +82,6 @@ static void range_of(const double *v, int n, double *lo, double *hi)
 	}
 }
 
-static int write_png(const char *path, const unsigned char *rgb)
-{
-	FILE *f = fopen(path, "wb");
-	if (!f)
-		return -1;
-	png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
-	png_infop info = png ? png_create_info_struct(png) : NULL;
-	if (!png || !info || setjmp(png_jmpbuf(png))) {
-		png_destroy_write_struct(&png, info ? &info : NULL);
-		fclose(f);
-		return -1;
-	}
-	png_init_io(png, f);
-	png_set_IHDR(png, info, PLOT_W, PLOT_H, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
-	             PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-	png_write_info(png, info);
-	for (int y = 0; y < PLOT_H; ++y)
-		png_write_row(png, (png_const_bytep)(rgb + 3 * (size_t)y * PLOT_W));
-	png_write_end(png, NULL);
-	png_destroy_write_struct(&png, &info);
-	return fclose(f) == 0 ? 0 : -1;
-}
-
 int hsph_validation_plot(const hsph_validation_options *opts, const char *name, const double *xs,
                          const double *const *ys, int series_count, int n)
 {
@@ -166,9 +143,10 @@ int hsph_validation_plot(const hsph_validation_options *opts, const char *name, 
 #undef PY
 	char path[4096];
 	snprintf(path, sizeof path, "%s/%s", opts->out_dir, name);
-	int rc = write_png(path, c.rgb);
+	char error[512];
+	int rc = hsph_png_write(path, c.rgb, PLOT_W, PLOT_H, error, sizeof error);
 	if (rc != 0 && opts->log)
-		fprintf(opts->log, "validate: cannot write %s\n", path);
+		fprintf(opts->log, "validate: %s\n", error);
 	free(c.rgb);
 	return rc;
 }
