@@ -290,9 +290,9 @@ check-sanitize: deps-test
 
 demo: all
 	@mkdir -p $(BUILD)/demo
-	$(CLI) run scenes/dam_break.ini --out $(BUILD)/demo --stats $(BUILD)/demo/stats.csv --dump-every 100 \
-	    $(if $(HAVE_OSMESA),--snapshot-every 100)
-	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps$(if $(HAVE_OSMESA), and pictures (frame_*.ppm)) in $(BUILD)/demo/"
+	$(CLI) run scenes/dam_break.ini --out $(BUILD)/demo --stats $(BUILD)/demo/stats.csv --dump-dt 0.02 \
+	    $(if $(HAVE_OSMESA),--fps 50 --movie $(BUILD)/demo/dam_break.mp4)
+	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps every 0.02 s$(if $(HAVE_OSMESA), and pictures (frame_*.png, one per 0.02 s; dam_break.mp4 when ffmpeg is installed)) in $(BUILD)/demo/"
 
 bench: all
 	$(CLI) bench

@@ -1,5 +1,6 @@
 /// @file io.h
-/// @brief Output formats: particle dumps (legacy VTK), step statistics (CSV) and free-surface meshes (PLY).
+/// @brief Output formats: particle dumps (legacy VTK), step statistics (CSV) and free-surface meshes (PLY),
+/// and the readers of the dumps and meshes (for renderers and tools).
 ///
 /// The formats are documented in docs/output-formats.md. These functions use only the public
 /// particle view; they can be called by a host between steps.
@@ -45,6 +46,14 @@ HSPH_API hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dum
 /// Free the arrays of a dump and zero it. NULL is a no-op.
 HSPH_API void hsph_particle_dump_free(hsph_particle_dump *dump);
 
+/// Read a tissue mesh written by hsph_vtk_write_mesh() (or any legacy binary VTK UNSTRUCTURED_GRID of
+/// tetrahedra, VTK type 10, with float or double POINTS; 3.0 records or 5.x OFFSETS/CONNECTIVITY) into
+/// `mesh`: the nodes at the positions of the file and the tetrahedra; point arrays are skipped. Free
+/// with hsph_mesh_data_free(). `time` (may be NULL) gets the TIME field, 0 if absent. Errors name the
+/// file and the byte offset; another cell type is refused by name.
+HSPH_API hsph_result hsph_vtk_read_mesh(const char *path, hsph_mesh_data *mesh, double *time, char *error,
+                                        size_t error_size);
+
 /// Writer of per-step statistics as CSV (one header line, then one row per step).
 typedef struct hsph_stats_csv hsph_stats_csv;
 
@@ -64,6 +73,25 @@ HSPH_API hsph_result hsph_stats_csv_close(hsph_stats_csv *writer);
 /// a temporary file beside `path` and renamed into place. ParaView, Blender and MeshLab read it.
 HSPH_API hsph_result hsph_ply_write_surface(const hsph_surface *surface, const char *path, char *error,
                                             size_t error_size);
+
+/// A triangle mesh read back from a PLY file; every array is owned by the struct (free with
+/// hsph_surface_dump_free()). hsph_surface_view can point into it.
+typedef struct hsph_surface_dump {
+	size_t vertex_count;
+	float *positions;         ///< 3 * vertex_count, m
+	float *normals;           ///< 3 * vertex_count (zeros when the file has no nx ny nz)
+	size_t triangle_count;
+	uint32_t *triangles;      ///< 3 * triangle_count vertex indices
+} hsph_surface_dump;
+
+/// Read a free surface written by hsph_ply_write_surface(), or any binary little-endian PLY whose
+/// vertices have float x y z (optional nx ny nz; other scalar properties are skipped) and whose faces
+/// are triangles in a `vertex_indices` list. Errors name the file and the header line or byte.
+HSPH_API hsph_result hsph_ply_read_surface(const char *path, hsph_surface_dump *dump, char *error,
+                                           size_t error_size);
+
+/// Free the arrays of a surface dump and zero it. NULL is a no-op.
+HSPH_API void hsph_surface_dump_free(hsph_surface_dump *dump);
 
 HSPH_C_END
 

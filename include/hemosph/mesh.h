@@ -124,6 +124,14 @@ HSPH_API hsph_result hsph_mesh_generate_box(const hsph_box_mesh_params *params, 
 /// Generate a tube (vessel wall) of tetrahedra.
 HSPH_API hsph_result hsph_mesh_generate_tube(const hsph_tube_mesh_params *params, hsph_mesh_data *out,
                                              char *error, size_t error_size);
+/// The boundary of a mesh of tetrahedra: the faces that belong to one tetrahedron only, outward
+/// (counter-clockwise seen from outside) for positively oriented tetrahedra, in a fixed order; the
+/// same triangles hsph_mesh_get_view() gives for a mesh added from these tetrahedra. `triangles`
+/// must have room for 4 * tet_count triangles (12 * tet_count indices); *triangle_count gets how
+/// many there are. HSPH_ERROR_INVALID_ARGUMENT when the tetrahedra do not form a solid (a face of
+/// three, or two overlapping) or name a node past node_count; the message names the tetrahedron.
+HSPH_API hsph_result hsph_mesh_boundary(const hsph_mesh_data *data, uint32_t *triangles, size_t *triangle_count,
+                                        char *error, size_t error_size);
 /// Read TetGen `BASE.node` and `BASE.ele` (docs/fem.md lists the supported subset). Errors name the
 /// file, the line and the element or node.
 HSPH_API hsph_result hsph_mesh_read_tetgen(const char *base_path, hsph_mesh_data *out, char *error,

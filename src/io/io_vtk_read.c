@@ -1,5 +1,6 @@
-// Particle dumps as legacy VTK POLYDATA (binary, big-endian): the reader of hemosph/io.h (the writers
-// are io_vtk_write.c).
+// Particle dumps as legacy VTK POLYDATA and tissue meshes as UNSTRUCTURED_GRID of tetrahedra (binary,
+// big-endian): the readers of hemosph/io.h (the writers are io_vtk_write.c). One parser serves both:
+// the dataset kind decides which cell sections it takes.
 //
 // A format module: it uses only the public headers, like any host. The layout is documented in
 // docs/output-formats.md. The reader is meant to survive hostile input (it is fuzzed): every header
@@ -48,6 +49,7 @@ typedef struct vtk_in {
 	int eof;                  // fread reached the end (or failed: see io_error)
 	int io_error;             // errno of a failed read
 	int version_major;        // 5 and later write cells as OFFSETS + CONNECTIVITY
+	int unstructured;         // DATASET UNSTRUCTURED_GRID (a mesh), else POLYDATA (particles)
 	unsigned char buf[IN_BUFFER];
 } vtk_in;
 
@@ -338,6 +340,10 @@ typedef struct dump_parts {
 	uint32_t *id;
 	int have_time;
 	double time;
+	// UNSTRUCTURED_GRID: the tetrahedra (4 node indices each) and whether CELL_TYPES said so.
+	int have_cells, have_types;
+	uint64_t tet_count;
+	uint32_t *tets;
 } dump_parts;
 
 static void parts_free(dump_parts *p)
@@ -351,6 +357,7 @@ static void parts_free(dump_parts *p)
 	hsph__mem_free(p->density);
 	hsph__mem_free(p->pressure);
 	hsph__mem_free(p->id);
+	hsph__mem_free(p->tets);
 	memset(p, 0, sizeof *p);
 }
 
@@ -524,6 +531,145 @@ static hsph_result skip_cells(vtk_in *in, char *tok[], int ntok, uint64_t at, ch
 	return HSPH_OK;
 }
 
+// The next `count` values of a cell array as unsigned 32-bit integers into out[0..count).
+static hsph_result read_indices(vtk_in *in, const vtk_type *t, uint64_t count, uint32_t *out, const char *what)
+{
+	array_sink s;
+	memset(&s, 0, sizeof s);
+	s.u = out;
+	return read_values(in, t, count, 1, &s, what);
+}
+
+// CELLS of an UNSTRUCTURED_GRID: only tetrahedra (4 nodes each), as hsph_vtk_write_mesh() writes.
+// Before 5.0 `CELLS cells size` and a list of `4 a b c d` records; from 5.0 `CELLS offsets size`
+// with OFFSETS (cells + 1 values, 4 apart) and CONNECTIVITY. Every index is checked against the
+// points read before.
+static hsph_result read_tets(vtk_in *in, dump_parts *d, char *tok[], int ntok, uint64_t at, char *line)
+{
+	if (ntok != 3)
+		return fail_at(in, at, "CELLS needs two counts");
+	if (d->have_cells)
+		return fail_at(in, at, "second CELLS section");
+	if (!d->have_points)
+		return fail_at(in, at, "CELLS before POINTS");
+	uint64_t cells, size, bytes;
+	hsph_result r;
+	if ((r = parse_count(in, at, tok[1], "cell count", UINT64_MAX / 16, &cells)) != HSPH_OK ||
+	    (r = parse_count(in, at, tok[2], "cell list size", UINT64_MAX / 16, &size)) != HSPH_OK)
+		return r;
+	int legacy = in->version_major < 5;
+	uint64_t offsets = cells;
+	if (!legacy)
+		cells = offsets > 0 ? offsets - 1 : 0;
+	uint64_t want = legacy ? 5 * cells : 4 * cells;
+	if (size != want)
+		return fail_at(in, at, "CELLS %llu %llu: only tetrahedra are read (a list of %llu values for %llu cells)",
+		               (unsigned long long)cells, (unsigned long long)size, (unsigned long long)want,
+		               (unsigned long long)cells);
+	static const vtk_type int32 = { "int", 4, KIND_SIGNED };
+	const vtk_type *type = &int32;
+	uint64_t offsets_at = at;
+	if (!legacy) {
+		// OFFSETS type: cells + 1 values, 0, 4, 8, ...
+		char *t[MAX_TOKENS];
+		if (!skip_space(in))
+			return fail_at(in, in->offset, "unexpected end of file: OFFSETS expected");
+		if ((r = read_line(in, line, &offsets_at)) != HSPH_OK)
+			return r;
+		if (tokenize(line, t) != 2 || strcasecmp(t[0], "OFFSETS") != 0)
+			return fail_at(in, offsets_at, "OFFSETS expected");
+		if ((r = find_type(in, offsets_at, t[1], &type)) != HSPH_OK)
+			return r;
+		if (offsets == 0) // no offsets at all: an empty grid
+			return fail_at(in, at, "CELLS 0 in a 5.x file: OFFSETS needs at least one value");
+	}
+	// Room for the tets, and in the legacy layout for the records with their counts.
+	if (cells > SIZE_MAX / 20)
+		return fail_at(in, at, "%llu cells do not fit in memory", (unsigned long long)cells);
+	uint64_t scratch_values = legacy ? size : offsets;
+	if ((r = data_bytes(in, at, type, scratch_values, 1, legacy ? "CELLS" : "OFFSETS", &bytes)) != HSPH_OK)
+		return r;
+	uint32_t *scratch = alloc_array(scratch_values, sizeof(uint32_t));
+	d->tets = alloc_array(4 * cells, sizeof(uint32_t));
+	if (scratch == NULL || d->tets == NULL) {
+		hsph__mem_free(scratch);
+		hsph__message(in->error, in->error_size, "%s: byte %llu: out of memory for %llu cells", in->path,
+		              (unsigned long long)at, (unsigned long long)cells);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	d->tet_count = cells;
+	d->have_cells = 1;
+	uint64_t data_at = in->offset;
+	r = read_indices(in, type, scratch_values, scratch, legacy ? "CELLS" : "OFFSETS");
+	for (uint64_t c = 0; c < cells && r == HSPH_OK; ++c) {
+		if (legacy) {
+			if (scratch[5 * c] != 4)
+				r = fail_at(in, data_at, "cell %llu has %u nodes: only tetrahedra (4) are read",
+				            (unsigned long long)c, (unsigned)scratch[5 * c]);
+			else
+				memcpy(d->tets + 4 * c, scratch + 5 * c + 1, 4 * sizeof(uint32_t));
+		} else if (scratch[c] != 4 * c || scratch[c + 1] != 4 * (c + 1)) {
+			r = fail_at(in, data_at, "cell %llu: OFFSETS %u to %u: only tetrahedra (4 nodes) are read",
+			            (unsigned long long)c, (unsigned)scratch[c], (unsigned)scratch[c + 1]);
+		}
+	}
+	hsph__mem_free(scratch);
+	if (r == HSPH_OK && !legacy) {
+		char *t[MAX_TOKENS];
+		uint64_t conn_at;
+		if (!skip_space(in))
+			return fail_at(in, in->offset, "unexpected end of file: CONNECTIVITY expected");
+		if ((r = read_line(in, line, &conn_at)) != HSPH_OK)
+			return r;
+		if (tokenize(line, t) != 2 || strcasecmp(t[0], "CONNECTIVITY") != 0)
+			return fail_at(in, conn_at, "CONNECTIVITY expected");
+		if ((r = find_type(in, conn_at, t[1], &type)) != HSPH_OK ||
+		    (r = data_bytes(in, conn_at, type, size, 1, "CONNECTIVITY", &bytes)) != HSPH_OK)
+			return r;
+		data_at = in->offset;
+		r = read_indices(in, type, size, d->tets, "CONNECTIVITY");
+	}
+	for (uint64_t k = 0; k < 4 * cells && r == HSPH_OK; ++k)
+		if (d->tets[k] >= d->count)
+			r = fail_at(in, data_at, "cell %llu: node %u is not below the point count %llu", (unsigned long long)(k / 4),
+			            (unsigned)d->tets[k], (unsigned long long)d->count);
+	return r;
+}
+
+// CELL_TYPES: one int32 per cell, each 10 (VTK_TETRA).
+static hsph_result read_cell_types(vtk_in *in, dump_parts *d, char *tok[], int ntok, uint64_t at)
+{
+	if (ntok != 2)
+		return fail_at(in, at, "CELL_TYPES needs a count");
+	if (!d->have_cells || d->have_types)
+		return fail_at(in, at, d->have_types ? "second CELL_TYPES section" : "CELL_TYPES before CELLS");
+	uint64_t count, bytes;
+	hsph_result r;
+	if ((r = parse_count(in, at, tok[1], "cell count", UINT64_MAX / 16, &count)) != HSPH_OK)
+		return r;
+	if (count != d->tet_count)
+		return fail_at(in, at, "CELL_TYPES %llu does not match CELLS %llu", (unsigned long long)count,
+		               (unsigned long long)d->tet_count);
+	static const vtk_type int32 = { "int", 4, KIND_SIGNED };
+	if ((r = data_bytes(in, at, &int32, count, 1, "CELL_TYPES", &bytes)) != HSPH_OK)
+		return r;
+	uint32_t *types = alloc_array(count, sizeof(uint32_t));
+	if (types == NULL) {
+		hsph__message(in->error, in->error_size, "%s: byte %llu: out of memory for %llu cell types", in->path,
+		              (unsigned long long)at, (unsigned long long)count);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	uint64_t data_at = in->offset;
+	r = read_indices(in, &int32, count, types, "CELL_TYPES");
+	for (uint64_t c = 0; c < count && r == HSPH_OK; ++c)
+		if (types[c] != 10)
+			r = fail_at(in, data_at + 4 * c, "cell %llu has type %u: only tetrahedra (10, VTK_TETRA) are read",
+			            (unsigned long long)c, (unsigned)types[c]);
+	hsph__mem_free(types);
+	d->have_types = r == HSPH_OK;
+	return r;
+}
+
 static hsph_result read_points(vtk_in *in, dump_parts *d, char *tok[], int ntok, uint64_t at)
 {
 	if (ntok != 3)
@@ -669,8 +815,10 @@ static hsph_result read_header(vtk_in *in, char *line)
 	n = tokenize(line, tok);
 	if (n < 1 || strcasecmp(tok[0], "DATASET") != 0)
 		return fail_at(in, at, "DATASET expected");
-	if (n != 2 || strcasecmp(tok[1], "POLYDATA") != 0)
-		return fail_at(in, at, "dataset '%.40s' is not supported; only POLYDATA", n > 1 ? tok[1] : "");
+	const char *want = in->unstructured ? "UNSTRUCTURED_GRID" : "POLYDATA";
+	if (n != 2 || strcasecmp(tok[1], want) != 0)
+		return fail_at(in, at, "dataset '%.40s' is not supported here; only %s (%s)", n > 1 ? tok[1] : "", want,
+		               in->unstructured ? "a tissue mesh" : "particles");
 	return HSPH_OK;
 }
 
@@ -708,9 +856,14 @@ static hsph_result read_body(vtk_in *in, dump_parts *d, char *line)
 			sec = points ? SECTION_POINT_DATA : SECTION_CELL_DATA;
 		} else if (strcasecmp(key, "POINTS") == 0) {
 			r = read_points(in, d, tok, n, at);
-		} else if (strcasecmp(key, "VERTICES") == 0 || strcasecmp(key, "LINES") == 0 ||
-		           strcasecmp(key, "POLYGONS") == 0 || strcasecmp(key, "TRIANGLE_STRIPS") == 0) {
+		} else if (!in->unstructured &&
+		           (strcasecmp(key, "VERTICES") == 0 || strcasecmp(key, "LINES") == 0 ||
+		            strcasecmp(key, "POLYGONS") == 0 || strcasecmp(key, "TRIANGLE_STRIPS") == 0)) {
 			r = skip_cells(in, tok, n, at, line);
+		} else if (in->unstructured && sec == SECTION_DATASET && strcasecmp(key, "CELLS") == 0) {
+			r = read_tets(in, d, tok, n, at, line);
+		} else if (in->unstructured && sec == SECTION_DATASET && strcasecmp(key, "CELL_TYPES") == 0) {
+			r = read_cell_types(in, d, tok, n, at);
 		} else if (sec != SECTION_DATASET) {
 			r = read_attribute(in, d, sec, tuples, tok, n, at, line);
 		} else {
@@ -723,16 +876,16 @@ static hsph_result read_body(vtk_in *in, dump_parts *d, char *line)
 		return fail_at(in, in->offset, "read failed");
 	if (!d->have_points)
 		return fail_at(in, in->offset, "no POINTS section");
+	if (in->unstructured && !(d->have_cells && d->have_types))
+		return fail_at(in, in->offset, "no %s section", d->have_cells ? "CELL_TYPES" : "CELLS");
 	return HSPH_OK;
 }
 
-hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, char *error, size_t error_size)
+// Open `path` and parse it whole into d (POLYDATA, or UNSTRUCTURED_GRID with `unstructured`); on
+// failure d holds nothing. The file and the parser's buffers are closed and freed either way.
+static hsph_result read_file(const char *path, int unstructured, dump_parts *d, char *error, size_t error_size)
 {
-	if (dump == NULL || path == NULL) {
-		hsph__message(error, error_size, "hsph_vtk_read_particles: %s is NULL", path == NULL ? "path" : "dump");
-		return HSPH_ERROR_INVALID_ARGUMENT;
-	}
-	memset(dump, 0, sizeof *dump);
+	memset(d, 0, sizeof *d);
 	FILE *f = fopen(path, "rb");
 	if (f == NULL) {
 		hsph__message(error, error_size, "%s: cannot open: %s", path, strerror(errno));
@@ -761,12 +914,27 @@ hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, 
 	in->error = error;
 	in->error_size = error_size;
 	in->size = st.st_size > 0 ? (uint64_t)st.st_size : 0;
-
-	dump_parts d;
-	memset(&d, 0, sizeof d);
+	in->unstructured = unstructured;
 	hsph_result r = read_header(in, line);
 	if (r == HSPH_OK)
-		r = read_body(in, &d, line);
+		r = read_body(in, d, line);
+	if (r != HSPH_OK)
+		parts_free(d);
+	fclose(f);
+	hsph__mem_free(line);
+	hsph__mem_free(in);
+	return r;
+}
+
+hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, char *error, size_t error_size)
+{
+	if (dump == NULL || path == NULL) {
+		hsph__message(error, error_size, "hsph_vtk_read_particles: %s is NULL", path == NULL ? "path" : "dump");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	memset(dump, 0, sizeof *dump);
+	dump_parts d;
+	hsph_result r = read_file(path, 0, &d, error, error_size);
 	// Arrays the file did not have: zeros, and ids in file order.
 	if (r == HSPH_OK) {
 		float **opt[5] = { &d.vx, &d.vy, &d.vz, &d.density, &d.pressure };
@@ -795,13 +963,47 @@ hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, 
 		dump->density = d.density;
 		dump->pressure = d.pressure;
 		dump->id = d.id;
+		hsph__mem_free(d.tets);
 	} else {
 		parts_free(&d);
 	}
-	fclose(f);
-	hsph__mem_free(line);
-	hsph__mem_free(in);
 	return r;
+}
+
+hsph_result hsph_vtk_read_mesh(const char *path, hsph_mesh_data *mesh, double *time, char *error, size_t error_size)
+{
+	if (mesh == NULL || path == NULL) {
+		hsph__message(error, error_size, "hsph_vtk_read_mesh: %s is NULL", path == NULL ? "path" : "mesh");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	memset(mesh, 0, sizeof *mesh);
+	if (time != NULL)
+		*time = 0.0;
+	dump_parts d;
+	hsph_result r = read_file(path, 1, &d, error, error_size);
+	if (r != HSPH_OK)
+		return r;
+	// hsph_mesh_data keeps the nodes interleaved (x y z per node).
+	float *nodes = alloc_array(3 * d.count, sizeof(float));
+	if (nodes == NULL) {
+		parts_free(&d);
+		hsph__message(error, error_size, "%s: out of memory for %llu nodes", path, (unsigned long long)d.count);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	for (uint64_t i = 0; i < d.count; ++i) {
+		nodes[3 * i + 0] = d.x[i];
+		nodes[3 * i + 1] = d.y[i];
+		nodes[3 * i + 2] = d.z[i];
+	}
+	mesh->node_count = (size_t)d.count;
+	mesh->nodes = nodes;
+	mesh->tet_count = (size_t)d.tet_count;
+	mesh->tets = d.tets;
+	if (time != NULL)
+		*time = d.have_time ? d.time : 0.0;
+	d.tets = NULL;
+	parts_free(&d);
+	return HSPH_OK;
 }
 
 void hsph_particle_dump_free(hsph_particle_dump *dump)

@@ -296,3 +296,39 @@ int hsph__mesh_boundary(const uint32_t *tets, size_t tet_count, uint32_t **out, 
 	*out_count = count;
 	return 0;
 }
+
+hsph_result hsph_mesh_boundary(const hsph_mesh_data *data, uint32_t *triangles, size_t *triangle_count, char *error,
+                               size_t error_size)
+{
+	hsph__message(error, error_size, "%s", "");
+	if (data == NULL || triangles == NULL || triangle_count == NULL || (data->tet_count > 0 && data->tets == NULL)) {
+		hsph__message(error, error_size, "hsph_mesh_boundary: %s is NULL",
+		              data == NULL ? "data" : triangles == NULL ? "triangles" : triangle_count == NULL ? "triangle_count"
+		                                                                                               : "data->tets");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	*triangle_count = 0;
+	for (size_t k = 0; k < 4 * data->tet_count; ++k)
+		if (data->tets[k] >= data->node_count) {
+			hsph__message(error, error_size, "tetrahedron %zu: node %u is not below the node count %zu", k / 4,
+			              (unsigned)data->tets[k], data->node_count);
+			return HSPH_ERROR_INVALID_ARGUMENT;
+		}
+	// The one boundary rule of the library (the meshes a world adds use it too).
+	uint32_t *tri = NULL;
+	size_t count = 0, bad_tet = 0;
+	int rc = hsph__mesh_boundary(data->tets, data->tet_count, &tri, &count, &bad_tet);
+	if (rc == -1) {
+		hsph__message(error, error_size, "out of memory for the boundary of %zu tetrahedra", data->tet_count);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	if (rc == -2) {
+		hsph__message(error, error_size, "tetrahedron %zu: the tetrahedra do not form a solid (a face shared by "
+		              "three, or two on the same side of a face)", bad_tet);
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	memcpy(triangles, tri, 3 * count * sizeof *tri);
+	*triangle_count = count;
+	hsph__mem_free(tri);
+	return HSPH_OK;
+}

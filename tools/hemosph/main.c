@@ -8,7 +8,9 @@
 
 static const char usage_run[] =
     "  hemosph run SCENE [--time T | --steps N] [--threads N] [--out DIR] [--stats FILE.csv]\n"
-    "                    [--dump-every K] [--snapshot-every K] [--surface-every K] [--quiet]\n"
+    "                    [--dump-every K | --dump-dt S] [--snapshot-every K | --snapshot-dt S]\n"
+    "                    [--surface-every K | --surface-dt S] [--snapshot-format png|ppm]\n"
+    "                    [--fps N] [--movie FILE.mp4] [--quiet]\n"
     "      Simulate a scene file. Steps have the scene's fixed dt, or are adaptive (dt = auto); a run\n"
     "      to an end time lands exactly on it.\n"
     "      --time T        simulated seconds to run to (default: the scene's end_time)\n"
@@ -18,11 +20,21 @@ static const char usage_run[] =
     "      --stats FILE    one CSV row of statistics per step\n"
     "      --dump-every K  write DIR/particles_NNNNNN.vtk (NNNNNN = step) at step 0, every K steps\n"
     "                      and at the end\n"
-    "      --snapshot-every K  render DIR/frame_NNNNNN.ppm (OSMesa; the scene's [render] section) at\n"
+    "      --snapshot-every K  render DIR/frame_NNNNNN.png (OSMesa; the scene's [render] section) at\n"
     "                      step 0, every K steps and at the end\n"
     "      --surface-every K  write the free surface as DIR/surface_NNNNNN.ply (binary PLY) at\n"
     "                      step 0, every K steps and at the end\n"
+    "      --dump-dt S, --snapshot-dt S, --surface-dt S  the same every S seconds of simulated time\n"
+    "                      instead: the run lands a step on each t = k S (adaptive steps exactly,\n"
+    "                      fixed ones up to rounding), so the outputs are evenly spaced in time\n"
+    "      --snapshot-format png|ppm  the pictures' format (default png)\n"
+    "      --fps N         the movie's frame rate (default 25); without --snapshot-every or\n"
+    "                      --snapshot-dt it also means --snapshot-dt 1/N: a movie in real time\n"
+    "      --movie FILE    after the run, ffmpeg (when on PATH) makes FILE from DIR/frame_*; without\n"
+    "                      ffmpeg the run prints the command that does it. Implies pictures as --fps\n"
     "      --quiet         no progress and no summary\n"
+    "      The pictures of a run share one speed colour scale: [render] speed_max, else the speed of\n"
+    "      a free fall across the domain, sqrt(2 |g| L) (the summary says which).\n"
     "      Progress goes to stderr: on a terminal a bar with the time left (ETA); otherwise one line\n"
     "      every 5 s of wall time, 't = X s of Y s, N steps, S steps/s, ETA Z s' (the interval is\n"
     "      $HEMOSPH_PROGRESS_INTERVAL seconds when set; 0: after every step).\n";
@@ -45,10 +57,14 @@ static const char usage_validate[] =
     "      1 when a case could not run.\n";
 
 static const char usage_render[] =
-    "  hemosph render DUMP.vtk -o OUT.ppm [--scene SCENE] [--width W] [--height H] [--radius R]\n"
-    "      Render a particle dump (from --dump-every) to a binary PPM with OSMesa. --scene takes the\n"
-    "      camera, colours and domain from a scene's [render] and [domain]; --radius sets the particle\n"
-    "      radius in m (default: half the scene's spacing, or a guess from the particle density).\n";
+    "  hemosph render DUMP.vtk -o OUT.png [--scene SCENE] [--width W] [--height H] [--radius R]\n"
+    "                 [--speed-max V]\n"
+    "      Render a particle dump (from --dump-every) with OSMesa to a PNG, or a binary PPM when OUT\n"
+    "      ends in .ppm. --scene takes the camera, colours and domain from a scene's [render] and\n"
+    "      [domain], and the speed colour scale a run of it gives its pictures; --speed-max V sets\n"
+    "      that scale (m/s; default without a scene: the dump's fastest particle); --radius sets the\n"
+    "      particle radius in m (default: half the scene's spacing, or a guess from the particle\n"
+    "      density).\n";
 
 static const char usage_bench[] =
     "  hemosph bench [--section LIST] [--sizes 3000,30000,100000,300000,1000000] [--threads 1,2]\n"

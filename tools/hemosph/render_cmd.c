@@ -175,7 +175,8 @@ void hsph_cli_snapshots_close(hsph_cli_snapshots *s)
 }
 
 typedef struct render_options {
-	const char *dump;
+	const char **inputs;      // the files to draw, in the order given (argv's strings)
+	size_t input_count;
 	const char *output;
 	const char *scene;
 	int have_radius;
@@ -191,13 +192,14 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 	const char *name, *value;
 	char name_buf[64];
 	memset(o, 0, sizeof *o);
+	o->inputs = malloc((size_t)(argc > 0 ? argc : 1) * sizeof *o->inputs);
+	if (o->inputs == NULL) {
+		hsph_cli_error("out of memory");
+		return HSPH_EXIT_RUNTIME;
+	}
 	while (hsph_cli_next(&a, &name, &value, name_buf, sizeof name_buf)) {
 		if (name == NULL) {
-			if (o->dump != NULL) {
-				hsph_cli_error("render: more than one dump ('%s' and '%s')", o->dump, value);
-				return HSPH_EXIT_USAGE;
-			}
-			o->dump = value;
+			o->inputs[o->input_count++] = value;
 			continue;
 		}
 		if (strcmp(name, "--help") == 0 || strcmp(name, "-h") == 0) {
@@ -237,8 +239,9 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 		if (bad)
 			return HSPH_EXIT_USAGE;
 	}
-	if (o->dump == NULL || o->output == NULL) {
-		hsph_cli_error("render: usage: hemosph render DUMP.vtk -o OUT.png [--scene SCENE]");
+	if ((o->input_count == 0 && o->scene == NULL) || o->output == NULL) {
+		hsph_cli_error("render: usage: hemosph render [DUMP.vtk] [MESH.vtk ...] [SURFACE.ply] -o OUT.png "
+		               "[--scene SCENE]");
 		return HSPH_EXIT_USAGE;
 	}
 	int format = hsph_cli_picture_of(o->output);
@@ -250,53 +253,247 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 	return HSPH_EXIT_OK;
 }
 
-// Without a scene: the box around the particles, grown by a tenth, and a radius of half the mean
-// spacing of particles filling it (a guess; --radius or --scene give the real one).
-static void frame_from_dump(const hsph_particle_dump *d, hsph_render_scene *sc)
+// What a file to draw holds, by its name and, for VTK, its DATASET line.
+typedef enum input_kind { INPUT_PARTICLES, INPUT_MESH, INPUT_SURFACE, INPUT_UNKNOWN } input_kind;
+
+static int ends_with(const char *s, const char *tail)
 {
-	float lo[3] = { INFINITY, INFINITY, INFINITY }, hi[3] = { -INFINITY, -INFINITY, -INFINITY };
-	for (size_t i = 0; i < d->count; ++i) {
-		float p[3] = { d->x[i], d->y[i], d->z[i] };
-		for (int a = 0; a < 3; ++a) {
-			lo[a] = p[a] < lo[a] ? p[a] : lo[a];
-			hi[a] = p[a] > hi[a] ? p[a] : hi[a];
+	size_t n = strlen(s), m = strlen(tail);
+	if (n < m)
+		return 0;
+	for (size_t k = 0; k < m; ++k)
+		if (tolower((unsigned char)s[n - m + k]) != tail[k])
+			return 0;
+	return 1;
+}
+
+static input_kind input_kind_of(const char *path)
+{
+	if (ends_with(path, ".ply"))
+		return INPUT_SURFACE;
+	if (!ends_with(path, ".vtk"))
+		return INPUT_UNKNOWN;
+	// The DATASET line comes within the first few hundred bytes of a legacy file (its title is at
+	// most 256); the readers check everything else. An unreadable file goes to the particle reader,
+	// whose message names it.
+	char head[1024];
+	FILE *f = fopen(path, "rb");
+	size_t n = f ? fread(head, 1, sizeof head - 1, f) : 0;
+	if (f)
+		fclose(f);
+	head[n] = '\0';
+	for (size_t i = 0; i < n; ++i)
+		if (head[i] == '\0')
+			head[i] = ' ';
+	return strstr(head, "\nDATASET UNSTRUCTURED_GRID") ? INPUT_MESH : INPUT_PARTICLES;
+}
+
+// Everything a render reads, owned here until it is drawn.
+typedef struct render_inputs {
+	hsph_particle_dump dump;
+	int have_dump;
+	hsph_surface_dump surface;
+	hsph_surface_view surface_view;
+	int have_surface;
+	hsph_mesh_data *meshes;   // one per mesh file
+	uint32_t **triangles;
+	size_t mesh_count;
+	hsph_mesh_view *views;    // the mesh files', then the scene's
+	size_t view_count;
+	hsph_world *world;        // --scene without mesh files: the scene's meshes at rest
+	hsph_particle_view start; // --scene and no file at all: the scene's particles at the start
+	double time;              // s: the particles', else a mesh's
+} render_inputs;
+
+static void render_inputs_free(render_inputs *in)
+{
+	hsph_particle_dump_free(&in->dump);
+	hsph_surface_dump_free(&in->surface);
+	for (size_t k = 0; k < in->mesh_count; ++k) {
+		hsph_mesh_data_free(&in->meshes[k]);
+		free(in->triangles[k]);
+	}
+	free(in->meshes);
+	free(in->triangles);
+	free(in->views);
+	hsph_world_destroy(in->world);
+}
+
+// A mesh file as a view the renderer draws: its nodes and the boundary of its tetrahedra (the
+// library's rule, hsph_mesh_boundary()).
+static int read_mesh_input(render_inputs *in, const char *path)
+{
+	char error[1024];
+	size_t k = in->mesh_count;
+	double time = 0.0;
+	if (hsph_vtk_read_mesh(path, &in->meshes[k], &time, error, sizeof error) != HSPH_OK) {
+		hsph_cli_error("%s", error);
+		return -1;
+	}
+	in->mesh_count++;
+	hsph_mesh_data *m = &in->meshes[k];
+	in->triangles[k] = malloc((m->tet_count ? 12 * m->tet_count : 1) * sizeof(uint32_t));
+	if (in->triangles[k] == NULL) {
+		hsph_cli_error("out of memory");
+		return -1;
+	}
+	hsph_mesh_view *v = &in->views[in->view_count++];
+	memset(v, 0, sizeof *v);
+	if (hsph_mesh_boundary(m, in->triangles[k], &v->triangle_count, error, sizeof error) != HSPH_OK) {
+		hsph_cli_error("%s: %s", path, error);
+		return -1;
+	}
+	v->node_count = m->node_count;
+	v->positions = m->nodes;
+	v->tet_count = m->tet_count;
+	v->tets = m->tets;
+	v->triangles = in->triangles[k];
+	v->name = path;
+	if (!in->have_dump)
+		in->time = time;
+	return 0;
+}
+
+static int read_inputs(const render_options *o, render_inputs *in)
+{
+	char error[1024];
+	in->meshes = calloc(o->input_count + 1, sizeof *in->meshes);
+	in->triangles = calloc(o->input_count + 1, sizeof *in->triangles);
+	if (in->meshes == NULL || in->triangles == NULL) {
+		hsph_cli_error("out of memory");
+		return HSPH_EXIT_RUNTIME;
+	}
+	size_t meshes = 0;
+	for (size_t i = 0; i < o->input_count; ++i)
+		meshes += input_kind_of(o->inputs[i]) == INPUT_MESH;
+	// The views: the mesh files, then (with --scene and no mesh file) the scene's meshes.
+	size_t scene_meshes = 0;
+	if (o->scene != NULL && meshes == 0) {
+		hsph_scene *scene = NULL;
+		int status = hsph_cli_load(o->scene, &scene, &in->world);
+		if (status != HSPH_EXIT_OK)
+			return status;
+		hsph_scene_destroy(scene);
+		scene_meshes = hsph_world_mesh_count(in->world);
+	}
+	in->views = calloc(meshes + scene_meshes + 1, sizeof *in->views);
+	if (in->views == NULL) {
+		hsph_cli_error("out of memory");
+		return HSPH_EXIT_RUNTIME;
+	}
+	for (size_t i = 0; i < o->input_count; ++i) {
+		const char *path = o->inputs[i];
+		switch (input_kind_of(path)) {
+		case INPUT_PARTICLES:
+			if (in->have_dump) {
+				hsph_cli_error("render: more than one particle dump ('%s' is the second)", path);
+				return HSPH_EXIT_USAGE;
+			}
+			if (hsph_vtk_read_particles(path, &in->dump, error, sizeof error) != HSPH_OK) {
+				hsph_cli_error("%s", error);
+				return HSPH_EXIT_USAGE;
+			}
+			in->have_dump = 1;
+			in->time = in->dump.time;
+			break;
+		case INPUT_MESH:
+			if (read_mesh_input(in, path) != 0)
+				return HSPH_EXIT_USAGE;
+			break;
+		case INPUT_SURFACE:
+			if (in->have_surface) {
+				hsph_cli_error("render: more than one surface ('%s' is the second)", path);
+				return HSPH_EXIT_USAGE;
+			}
+			if (hsph_ply_read_surface(path, &in->surface, error, sizeof error) != HSPH_OK) {
+				hsph_cli_error("%s", error);
+				return HSPH_EXIT_USAGE;
+			}
+			in->have_surface = 1;
+			in->surface_view.vertex_count = in->surface.vertex_count;
+			in->surface_view.positions = in->surface.positions;
+			in->surface_view.normals = in->surface.normals;
+			in->surface_view.triangle_count = in->surface.triangle_count;
+			in->surface_view.triangles = in->surface.triangles;
+			break;
+		default:
+			hsph_cli_error("render: %s: not a file it draws (particle dumps and tissue meshes: legacy .vtk; "
+			               "free surfaces: .ply)", path);
+			return HSPH_EXIT_USAGE;
 		}
 	}
+	if (in->world != NULL && o->input_count == 0)
+		hsph_world_get_particles(in->world, &in->start, sizeof in->start);
+	for (size_t k = 0; k < scene_meshes; ++k) {
+		hsph_mesh_view *v = &in->views[in->view_count];
+		if (hsph_mesh_get_view(in->world, hsph_world_mesh_at(in->world, k), v, sizeof *v) == HSPH_OK)
+			in->view_count++;
+	}
+	return HSPH_EXIT_OK;
+}
+
+static void grow_box(float lo[3], float hi[3], const float p[3])
+{
+	for (int a = 0; a < 3; ++a) {
+		lo[a] = p[a] < lo[a] ? p[a] : lo[a];
+		hi[a] = p[a] > hi[a] ? p[a] : hi[a];
+	}
+}
+
+// Without a scene: the box around everything drawn, grown by a tenth, and a particle radius of
+// half the mean spacing of the particles filling their own box (a guess; --radius or --scene give
+// the real one).
+static void frame_from_inputs(const render_inputs *in, hsph_render_scene *sc)
+{
+	float lo[3] = { INFINITY, INFINITY, INFINITY }, hi[3] = { -INFINITY, -INFINITY, -INFINITY };
+	const hsph_particle_dump *d = &in->dump;
+	for (size_t i = 0; i < d->count; ++i) {
+		float p[3] = { d->x[i], d->y[i], d->z[i] };
+		grow_box(lo, hi, p);
+	}
 	double volume = 1.0;
+	for (int a = 0; a < 3; ++a)
+		volume *= hi[a] >= lo[a] ? (double)(hi[a] - lo[a]) + 1e-9 : 1.0;
+	sc->particle_radius = d->count > 0 ? (float)(0.5 * cbrt(volume / (double)d->count)) : 0.0f;
+	for (size_t k = 0; k < in->view_count; ++k)
+		for (size_t i = 0; i < in->views[k].node_count; ++i)
+			grow_box(lo, hi, in->views[k].positions + 3 * i);
+	for (size_t i = 0; i < in->surface.vertex_count; ++i)
+		grow_box(lo, hi, in->surface.positions + 3 * i);
 	for (int a = 0; a < 3; ++a) {
 		if (!(hi[a] >= lo[a]))
 			lo[a] = -0.5f, hi[a] = 0.5f;
 		float pad = 0.1f * (hi[a] - lo[a]) + 1e-6f;
 		sc->domain_min[a] = lo[a] - pad;
 		sc->domain_max[a] = hi[a] + pad;
-		volume *= (double)(hi[a] - lo[a]) + 1e-9;
 	}
-	sc->particle_radius = d->count > 0 ? (float)(0.5 * cbrt(volume / (double)d->count)) : 0.0f;
 }
 
 int hsph_cli_render(int argc, char **argv)
 {
 	render_options o;
+	render_inputs in;
+	memset(&in, 0, sizeof in);
 	int status = parse_render_options(argc, argv, &o);
-	if (status != HSPH_EXIT_OK)
+	if (status == HSPH_EXIT_OK)
+		status = read_inputs(&o, &in);
+	if (status != HSPH_EXIT_OK) {
+		render_inputs_free(&in);
+		free(o.inputs);
 		return status < 0 ? HSPH_EXIT_OK : status;
+	}
 	hsph_render_settings settings;
 	hsph_render_settings_init(&settings, sizeof settings);
 	hsph_render_scene sc;
 	memset(&sc, 0, sizeof sc);
 	char error[1024];
-	hsph_particle_dump dump;
-	memset(&dump, 0, sizeof dump);
-	if (hsph_vtk_read_particles(o.dump, &dump, error, sizeof error) != HSPH_OK) {
-		hsph_cli_error("%s", error);
-		return HSPH_EXIT_USAGE;
-	}
-	frame_from_dump(&dump, &sc);
+	frame_from_inputs(&in, &sc);
 	if (o.scene != NULL) {
 		hsph_scene *scene = NULL;
 		if (hsph_scene_load(o.scene, &scene, error, sizeof error) != HSPH_OK) {
 			hsph_cli_error("%s", error);
-			hsph_particle_dump_free(&dump);
+			render_inputs_free(&in);
+			free(o.inputs);
 			return HSPH_EXIT_USAGE;
 		}
 		hsph_scene_get_render_settings(scene, &settings, sizeof settings);
@@ -308,7 +505,8 @@ int hsph_cli_render(int argc, char **argv)
 		// the dump stands for the first frame (only a scene without gravity uses it).
 		if (settings.color_by == HSPH_RENDER_COLOR_SPEED && o.speed_max <= 0.0) {
 			const char *origin;
-			settings.speed_max = (float)hsph_cli_speed_scale(&settings, def, hsph_cli_fastest(dump.count, dump.vx, dump.vy, dump.vz), &origin);
+			settings.speed_max = (float)hsph_cli_speed_scale(
+			    &settings, def, hsph_cli_fastest(in.dump.count, in.dump.vx, in.dump.vy, in.dump.vz), &origin);
 		}
 		hsph_scene_destroy(scene);
 	}
@@ -320,20 +518,30 @@ int hsph_cli_render(int argc, char **argv)
 		settings.width = (int32_t)o.width;
 	if (o.height)
 		settings.height = (int32_t)o.height;
-	sc.particle_count = dump.count;
-	sc.x = dump.x, sc.y = dump.y, sc.z = dump.z;
-	sc.vx = dump.vx, sc.vy = dump.vy, sc.vz = dump.vz;
-	sc.time = dump.time;
+	if (in.have_dump) {
+		sc.particle_count = in.dump.count;
+		sc.x = in.dump.x, sc.y = in.dump.y, sc.z = in.dump.z;
+		sc.vx = in.dump.vx, sc.vy = in.dump.vy, sc.vz = in.dump.vz;
+	} else {
+		sc.particle_count = in.start.count;
+		sc.x = in.start.x, sc.y = in.start.y, sc.z = in.start.z;
+		sc.vx = in.start.vx, sc.vy = in.start.vy, sc.vz = in.start.vz;
+	}
+	sc.surface = in.have_surface ? &in.surface_view : NULL;
+	sc.meshes = in.views;
+	sc.mesh_count = in.view_count;
+	sc.time = in.time;
 	hsph_renderer *r = NULL;
 	status = HSPH_EXIT_RUNTIME;
 	if (hsph_renderer_create(&settings, &r, error, sizeof error) != HSPH_OK)
 		hsph_cli_error("%s", error);
 	else if (hsph_render_draw(r, &sc) != HSPH_OK)
-		hsph_cli_error("render: drawing %s failed", o.dump);
+		hsph_cli_error("render: drawing %s failed", o.input_count ? o.inputs[0] : o.scene);
 	else if (write_picture(r, o.output, o.format) == 0)
 		status = HSPH_EXIT_OK;
 	hsph_renderer_destroy(r);
-	hsph_particle_dump_free(&dump);
+	render_inputs_free(&in);
+	free(o.inputs);
 	return status;
 }
 
