@@ -199,6 +199,21 @@ expect "run: --surface-dt abc" 2 run "$small" --surface-dt abc
 expect "run: --fps 0" 2 run "$small" --fps 0
 expect "run: --movie with an empty path" 2 run "$small" --movie ''
 
+# tools/plot_stats.py (matplotlib, optional): only where it is installed; PYTHON picks the interpreter.
+py=${PYTHON:-python3}
+plot_stats=$(cd "$(dirname "$0")/.." && pwd)/tools/plot_stats.py
+if "$py" -c 'import matplotlib' >/dev/null 2>&1; then
+	"$py" "$plot_stats" "$out/ddt.csv" -o "$out/ddt.png" >"$out/stdout" 2>"$out/stderr"
+	check "plot_stats: exit status 0" [ $? = 0 ]
+	check "plot_stats: a PNG" [ "$(od -An -tx1 -N8 "$out/ddt.png" | tr -d ' ')" = 89504e470d0a1a0a ]
+	printf 'step,time\n0,0\n' >"$out/short.csv"
+	"$py" "$plot_stats" "$out/short.csv" -o "$out/short.png" >"$out/stdout" 2>"$out/stderr"
+	check "plot_stats: a CSV without the columns fails" [ $? = 1 ]
+	check "plot_stats: the missing columns are named" stderr_has 'no column dt, particles, e_kin'
+else
+	echo "cli_test: matplotlib not found by $py, tools/plot_stats.py was not run"
+fi
+
 # Progress when stderr is not a terminal: a plain line every HEMOSPH_PROGRESS_INTERVAL seconds of
 # wall time (0: after every step), none with --quiet.
 line_re='^hemosph: t = [0-9.e+-]* s of 0.0021 s, [0-9]* steps, [0-9.]* steps/s, ETA [0-9.?]* s$'
@@ -430,6 +445,31 @@ else
 	else
 		echo "cli_test: ffmpeg not on PATH, the --movie run with ffmpeg was skipped"
 	fi
+	# Tissue meshes and free surfaces from files: the picture has the tissue's pink (mesh) or blood
+	# red (surface) pixels. Counted in a 64 x 48 PPM (13 header bytes).
+	count_px() { # FILE pink|red
+		tail -c $((3 * 64 * 48)) "$1" | od -An -v -tu1 | tr -s ' ' '\n' | grep -v '^$' | awk -v want="$2" '
+			{ v[n % 3] = $1; n++; if (n % 3 == 0) { r = v[0]; g = v[1]; b = v[2]; d = g - b; if (d < 0) d = -d
+				if (want == "pink" && r > 90 && g > 50 && r > g + 15 && d < 25) c++
+				if (want == "red" && r > 60 && g < 25 && b < 25) c++ } }
+			END { print c + 0 }'
+	}
+	expect "run vessel: mesh dumps" 0 run "$scenes/vessel.ini" --steps 2 --dump-every 2 --out "$out/rmesh" --quiet
+	expect "run: a surface to draw" 0 run "$small" --steps 2 --surface-every 2 --out "$out/rsurf" --quiet
+	expect "render a tissue mesh" 0 render "$out/rmesh/mesh_vessel_000002.vtk" -o "$out/rmesh/m.ppm" --width 64 --height 48
+	check "render: the mesh is drawn (pink pixels)" [ "$(count_px "$out/rmesh/m.ppm" pink)" -gt 20 ]
+	expect "render a free surface" 0 render "$out/rsurf/surface_000002.ply" -o "$out/rsurf/s.ppm" --width 64 --height 48
+	check "render: the surface is drawn (red pixels)" [ "$(count_px "$out/rsurf/s.ppm" red)" -gt 20 ]
+	check "render: no tissue without a mesh" [ "$(count_px "$out/rsurf/s.ppm" pink)" = 0 ]
+	expect "render --scene alone: the scene's meshes" 0 render --scene "$scenes/vessel_flow.ini" -o "$out/rmesh/scene.ppm" --width 64 --height 48
+	check "render --scene: the scene's mesh is drawn" [ "$(count_px "$out/rmesh/scene.ppm" pink)" -gt 20 ]
+	expect "render: particles, surface and mesh together" 0 render "$out/pics/particles_000004.vtk" \
+		"$out/rsurf/surface_000002.ply" "$out/rmesh/mesh_vessel_000002.vtk" -o "$out/rmesh/all.png"
+	expect "render: two particle dumps" 2 render "$out/pics/particles_000004.vtk" "$out/pics/particles_000000.vtk" -o "$out/x.png"
+	check "render: two particle dumps is explained" stderr_has 'more than one particle dump'
+	expect "render: a file it does not draw" 2 render "$out/rmesh/m.ppm" -o "$out/x.png"
+	check "render: the kinds it draws are named" stderr_has 'free surfaces: .ply'
+	expect "render: a missing surface file" 2 render "$out/pics/particles_000004.vtk" "$out/pics/particles_000004.vtk.ply" -o "$out/x.png"
 	expect "render: missing dump" 2 render "$out/pics/nothing.vtk" -o "$out/pics/n.ppm"
 	check "render: missing dump is named" stderr_has "nothing.vtk"
 	expect "render: no output" 2 render "$out/pics/particles_000004.vtk"

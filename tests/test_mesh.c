@@ -444,6 +444,52 @@ START_TEST(test_vtk_mesh_output)
 	ck_assert(fixed + n + 1 == data + size); // the file ends with the last array and a newline
 	ck_assert_float_lt(be_float(disp + 4 * (3 * 11 + 1)), 0.0f); // the free end fell under gravity
 
+	// Read back (hsph_vtk_read_mesh): the nodes bit for bit, the tets, the time; and the boundary of
+	// what was read (hsph_mesh_boundary) is the world's own boundary of the mesh.
+	hsph_mesh_data back;
+	double time = -1.0;
+	ck_assert_msg(hsph_vtk_read_mesh(path, &back, &time, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_uint_eq(back.node_count, n);
+	ck_assert_uint_eq(back.tet_count, t);
+	ck_assert(memcmp(back.nodes, v.positions, 3 * n * sizeof(float)) == 0);
+	ck_assert(memcmp(back.tets, v.tets, 4 * t * sizeof(uint32_t)) == 0);
+	ck_assert(time == hsph_world_time(w));
+	uint32_t *tri = malloc(12 * t * sizeof *tri);
+	size_t tri_count = 0;
+	ck_assert_ptr_nonnull(tri);
+	ck_assert_msg(hsph_mesh_boundary(&back, tri, &tri_count, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_uint_eq(tri_count, v.triangle_count);
+	ck_assert(memcmp(tri, v.triangles, 3 * tri_count * sizeof *tri) == 0);
+	// A node index past the nodes, and a tet listed twice, are refused by name.
+	back.tets[5] = (uint32_t)n;
+	ck_assert_int_eq(hsph_mesh_boundary(&back, tri, &tri_count, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_nonnull(strstr(error, "tetrahedron 1"));
+	memcpy(back.tets + 4, back.tets, 4 * sizeof(uint32_t));
+	ck_assert_int_eq(hsph_mesh_boundary(&back, tri, &tri_count, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_nonnull(strstr(error, "do not form a solid"));
+	free(tri);
+	hsph_mesh_data_free(&back);
+	// A cell that is not a tetrahedron: the type is named. The first cell type is at `types`.
+	char bad_path[160];
+	snprintf(bad_path, sizeof bad_path, "%s/triangle_cell.vtk", dir);
+	unsigned char *copy = malloc(size);
+	ck_assert_ptr_nonnull(copy);
+	memcpy(copy, data, size);
+	copy[(size_t)(types - data) + 3] = 5; // VTK_TRIANGLE
+	f = fopen(bad_path, "wb");
+	ck_assert_ptr_nonnull(f);
+	ck_assert_uint_eq(fwrite(copy, 1, size, f), size);
+	fclose(f);
+	free(copy);
+	ck_assert_int_eq(hsph_vtk_read_mesh(bad_path, &back, NULL, error, sizeof error), HSPH_ERROR_PARSE);
+	ck_assert_msg(strstr(error, "cell 0 has type 5") && strstr(error, bad_path), "%s", error);
+	ck_assert_ptr_null(back.nodes);
+	// A particle dump is not a mesh, and the particle reader does not take a mesh.
+	hsph_particle_dump pd;
+	ck_assert_int_eq(hsph_vtk_read_particles(path, &pd, error, sizeof error), HSPH_ERROR_PARSE);
+	ck_assert_ptr_nonnull(strstr(error, "only POLYDATA"));
+	unlink(bad_path);
+
 	hsph_mesh_id none = { 7, id.generation };
 	ck_assert_int_eq(hsph_vtk_write_mesh(w, none, path, error, sizeof error), HSPH_ERROR_NOT_FOUND);
 	ck_assert_int_eq(hsph_vtk_write_mesh(w, id, "/nonexistent/dir/m.vtk", error, sizeof error), HSPH_ERROR_IO);

@@ -804,6 +804,46 @@ START_TEST(test_ply_round_trip)
 			mismatches += get_le32(p + 1 + 4 * k) != v.triangles[3 * t + k];
 	}
 	ck_assert_uint_eq(mismatches, 0);
+	// Read back (hsph_ply_read_surface): the same vertices, normals and triangles, bit for bit.
+	hsph_surface_dump back;
+	ck_assert_msg(hsph_ply_read_surface(path, &back, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_uint_eq(back.vertex_count, v.vertex_count);
+	ck_assert_uint_eq(back.triangle_count, v.triangle_count);
+	ck_assert(memcmp(back.positions, v.positions, 3 * v.vertex_count * sizeof(float)) == 0);
+	ck_assert(memcmp(back.normals, v.normals, 3 * v.vertex_count * sizeof(float)) == 0);
+	ck_assert(memcmp(back.triangles, v.triangles, 3 * v.triangle_count * sizeof(uint32_t)) == 0);
+	hsph_surface_dump_free(&back);
+	hsph_surface_dump_free(NULL);
+	// Damaged copies fail with a message naming the file: cut short, a quad, a vertex out of range,
+	// another format.
+	char bad[160];
+	snprintf(bad, sizeof bad, "%s/bad.ply", dir);
+	for (int k = 0; k < 4; ++k) {
+		unsigned char *copy = malloc((size_t)size);
+		ck_assert_ptr_nonnull(copy);
+		memcpy(copy, data, (size_t)size);
+		size_t len = (size_t)size, face0 = header + 24 * v.vertex_count;
+		const char *why = NULL;
+		if (k == 0)
+			len -= 7, why = "do not fit";
+		else if (k == 1)
+			copy[face0] = 4, why = "only triangles";
+		else if (k == 2)
+			copy[face0 + 4] = 0x7f, why = "not below the vertex count";
+		else
+			memcpy(copy + 11, "ascii", 5), why = "only binary_little_endian";
+		FILE *g = fopen(bad, "wb");
+		ck_assert_ptr_nonnull(g);
+		ck_assert_uint_eq(fwrite(copy, 1, len, g), len);
+		fclose(g);
+		free(copy);
+		hsph_result r = hsph_ply_read_surface(bad, &back, error, sizeof error);
+		ck_assert_int_eq(r, HSPH_ERROR_PARSE);
+		ck_assert_msg(strstr(error, why) != NULL && strstr(error, bad) != NULL, "case %d: %s", k, error);
+		ck_assert_ptr_null(back.positions);
+	}
+	ck_assert_int_eq(unlink(bad), 0);
+	ck_assert_int_eq(hsph_ply_read_surface("/nonexistent/s.ply", &back, error, sizeof error), HSPH_ERROR_IO);
 	free(data);
 	// No temporary file left behind.
 	ck_assert_int_eq(unlink(path), 0);

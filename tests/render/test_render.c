@@ -7,8 +7,10 @@
 #include <string.h>
 
 #include "hemosph/hemosph.h"
+#include "hemosph/io.h"
 #include "hemosph/mesh.h"
 #include "hemosph/render.h"
+#include "hemosph/surface.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846 // not in C99 <math.h>
@@ -232,6 +234,92 @@ static hsph_world *make_block_world(void)
 	return w;
 }
 
+// Pixels that read as tissue pink (r above g and b, g and b close) or as blood red (g and b dark).
+static void count_colours(const hsph_renderer *r, size_t *pink, size_t *red)
+{
+	int w, h;
+	const uint8_t *rgb = hsph_renderer_pixels(r, &w, &h);
+	*pink = *red = 0;
+	for (size_t i = 0; i < (size_t)w * (size_t)h; ++i) {
+		int cr = rgb[3 * i], cg = rgb[3 * i + 1], cb = rgb[3 * i + 2];
+		*pink += cr > 90 && cg > 50 && cr > cg + 15 && abs(cg - cb) < 25;
+		*red += cr > 60 && cg < 25 && cb < 25;
+	}
+}
+
+// What hemosph render does with files: a tissue mesh written as VTK and a free surface written as
+// PLY, read back (hsph_vtk_read_mesh, hsph_mesh_boundary, hsph_ply_read_surface) and drawn: the
+// picture has pixels of the tissue's pink and of the surface's blood red, which an empty frame of
+// the same domain has not.
+START_TEST(test_mesh_and_surface_files)
+{
+	hsph_world *w = make_block_world();
+	char error[512];
+	hsph_box_mesh_params bp = { { 0.06f, 0.0f, 0.03f }, { 0.09f, 0.03f, 0.07f }, { 3, 3, 4 } };
+	hsph_mesh_data d;
+	ck_assert_msg(hsph_mesh_generate_box(&bp, &d, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_mesh_def md;
+	hsph_mesh_def_init(&md, sizeof md);
+	md.name = "slab";
+	md.node_count = d.node_count, md.nodes = d.nodes, md.tet_count = d.tet_count, md.tets = d.tets;
+	hsph_mesh_id id;
+	ck_assert_int_eq(hsph_world_add_mesh(w, &md, &id), HSPH_OK);
+	hsph_mesh_data_free(&d);
+	hsph_surface *surface = NULL;
+	hsph_surface_def sd;
+	hsph_surface_def_init(&sd, sizeof sd);
+	ck_assert_int_eq(hsph_surface_create(&surface), HSPH_OK);
+	ck_assert_int_eq(hsph_world_extract_surface(w, &sd, surface), HSPH_OK);
+	const char *mesh_path = "render_test_mesh.vtk", *ply_path = "render_test_surface.ply";
+	ck_assert_msg(hsph_vtk_write_mesh(w, id, mesh_path, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_msg(hsph_ply_write_surface(surface, ply_path, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_world_info info;
+	ck_assert_int_eq(hsph_world_get_info(w, &info, sizeof info), HSPH_OK);
+	hsph_surface_destroy(surface);
+	hsph_world_destroy(w);
+
+	hsph_mesh_data mesh;
+	hsph_surface_dump sf;
+	ck_assert_msg(hsph_vtk_read_mesh(mesh_path, &mesh, NULL, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_msg(hsph_ply_read_surface(ply_path, &sf, error, sizeof error) == HSPH_OK, "%s", error);
+	uint32_t *tri = malloc(12 * mesh.tet_count * sizeof *tri);
+	ck_assert_ptr_nonnull(tri);
+	hsph_mesh_view mv;
+	memset(&mv, 0, sizeof mv);
+	ck_assert_msg(hsph_mesh_boundary(&mesh, tri, &mv.triangle_count, error, sizeof error) == HSPH_OK, "%s", error);
+	mv.node_count = mesh.node_count, mv.positions = mesh.nodes, mv.triangles = tri;
+	hsph_surface_view sv = { sf.vertex_count, sf.positions, sf.normals, sf.triangle_count, sf.triangles };
+
+	hsph_render_settings s;
+	hsph_render_settings_init(&s, sizeof s);
+	s.width = 320, s.height = 240;
+	s.mesh_opacity = 1.0f;
+	s.draw_text = 0;
+	hsph_renderer *r = make_renderer(&s);
+	hsph_render_scene sc;
+	memset(&sc, 0, sizeof sc);
+	for (int a = 0; a < 3; ++a)
+		sc.domain_min[a] = info.domain_min[a], sc.domain_max[a] = info.domain_max[a];
+	size_t pink0, red0, pink, red;
+	ck_assert_int_eq(hsph_render_draw(r, &sc), HSPH_OK);
+	count_colours(r, &pink0, &red0);
+	sc.meshes = &mv, sc.mesh_count = 1, sc.surface = &sv;
+	ck_assert_int_eq(hsph_render_draw(r, &sc), HSPH_OK);
+	count_colours(r, &pink, &red);
+	printf("render: mesh %zu triangles, surface %zu triangles from files: %zu pink and %zu red pixels (empty "
+	       "frame %zu, %zu)\n", mv.triangle_count, sv.triangle_count, pink, red, pink0, red0);
+	ck_assert_uint_eq(pink0 + red0, 0);
+	ck_assert_msg(pink > 500, "the mesh drew %zu pink pixels", pink);
+	ck_assert_msg(red > 500, "the surface drew %zu red pixels", red);
+	hsph_renderer_destroy(r);
+	free(tri);
+	hsph_mesh_data_free(&mesh);
+	hsph_surface_dump_free(&sf);
+	remove(mesh_path);
+	remove(ply_path);
+}
+END_TEST
+
 // A P6 header with the right size, the pixels that follow it, and the same bytes from a second
 // renderer drawing the same world (a fresh context each: nothing carries over between frames).
 START_TEST(test_ppm_and_reproducible)
@@ -341,6 +429,7 @@ int main(void)
 	tcase_add_test(tc, test_coverage_fraction);
 	tcase_add_test(tc, test_ppm_and_reproducible);
 	tcase_add_test(tc, test_meshes_and_surface);
+	tcase_add_test(tc, test_mesh_and_surface_files);
 	tcase_add_test(tc, test_bad_settings);
 	suite_add_tcase(s, tc);
 	SRunner *runner = srunner_create(s);
