@@ -94,6 +94,12 @@ int main(void)
 	FIELD(hsph_particle_dump, density);
 	FIELD(hsph_particle_dump, pressure);
 	FIELD(hsph_particle_dump, id);
+	STRUCT(hsph_surface_dump, FIXED);
+	FIELD(hsph_surface_dump, vertex_count);
+	FIELD(hsph_surface_dump, positions);
+	FIELD(hsph_surface_dump, normals);
+	FIELD(hsph_surface_dump, triangle_count);
+	FIELD(hsph_surface_dump, triangles);
 	STRUCT(hsph_mesh_id, FIXED);
 	FIELD(hsph_mesh_id, index);
 	FIELD(hsph_mesh_id, generation);
