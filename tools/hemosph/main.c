@@ -57,12 +57,15 @@ static const char usage_validate[] =
     "      1 when a case could not run.\n";
 
 static const char usage_render[] =
-    "  hemosph render DUMP.vtk -o OUT.png [--scene SCENE] [--width W] [--height H] [--radius R]\n"
-    "                 [--speed-max V]\n"
-    "      Render a particle dump (from --dump-every) with OSMesa to a PNG, or a binary PPM when OUT\n"
-    "      ends in .ppm. --scene takes the camera, colours and domain from a scene's [render] and\n"
-    "      [domain], and the speed colour scale a run of it gives its pictures; --speed-max V sets\n"
-    "      that scale (m/s; default without a scene: the dump's fastest particle); --radius sets the\n"
+    "  hemosph render [PARTICLES.vtk] [MESH.vtk ...] [SURFACE.ply] -o OUT.png [--scene SCENE]\n"
+    "                 [--width W] [--height H] [--radius R] [--speed-max V]\n"
+    "      Render dumps of a run with OSMesa to a PNG, or a binary PPM when OUT ends in .ppm: a\n"
+    "      particle dump (particles_*.vtk), tissue meshes (mesh_*.vtk, legacy UNSTRUCTURED_GRID of\n"
+    "      tetrahedra) and a free surface (surface_*.ply), in any combination. --scene takes the\n"
+    "      camera, colours and domain from a scene's [render] and [domain], and the speed colour\n"
+    "      scale a run of it gives its pictures; without mesh files it draws the scene's meshes as\n"
+    "      the scene builds them, and without any file its particles too. --speed-max V sets the\n"
+    "      scale (m/s; default without a scene: the dump's fastest particle); --radius sets the\n"
     "      particle radius in m (default: half the scene's spacing, or a guess from the particle\n"
     "      density).\n";
 
