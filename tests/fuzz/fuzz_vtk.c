@@ -4,6 +4,7 @@
 // dump is then put into a world with hsph_world_add_particles() (which must refuse non-finite or
 // outside positions with a message), and what the world accepted is written with
 // hsph_vtk_write_particles() and read again: positions and velocities must come back bit for bit.
+// The input is also read as a tissue mesh (hsph_vtk_read_mesh: the same parser).
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -12,6 +13,7 @@
 #include "fuzz_common.h"
 #include "hemosph/hemosph.h"
 #include "hemosph/io.h"
+#include "hemosph/mesh.h"
 
 #define ROUND_TRIP_MAX 4096
 
@@ -75,11 +77,46 @@ static void round_trip(const hsph_particle_dump *dump)
 	free(ids);
 }
 
+// The same bytes as a tissue mesh (hsph_vtk_read_mesh, the same parser with UNSTRUCTURED_GRID's
+// cells): a failure leaves nothing and names the file and a position in it; a mesh it accepts has
+// every node index below the node count, and a boundary (hsph_mesh_boundary) that fits 4 per tet.
+static void mesh_pass(const char *path, size_t size)
+{
+	hsph_mesh_data mesh;
+	char error[1024];
+	double time = 0.0;
+	if (hsph_vtk_read_mesh(path, &mesh, &time, error, sizeof error) != HSPH_OK) {
+		if (mesh.node_count != 0 || mesh.nodes != NULL || mesh.tets != NULL)
+			fuzz_fail("hsph_vtk_read_mesh", "failed but left data");
+		fuzz_expect_message(error, path, "hsph_vtk_read_mesh");
+		char prefix[520];
+		snprintf(prefix, sizeof prefix, "%s:", path);
+		fuzz_expect_position(error, prefix, size, "hsph_vtk_read_mesh");
+		return;
+	}
+	double sum = 0.0;
+	for (size_t i = 0; i < 3 * mesh.node_count; ++i)
+		sum += mesh.nodes[i] == mesh.nodes[i] ? 0.0 : 1.0; // touch every element
+	for (size_t k = 0; k < 4 * mesh.tet_count; ++k)
+		if (mesh.tets[k] >= mesh.node_count)
+			fuzz_fail("hsph_vtk_read_mesh", "a node index past the nodes");
+	(void)sum;
+	uint32_t *tri = malloc((12 * mesh.tet_count + 1) * sizeof *tri);
+	size_t count = 0;
+	if (tri == NULL)
+		fuzz_fail("mesh boundary", "out of memory");
+	if (hsph_mesh_boundary(&mesh, tri, &count, error, sizeof error) == HSPH_OK && count > 4 * mesh.tet_count)
+		fuzz_fail("hsph_mesh_boundary", "more triangles than 4 per tet");
+	free(tri);
+	hsph_mesh_data_free(&mesh);
+}
+
 static int one_pass(const uint8_t *data, size_t size)
 {
 	char path[512];
 	fuzz_path("dump.vtk", path, sizeof path);
 	fuzz_write_file(path, data, size);
+	mesh_pass(path, size);
 
 	hsph_particle_dump dump;
 	char error[1024];
