@@ -315,18 +315,18 @@ static const entry guarded[] = {
 // Exported functions that take no world handle (definitions, meshes and scenes as data, files,
 // process-wide hooks), and hsph_world_destroy, tested on its own below.
 static const char *const no_world[] = {
-	"hsph_block_def_init", "hsph_coupling_def_init", "hsph_emitter_def_init", "hsph_mesh_data_free",
+	"hsph_block_def_init", "hsph_coupling_def_init", "hsph_emitter_def_init", "hsph_mesh_boundary", "hsph_mesh_data_free",
 	"hsph_mesh_def_init", "hsph_mesh_generate_box", "hsph_mesh_generate_tube", "hsph_mesh_read_tetgen",
 	"hsph_outlet_def_init", "hsph_param_get_flags", "hsph_param_get_info", "hsph_particle_dump_free", "hsph_phase_def_init",
-	"hsph_plugin_abi_version", "hsph_ply_write_surface", "hsph_render_settings_init", "hsph_result_string",
+	"hsph_plugin_abi_version", "hsph_ply_read_surface", "hsph_ply_write_surface", "hsph_render_settings_init", "hsph_result_string",
 	"hsph_scene_block_count", "hsph_scene_create_world", "hsph_scene_create_world_limited",
 	"hsph_scene_destroy", "hsph_scene_get_block", "hsph_scene_get_render_settings",
 	"hsph_scene_get_run_settings", "hsph_scene_limits_init", "hsph_scene_load", "hsph_scene_mesh_count",
 	"hsph_scene_parse", "hsph_scene_world_def", "hsph_set_allocator", "hsph_set_log",
 	"hsph_set_misuse_handler", "hsph_stats_csv_close", "hsph_stats_csv_open", "hsph_stats_csv_write",
-	"hsph_suction_def_init", "hsph_surface_create", "hsph_surface_def_init", "hsph_surface_destroy",
+	"hsph_suction_def_init", "hsph_surface_create", "hsph_surface_def_init", "hsph_surface_destroy", "hsph_surface_dump_free",
 	"hsph_surface_get_view", "hsph_tool_def_init", "hsph_version_number", "hsph_version_string",
-	"hsph_vtk_read_particles", "hsph_world_create", "hsph_world_def_init", "hsph_world_destroy",
+	"hsph_vtk_read_mesh", "hsph_vtk_read_particles", "hsph_world_create", "hsph_world_def_init", "hsph_world_destroy",
 };
 
 #define COUNT(a) (sizeof(a) / sizeof((a)[0]))

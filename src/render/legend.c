@@ -19,8 +19,19 @@ static int text_scale(int height)
 // particle sets it.
 static void speed_bar(overlay_image *im, int scale, float speed_max, int fixed)
 {
+	char label[32];
+	snprintf(label, sizeof label, "%.3g m/s", (double)speed_max);
+	const char *note = fixed ? "fixed" : "per frame";
 	int bar_w = 10 * scale, bar_h = im->height / 3;
-	int x = im->width - bar_w - 12 * scale - 8 * OVERLAY_GLYPH_W * scale;
+	// Right-aligned 8 scale-pixels from the edge, as wide as its widest text: the bar with the end
+	// labels beside it, or the title and the note above and below it (all start at the bar's left).
+	int labels = overlay_text_width(label, scale);
+	if (overlay_text_width("0 m/s", scale) > labels)
+		labels = overlay_text_width("0 m/s", scale);
+	int width = bar_w + 4 * scale + labels;
+	if (overlay_text_width(note, scale) > width)
+		width = overlay_text_width(note, scale);
+	int x = im->width - 8 * scale - width;
 	int y = (im->height - bar_h) / 2;
 	static const float frame[3] = { 0.0f, 0.0f, 0.0f };
 	overlay_fill_rect(im, x - 1, y - 1, bar_w + 2, bar_h + 2, frame);
@@ -31,13 +42,11 @@ static void speed_bar(overlay_image *im, int scale, float speed_max, int fixed)
 		                        speed_max, rgb);
 		overlay_fill_rect(im, x, y + row, bar_w, 1, rgb);
 	}
-	char label[32];
-	snprintf(label, sizeof label, "%.3g m/s", (double)speed_max);
 	int tx = x + bar_w + 4 * scale;
 	overlay_text(im, tx, y, scale, label, text_color);
 	overlay_text(im, tx, y + bar_h - 7 * scale, scale, "0 m/s", text_color);
 	overlay_text(im, x, y - 10 * scale, scale, "speed", text_color);
-	overlay_text(im, x, y + bar_h + 4 * scale, scale, fixed ? "fixed" : "per frame", text_color);
+	overlay_text(im, x, y + bar_h + 4 * scale, scale, note, text_color);
 }
 
 static void phase_swatches(overlay_image *im, int scale)
