@@ -31,7 +31,8 @@ VERSION := 1.0.0
 
 PKGS      := inih
 TEST_PKGS := check
-# libpng: the PNG writer of the validation plots (README, "Dependencies").
+# libpng: the tools' one PNG writer (tools/png/): snapshots, `hemosph render`, the validation plots
+# (README, "Dependencies").
 PNG_PKG   := libpng
 PNG_CFLAGS = $(shell pkg-config --cflags $(PNG_PKG) 2>/dev/null)
 PNG_LIBS   = $(shell pkg-config --libs $(PNG_PKG) 2>/dev/null || echo -lpng)
@@ -86,6 +87,8 @@ CLI_SRC   := $(wildcard tools/hemosph/*.c)
 # The validation cases (tools/validate/): public headers only, linked into the CLI (`hemosph validate`)
 # and the test runner (the Check suite `validation`); libpng writes their plots.
 VALIDATE_SRC := $(wildcard tools/validate/*.c)
+# The tools' PNG writer (tools/png/README.md): linked wherever tools/validate/ is, and by the CLI.
+PNGW_SRC := $(wildcard tools/png/*.c)
 EXAMPLE_SRC := $(wildcard tools/examples/*.c)
 EXAMPLE_CXX_SRC := $(wildcard tools/examples/*.cpp)
 PLUGIN_SRC := $(wildcard plugins/*.c)
@@ -100,7 +103,7 @@ RENDER_TEST_SRC := $(wildcard tests/render/*.c)
 PATHS_OBJ := $(BUILD)/obj/src/io/scene_plugin.o
 LIB_OBJ   := $(filter-out $(OBJ)/src/io/scene_plugin.o,$(LIB_SRC:%.c=$(OBJ)/%.o)) $(PATHS_OBJ)
 CLI_OBJ   := $(CLI_SRC:%.c=$(OBJ)/%.o)
-VALIDATE_OBJ := $(VALIDATE_SRC:%.c=$(OBJ)/%.o)
+VALIDATE_OBJ := $(VALIDATE_SRC:%.c=$(OBJ)/%.o) $(PNGW_SRC:%.c=$(OBJ)/%.o)
 EXAMPLES  := $(EXAMPLE_SRC:tools/examples/%.c=$(BUILD)/bin/%) $(EXAMPLE_CXX_SRC:tools/examples/%.cpp=$(BUILD)/bin/%)
 PLUGINS   := $(PLUGIN_SRC:plugins/%.c=$(BUILD)/plugins/%.so)
 TEST_PLUGINS := $(TEST_PLUGIN_SRC:tests/plugins/%.c=$(BUILD)/test-plugins/%.so)
@@ -321,9 +324,9 @@ check-sanitize: deps-test
 
 demo: all
 	@mkdir -p $(BUILD)/demo
-	$(CLI) run scenes/dam_break.ini --out $(BUILD)/demo --stats $(BUILD)/demo/stats.csv --dump-every 100 \
-	    $(if $(HAVE_RENDER),--snapshot-every 100)
-	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps$(if $(HAVE_RENDER), and pictures (frame_*.ppm)) in $(BUILD)/demo/"
+	$(CLI) run scenes/dam_break.ini --out $(BUILD)/demo --stats $(BUILD)/demo/stats.csv --dump-dt 0.02 \
+	    $(if $(HAVE_RENDER),--fps 50 --movie $(BUILD)/demo/dam_break.mp4)
+	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps every 0.02 s$(if $(HAVE_RENDER), and pictures (frame_*.png, one per 0.02 s; dam_break.mp4 when ffmpeg is installed)) in $(BUILD)/demo/"
 
 bench: all
 	$(CLI) bench

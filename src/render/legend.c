@@ -1,5 +1,6 @@
 // What is printed over a frame: the simulated time in the top-left corner and, on the right, the
-// colour bar of the speed ramp with its end values (or the phase swatches).
+// colour bar of the speed ramp with its end values and whether its scale is fixed (or the phase
+// swatches).
 #include <stdio.h>
 
 #include "render/overlay.h"
@@ -13,10 +14,24 @@ static int text_scale(int height)
 	return height < 400 ? 1 : height < 1000 ? 2 : 3;
 }
 
-static void speed_bar(overlay_image *im, int scale, float speed_max)
+// Under the bar, whether its colours mean the same speed in every frame: "fixed" when the settings
+// give speed_max (hemosph run sets it for a run's pictures), "per frame" when each frame's fastest
+// particle sets it.
+static void speed_bar(overlay_image *im, int scale, float speed_max, int fixed)
 {
+	char label[32];
+	snprintf(label, sizeof label, "%.3g m/s", (double)speed_max);
+	const char *note = fixed ? "fixed" : "per frame";
 	int bar_w = 10 * scale, bar_h = im->height / 3;
-	int x = im->width - bar_w - 12 * scale - 8 * OVERLAY_GLYPH_W * scale;
+	// Right-aligned 8 scale-pixels from the edge, as wide as its widest text: the bar with the end
+	// labels beside it, or the title and the note above and below it (all start at the bar's left).
+	int labels = overlay_text_width(label, scale);
+	if (overlay_text_width("0 m/s", scale) > labels)
+		labels = overlay_text_width("0 m/s", scale);
+	int width = bar_w + 4 * scale + labels;
+	if (overlay_text_width(note, scale) > width)
+		width = overlay_text_width(note, scale);
+	int x = im->width - 8 * scale - width;
 	int y = (im->height - bar_h) / 2;
 	static const float frame[3] = { 0.0f, 0.0f, 0.0f };
 	overlay_fill_rect(im, x - 1, y - 1, bar_w + 2, bar_h + 2, frame);
@@ -27,12 +42,11 @@ static void speed_bar(overlay_image *im, int scale, float speed_max)
 		                        speed_max, rgb);
 		overlay_fill_rect(im, x, y + row, bar_w, 1, rgb);
 	}
-	char label[32];
-	snprintf(label, sizeof label, "%.3g m/s", (double)speed_max);
 	int tx = x + bar_w + 4 * scale;
 	overlay_text(im, tx, y, scale, label, text_color);
 	overlay_text(im, tx, y + bar_h - 7 * scale, scale, "0 m/s", text_color);
 	overlay_text(im, x, y - 10 * scale, scale, "speed", text_color);
+	overlay_text(im, x, y + bar_h + 4 * scale, scale, note, text_color);
 }
 
 static void phase_swatches(overlay_image *im, int scale)
@@ -58,5 +72,5 @@ void hsph__render_draw_legend(hsph_renderer *rd, const hsph_render_scene *scene,
 	if (rd->settings.color_by == HSPH_RENDER_COLOR_PHASE)
 		phase_swatches(&im, scale);
 	else
-		speed_bar(&im, scale, speed_max);
+		speed_bar(&im, scale, speed_max, rd->settings.speed_max > 0.0f);
 }

@@ -765,7 +765,7 @@ enum {
 	SECTION_SURFACE = 1u << 1,  // free-surface extraction
 	SECTION_FEM = 1u << 2,      // the tissue FEM alone
 	SECTION_SCENE = 1u << 3,    // scenes/vessel_flow.ini with its phases
-	SECTION_RENDER = 1u << 4,   // the renderer (builds with OSMesa)
+	SECTION_RENDER = 1u << 4,   // the renderer (builds with OSMesa or EGL)
 	SECTION_REALTIME = 1u << 5, // the real-time table of the trainer scenes (bench_realtime.c)
 	SECTION_ALL = (1u << 6) - 1
 };
@@ -1105,7 +1105,7 @@ int hsph_cli_bench(int argc, char **argv)
 #ifdef HSPH_HAVE_RENDER
 	(void)sections_given;
 	if (sections & SECTION_RENDER) {
-		printf("\nrendering (libhemosph_render, OSMesa) of the dam break at 640 x 480: ms per frame, mean of 10.\n\n");
+		printf("\nrendering (libhemosph_render, %s) of the dam break at 640 x 480: ms per frame, mean of 10.\n\n", hsph_render_backend());
 		printf("%9s %9s\n", "particles", "ms");
 		const uint64_t render_sizes[2] = { 3000, 30000 };
 		for (int k = 0; k < 2; ++k) {
@@ -1119,7 +1119,7 @@ int hsph_cli_bench(int argc, char **argv)
 	}
 #else
 	if ((sections & SECTION_RENDER) && sections_given)
-		printf("\n(rendering: this build has no OSMesa, the render section is skipped)\n");
+		printf("\n(rendering: this build has neither OSMesa nor EGL, the render section is skipped)\n");
 #endif
 	if (sections & SECTION_REALTIME) {
 		fflush(stdout);

@@ -8,7 +8,9 @@
 
 static const char usage_run[] =
     "  hemosph run SCENE [--time T | --steps N] [--threads N] [--out DIR] [--stats FILE.csv]\n"
-    "                    [--dump-every K] [--snapshot-every K] [--surface-every K] [--quiet]\n"
+    "                    [--dump-every K | --dump-dt S] [--snapshot-every K | --snapshot-dt S]\n"
+    "                    [--surface-every K | --surface-dt S] [--snapshot-format png|ppm]\n"
+    "                    [--fps N] [--movie FILE.mp4] [--quiet]\n"
     "      Simulate a scene file. Steps have the scene's fixed dt, or are adaptive (dt = auto); a run\n"
     "      to an end time lands exactly on it.\n"
     "      --time T        simulated seconds to run to (default: the scene's end_time)\n"
@@ -18,11 +20,21 @@ static const char usage_run[] =
     "      --stats FILE    one CSV row of statistics per step\n"
     "      --dump-every K  write DIR/particles_NNNNNN.vtk (NNNNNN = step) at step 0, every K steps\n"
     "                      and at the end\n"
-    "      --snapshot-every K  render DIR/frame_NNNNNN.ppm (OSMesa; the scene's [render] section) at\n"
+    "      --snapshot-every K  render DIR/frame_NNNNNN.png (OSMesa or EGL; the scene's [render] section) at\n"
     "                      step 0, every K steps and at the end\n"
     "      --surface-every K  write the free surface as DIR/surface_NNNNNN.ply (binary PLY) at\n"
     "                      step 0, every K steps and at the end\n"
+    "      --dump-dt S, --snapshot-dt S, --surface-dt S  the same every S seconds of simulated time\n"
+    "                      instead: the run lands a step on each t = k S (adaptive steps exactly,\n"
+    "                      fixed ones up to rounding), so the outputs are evenly spaced in time\n"
+    "      --snapshot-format png|ppm  the pictures' format (default png)\n"
+    "      --fps N         the movie's frame rate (default 25); without --snapshot-every or\n"
+    "                      --snapshot-dt it also means --snapshot-dt 1/N: a movie in real time\n"
+    "      --movie FILE    after the run, ffmpeg (when on PATH) makes FILE from DIR/frame_*; without\n"
+    "                      ffmpeg the run prints the command that does it. Implies pictures as --fps\n"
     "      --quiet         no progress and no summary\n"
+    "      The pictures of a run share one speed colour scale: [render] speed_max, else the speed of\n"
+    "      a free fall across the domain, sqrt(2 |g| L) (the summary says which).\n"
     "      Progress goes to stderr: on a terminal a bar with the time left (ETA); otherwise one line\n"
     "      every 5 s of wall time, 't = X s of Y s, N steps, S steps/s, ETA Z s' (the interval is\n"
     "      $HEMOSPH_PROGRESS_INTERVAL seconds when set; 0: after every step).\n";
@@ -48,10 +60,17 @@ static const char usage_validate[] =
     "      1 when a case could not run.\n";
 
 static const char usage_render[] =
-    "  hemosph render DUMP.vtk -o OUT.ppm [--scene SCENE] [--width W] [--height H] [--radius R]\n"
-    "      Render a particle dump (from --dump-every) to a binary PPM with OSMesa. --scene takes the\n"
-    "      camera, colours and domain from a scene's [render] and [domain]; --radius sets the particle\n"
-    "      radius in m (default: half the scene's spacing, or a guess from the particle density).\n";
+    "  hemosph render [PARTICLES.vtk] [MESH.vtk ...] [SURFACE.ply] -o OUT.png [--scene SCENE]\n"
+    "                 [--width W] [--height H] [--radius R] [--speed-max V]\n"
+    "      Render dumps of a run (OSMesa or EGL) to a PNG, or a binary PPM when OUT ends in .ppm: a\n"
+    "      particle dump (particles_*.vtk), tissue meshes (mesh_*.vtk, legacy UNSTRUCTURED_GRID of\n"
+    "      tetrahedra) and a free surface (surface_*.ply), in any combination. --scene takes the\n"
+    "      camera, colours and domain from a scene's [render] and [domain], and the speed colour\n"
+    "      scale a run of it gives its pictures; without mesh files it draws the scene's meshes as\n"
+    "      the scene builds them, and without any file its particles too. --speed-max V sets the\n"
+    "      scale (m/s; default without a scene: the dump's fastest particle); --radius sets the\n"
+    "      particle radius in m (default: half the scene's spacing, or a guess from the particle\n"
+    "      density).\n";
 
 static const char usage_bench[] =
     "  hemosph bench [--section LIST] [--sizes 3000,30000,100000,300000,1000000] [--threads 1,2]\n"
@@ -77,7 +96,7 @@ static const char usage_bench[] =
     "                vertex rotations, and none): --steps (default 500) after --warmup (50)\n"
     "      scene     scenes/vessel_flow.ini (coupling) with its phases (--no-scene skips it too):\n"
     "                --steps (default 1000) after --warmup (200)\n"
-    "      render    the renderer (OSMesa builds only): ms per 640 x 480 frame of the dam break\n"
+    "      render    the renderer (builds with OSMesa or EGL): ms per 640 x 480 frame of the dam break\n"
     "      realtime  the real-time table of issues 19 and 20: for each of --scenes (default\n"
     "                vessel_flow,injured_vessel,suction,haemorrhage,dam:100000: NAME is\n"
     "                scenes/NAME.ini, a path ending in .ini or holding a '/' is that file, dam:N the\n"
