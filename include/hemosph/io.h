@@ -1,5 +1,6 @@
 /// @file io.h
-/// @brief Output formats: particle dumps (legacy VTK), step statistics (CSV) and free-surface meshes (PLY).
+/// @brief Output formats: particle and mesh dumps (XML VTK .vtp/.vtu with a .pvd index, or legacy VTK),
+/// step statistics (CSV) and free-surface meshes (PLY).
 ///
 /// The formats are documented in docs/output-formats.md. These functions use only the public
 /// particle view; they can be called by a host between steps.
@@ -26,6 +27,45 @@ HSPH_API hsph_result hsph_vtk_write_particles(const hsph_world *world, const cha
 HSPH_API hsph_result hsph_vtk_write_mesh(const hsph_world *world, hsph_mesh_id mesh, const char *path, char *error,
                                          size_t error_size);
 
+/// Write the world's particles as an XML VTK PolyData file (.vtp): one vertex cell per particle, point
+/// arrays `velocity` (3 components, m/s), `density` (kg/m^3), `pressure` (Pa), `id` (UInt32) and `phase`
+/// (UInt8), and the simulated time (s) in the Float64 field array `TimeValue`, which ParaView, VTK and
+/// meshio read as the dataset's time. All arrays are appended raw binary, little-endian whatever the
+/// host, each after a UInt64 byte count (docs/output-formats.md). An empty world gives a valid file with
+/// no points. Written to a temporary file beside `path` and renamed into place.
+HSPH_API hsph_result hsph_vtp_write_particles(const hsph_world *world, const char *path, char *error,
+                                              size_t error_size);
+
+/// Write tissue mesh `mesh` (mesh.h) as an XML VTK UnstructuredGrid file (.vtu), encoded like
+/// hsph_vtp_write_particles(): points at the current positions (m), one tetrahedron cell (VTK type 10)
+/// per element, point arrays `displacement` (position - rest position, m), `velocity` (m/s) and `fixed`
+/// (UInt8, 1 for a constrained node), and the simulated time in `TimeValue`. Uses only the public mesh
+/// view; written to a temporary file beside `path` and renamed into place.
+HSPH_API hsph_result hsph_vtu_write_mesh(const hsph_world *world, hsph_mesh_id mesh, const char *path, char *error,
+                                         size_t error_size);
+
+/// The index of a time series of files: ParaView's .pvd (a VTK XML Collection, for .vtp/.vtu files) or
+/// its .series JSON (for legacy .vtk files, e.g. `particles.vtk.series`), listing each file with its
+/// simulated time, so that a viewer animates in seconds rather than by file index.
+typedef struct hsph_series hsph_series;
+
+/// Create (replace) the index `path`, chosen by its ending: `.pvd` or `.series`. It is written at once
+/// with no entries, and again, whole, after each hsph_series_add(), under a temporary name renamed
+/// into place: a run stopped at any moment leaves a valid index of the files written until then.
+HSPH_API hsph_result hsph_series_open(const char *path, hsph_series **out_series, char *error, size_t error_size);
+
+/// Add one file at simulated time `time` (s, finite) and rewrite the index. `file` is written as given:
+/// name it relative to the index's directory (viewers resolve it from there). On failure the index on
+/// disk and in memory keeps the entries before this one.
+HSPH_API hsph_result hsph_series_add(hsph_series *series, double time, const char *file, char *error,
+                                     size_t error_size);
+
+/// Entries added so far (0 for NULL).
+HSPH_API size_t hsph_series_count(const hsph_series *series);
+
+/// Free the index (the file stays as last written). NULL is a no-op.
+HSPH_API void hsph_series_close(hsph_series *series);
+
 /// Particles read back from a dump; every array is owned by the struct (free with hsph_particle_dump_free).
 typedef struct hsph_particle_dump {
 	size_t count;             ///< particles
@@ -41,6 +81,18 @@ typedef struct hsph_particle_dump {
 /// float POINTS). Errors name the file and the byte offset.
 HSPH_API hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, char *error,
                                              size_t error_size);
+
+/// Read a particle dump written by hsph_vtp_write_particles(): XML VTK PolyData whose arrays are all
+/// appended raw binary (either byte order, UInt32 or UInt64 headers, no compression), with Float32 or
+/// Float64 points. The time is the `TimeValue` field (0 if absent); arrays it does not know (`phase`)
+/// are skipped. Errors name the file and the byte offset.
+HSPH_API hsph_result hsph_vtp_read_particles(const char *path, hsph_particle_dump *dump, char *error,
+                                             size_t error_size);
+
+/// Read a particle dump in either format, chosen by the file's first bytes: legacy VTK
+/// (hsph_vtk_read_particles()) or XML (hsph_vtp_read_particles()).
+HSPH_API hsph_result hsph_read_particles(const char *path, hsph_particle_dump *dump, char *error,
+                                         size_t error_size);
 
 /// Free the arrays of a dump and zero it. NULL is a no-op.
 HSPH_API void hsph_particle_dump_free(hsph_particle_dump *dump);

@@ -4,7 +4,6 @@
 
 #include <errno.h>
 #include <inttypes.h>
-#include <locale.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -13,6 +12,7 @@
 #include "hemosph/hemosph.h"
 #include "base/alloc.h"
 #include "hemosph/io.h"
+#include "io/io_file.h"
 #include "base/message.h"
 
 #define PRINTF_LIKE HSPH_PRINTF_LIKE
@@ -77,15 +77,7 @@ static void PRINTF_LIKE(3, 4) field(row_buf *b, char sep, const char *fmt, ...)
 		b->overflow = 1;
 		return;
 	}
-	const char *dp = localeconv()->decimal_point;
-	if (dp != NULL && dp[0] != '\0' && strcmp(dp, ".") != 0) {
-		size_t dl = strlen(dp);
-		char *p = strstr(num, dp);
-		if (p != NULL) {
-			*p = '.';
-			memmove(p + 1, p + dl, strlen(p + dl) + 1);
-		}
-	}
+	hsph__io_c_decimal_point(num);
 	size_t len = strlen(num);
 	if (b->len + len + 2 > sizeof b->text) {
 		b->overflow = 1;

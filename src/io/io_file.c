@@ -5,8 +5,10 @@
 #include <errno.h>
 #include <string.h>
 #include <fcntl.h>
+#include <locale.h>
 #include <unistd.h>
 
+#include "base/alloc.h"
 #include "base/message.h"
 
 FILE *hsph__io_open_temp(const char *path, char *tmp, size_t tmp_size, int *err)
@@ -51,4 +53,40 @@ hsph_result hsph__io_commit_temp(FILE *f, int write_error, const char *tmp, cons
 		return HSPH_ERROR_IO;
 	}
 	return HSPH_OK;
+}
+
+void hsph__io_c_decimal_point(char *num)
+{
+	const char *dp = localeconv()->decimal_point;
+	if (dp == NULL || dp[0] == '\0' || strcmp(dp, ".") == 0)
+		return;
+	size_t dl = strlen(dp);
+	char *p = strstr(num, dp);
+	if (p != NULL) {
+		*p = '.';
+		memmove(p + 1, p + dl, strlen(p + dl) + 1);
+	}
+}
+
+void hsph__io_format_double(char *buf, size_t size, double v)
+{
+	snprintf(buf, size, "%.17g", v);
+	hsph__io_c_decimal_point(buf);
+}
+
+int hsph__io_dump_complete(hsph_particle_dump *d)
+{
+	// One element even for an empty dump, so that every pointer of a successful read is valid.
+	size_t n = d->count ? d->count : 1;
+	float **opt[5] = { &d->vx, &d->vy, &d->vz, &d->density, &d->pressure };
+	for (int k = 0; k < 5; ++k)
+		if (*opt[k] == NULL && (*opt[k] = hsph__mem_calloc(n, sizeof(float))) == NULL)
+			return -1;
+	if (d->id == NULL) {
+		if ((d->id = hsph__mem_calloc(n, sizeof *d->id)) == NULL)
+			return -1;
+		for (size_t i = 0; i < d->count; ++i)
+			d->id[i] = (uint32_t)i;
+	}
+	return 0;
 }

@@ -1,4 +1,4 @@
-// Helpers shared by the file-format modules (io_vtk_write.c, io_vtk_read.c, io_ply.c). Not used by the simulation modules.
+// Helpers shared by the file-format modules (io_vtk_*.c, io_series.c, io_ply.c, io_csv.c). Not used by the simulation modules.
 #ifndef HSPH_IO_FILE_H
 #define HSPH_IO_FILE_H
 
@@ -6,6 +6,7 @@
 #include <stdio.h>
 
 #include "hemosph/base.h"
+#include "hemosph/io.h"
 
 // Open a fresh temporary file beside `path` (same directory, so rename() stays atomic) and write its
 // name into tmp. O_EXCL keeps two writers from sharing one; mode 0666 lets the umask decide, as
@@ -16,5 +17,18 @@ FILE *hsph__io_open_temp(const char *path, char *tmp, size_t tmp_size, int *err)
 // failed: write_error is the first errno of the writes (0: none). The message names both files.
 hsph_result hsph__io_commit_temp(FILE *f, int write_error, const char *tmp, const char *path, char *error,
                                 size_t error_size);
+
+// The arrays a particle dump's file did not have, for both readers: zeros for velocity, density and
+// pressure, and ids in file order (0..count-1). Returns -1 when out of memory (the dump keeps what it
+// had, for hsph_particle_dump_free()).
+int hsph__io_dump_complete(hsph_particle_dump *dump);
+
+// Put the C decimal point back into a number printf formatted: printf follows LC_NUMERIC, and a host
+// that set a locale with a decimal comma would otherwise get "0,25" in files whose formats (CSV, XML
+// attributes, JSON) need "0.25". `num` is changed in place.
+void hsph__io_c_decimal_point(char *num);
+
+// A number as "%.17g" (reads back to the same double) with the C decimal point; `size` >= 32.
+void hsph__io_format_double(char *buf, size_t size, double v);
 
 #endif

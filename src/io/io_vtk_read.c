@@ -767,22 +767,6 @@ hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, 
 	hsph_result r = read_header(in, line);
 	if (r == HSPH_OK)
 		r = read_body(in, &d, line);
-	// Arrays the file did not have: zeros, and ids in file order.
-	if (r == HSPH_OK) {
-		float **opt[5] = { &d.vx, &d.vy, &d.vz, &d.density, &d.pressure };
-		for (int k = 0; k < 5 && r == HSPH_OK; ++k)
-			if (*opt[k] == NULL && (*opt[k] = alloc_array(d.count, sizeof(float))) == NULL)
-				r = HSPH_ERROR_OUT_OF_MEMORY;
-		if (r == HSPH_OK && d.id == NULL) {
-			if ((d.id = alloc_array(d.count, sizeof(uint32_t))) == NULL)
-				r = HSPH_ERROR_OUT_OF_MEMORY;
-			else
-				for (uint64_t i = 0; i < d.count; ++i)
-					d.id[i] = (uint32_t)i;
-		}
-		if (r != HSPH_OK)
-			hsph__message(error, error_size, "%s: out of memory for %llu particles", path, (unsigned long long)d.count);
-	}
 	if (r == HSPH_OK) {
 		dump->count = (size_t)d.count;
 		dump->time = d.have_time ? d.time : 0.0;
@@ -795,6 +779,11 @@ hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, 
 		dump->density = d.density;
 		dump->pressure = d.pressure;
 		dump->id = d.id;
+		if (hsph__io_dump_complete(dump) != 0) {
+			hsph__message(error, error_size, "%s: out of memory for %llu particles", path, (unsigned long long)d.count);
+			hsph_particle_dump_free(dump);
+			r = HSPH_ERROR_OUT_OF_MEMORY;
+		}
 	} else {
 		parts_free(&d);
 	}

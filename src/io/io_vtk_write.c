@@ -172,6 +172,10 @@ hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, 
 	out_double(o, time);
 	out_text(o, "\nPOINTS %zu float\n", n);
 	out_floats(o, n, 3, v.x, v.y, v.z);
+	// An empty world: no VERTICES and no POINT_DATA, whose empty binary blocks some VTK versions
+	// report as "Error reading vertices"; POINTS 0 alone is a valid empty dataset.
+	if (n == 0)
+		goto commit;
 	out_text(o, "\nVERTICES %zu %zu\n", n, 2 * n);
 	out_vertices(o, n);
 	out_text(o, "\nPOINT_DATA %zu\nVECTORS velocity float\n", n);
@@ -182,6 +186,7 @@ hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, 
 	out_floats(o, n, 1, v.pressure, NULL, NULL);
 	out_text(o, "\nSCALARS id unsigned_int 1\nLOOKUP_TABLE default\n");
 	out_u32(o, n, v.id);
+commit:
 	out_text(o, "\n");
 
 	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);

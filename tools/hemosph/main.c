@@ -8,16 +8,23 @@
 
 static const char usage_run[] =
     "  hemosph run SCENE [--time T | --steps N] [--threads N] [--out DIR] [--stats FILE.csv]\n"
-    "                    [--dump-every K] [--snapshot-every K] [--surface-every K] [--quiet]\n"
+    "                    [--dump-every K] [--dump-format vtp|vtk] [--snapshot-every K]\n"
+    "                    [--surface-every K] [--overwrite] [--quiet]\n"
     "      Simulate a scene file. Steps have the scene's fixed dt, or are adaptive (dt = auto); a run\n"
     "      to an end time lands exactly on it.\n"
     "      --time T        simulated seconds to run to (default: the scene's end_time)\n"
     "      --steps N       take exactly N steps instead (not with --time)\n"
     "      --threads N     worker threads (0 = OpenMP's default)\n"
-    "      --out DIR       directory of the particle dumps, created if needed (default: out)\n"
+    "      --out DIR       directory of the dumps and pictures, created if needed (default: out); one\n"
+    "                      holding an earlier run's numbered files or indexes is refused\n"
+    "      --overwrite     remove exactly those files of an earlier run from DIR first\n"
     "      --stats FILE    one CSV row of statistics per step\n"
-    "      --dump-every K  write DIR/particles_NNNNNN.vtk (NNNNNN = step) at step 0, every K steps\n"
-    "                      and at the end\n"
+    "      --dump-every K  write DIR/particles_NNNNNN.vtp (NNNNNN = step) and DIR/mesh_NAME_NNNNNN.vtu\n"
+    "                      for each tissue mesh at step 0, every K steps and at the end, each series\n"
+    "                      listed with its simulated times in DIR/particles.pvd, DIR/mesh_NAME.pvd\n"
+    "                      (a scene with no block, emitter or plugin writes no particle files)\n"
+    "      --dump-format F vtp (default): XML VTK as above; vtk: legacy VTK .vtk files, indexed by\n"
+    "                      DIR/particles.vtk.series and DIR/mesh_NAME.vtk.series\n"
     "      --snapshot-every K  render DIR/frame_NNNNNN.ppm (OSMesa; the scene's [render] section) at\n"
     "                      step 0, every K steps and at the end\n"
     "      --surface-every K  write the free surface as DIR/surface_NNNNNN.ply (binary PLY) at\n"
@@ -45,10 +52,11 @@ static const char usage_validate[] =
     "      1 when a case could not run.\n";
 
 static const char usage_render[] =
-    "  hemosph render DUMP.vtk -o OUT.ppm [--scene SCENE] [--width W] [--height H] [--radius R]\n"
-    "      Render a particle dump (from --dump-every) to a binary PPM with OSMesa. --scene takes the\n"
-    "      camera, colours and domain from a scene's [render] and [domain]; --radius sets the particle\n"
-    "      radius in m (default: half the scene's spacing, or a guess from the particle density).\n";
+    "  hemosph render DUMP -o OUT.ppm [--scene SCENE] [--width W] [--height H] [--radius R]\n"
+    "      Render a particle dump (from --dump-every: .vtp, or legacy .vtk) to a binary PPM with\n"
+    "      OSMesa. --scene takes the camera, colours and domain from a scene's [render] and [domain];\n"
+    "      --radius sets the particle radius in m (default: half the scene's spacing, or a guess from\n"
+    "      the particle density).\n";
 
 static const char usage_bench[] =
     "  hemosph bench [--section LIST] [--sizes 3000,30000,100000,300000,1000000] [--threads 1,2]\n"

@@ -1,4 +1,4 @@
-// hemosph render DUMP.vtk -o out.ppm, and the snapshots of `hemosph run --snapshot-every K`.
+// hemosph render DUMP.vtp (or legacy .vtk) -o out.ppm, and the snapshots of `hemosph run --snapshot-every K`.
 // Built with the renderer when OSMesa was found (HSPH_HAVE_RENDER); otherwise both say how to get it.
 #define _POSIX_C_SOURCE 200809L
 
@@ -164,7 +164,7 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 			return HSPH_EXIT_USAGE;
 	}
 	if (o->dump == NULL || o->output == NULL) {
-		hsph_cli_error("render: usage: hemosph render DUMP.vtk -o OUT.ppm [--scene SCENE]");
+		hsph_cli_error("render: usage: hemosph render DUMP -o OUT.ppm [--scene SCENE]");
 		return HSPH_EXIT_USAGE;
 	}
 	return HSPH_EXIT_OK;
@@ -207,7 +207,7 @@ int hsph_cli_render(int argc, char **argv)
 	char error[1024];
 	hsph_particle_dump dump;
 	memset(&dump, 0, sizeof dump);
-	if (hsph_vtk_read_particles(o.dump, &dump, error, sizeof error) != HSPH_OK) {
+	if (hsph_read_particles(o.dump, &dump, error, sizeof error) != HSPH_OK) {
 		hsph_cli_error("%s", error);
 		return HSPH_EXIT_USAGE;
 	}

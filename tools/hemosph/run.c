@@ -15,10 +15,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <dirent.h>
 #include <unistd.h>
 
 #include "cli.h"
 #include "hemosph/io.h"
+#include "hemosph/plugin.h"
+#include "hemosph/sources.h"
 
 typedef struct run_options {
 	const char *scene;
@@ -33,6 +36,8 @@ typedef struct run_options {
 	uint64_t dump_every;      // 0: no dumps
 	uint64_t snapshot_every;  // 0: no pictures
 	uint64_t surface_every;   // 0: no free-surface meshes
+	int legacy_vtk;           // --dump-format vtk: legacy .vtk dumps and .vtk.series indexes
+	int overwrite;            // --overwrite: remove an earlier run's files from --out first
 	int quiet;
 } run_options;
 
@@ -65,12 +70,27 @@ static int parse_options(int argc, char **argv, run_options *o)
 			hsph_cli_usage("run", stdout);
 			return -1;
 		}
-		if (strcmp(name, "--quiet") == 0 || strcmp(name, "-q") == 0) {
+		if (strcmp(name, "--quiet") == 0 || strcmp(name, "-q") == 0 || strcmp(name, "--overwrite") == 0) {
 			if (value != NULL) {
 				hsph_cli_error("run: %s takes no value", name);
 				return HSPH_EXIT_USAGE;
 			}
-			o->quiet = 1;
+			if (strcmp(name, "--overwrite") == 0)
+				o->overwrite = 1;
+			else
+				o->quiet = 1;
+			continue;
+		}
+		if (strcmp(name, "--dump-format") == 0) {
+			const char *v = hsph_cli_value(&a, name, value);
+			if (v == NULL)
+				return HSPH_EXIT_USAGE;
+			if (strcmp(v, "vtp") != 0 && strcmp(v, "vtk") != 0) {
+				hsph_cli_error("run: --dump-format '%s': vtp (XML VTK: particles .vtp, meshes .vtu, a .pvd index) or "
+				               "vtk (legacy VTK, a .vtk.series index)", v);
+				return HSPH_EXIT_USAGE;
+			}
+			o->legacy_vtk = strcmp(v, "vtk") == 0;
 			continue;
 		}
 		int is_time = strcmp(name, "--time") == 0, is_steps = strcmp(name, "--steps") == 0;
@@ -221,8 +241,12 @@ static void progress_show(progress *p, double fraction, double t, double end, ui
 typedef struct run_state {
 	const run_options *o;
 	hsph_world *world;
-	char *dump_path;          // buffer for DIR/particles_NNNNNN.vtk
+	int fluid;                // 0 for a scene that can have no fluid: no particle or surface files
+	char *dump_path;          // buffer for DIR/particles_NNNNNN.vtp
 	size_t dump_path_size;
+	hsph_series *particle_series; // DIR/particles.pvd (or .vtk.series); NULL without fluid
+	hsph_series **mesh_series;    // DIR/mesh_NAME.pvd, one per mesh (NULL entries for unreadable meshes)
+	size_t meshes;
 	uint64_t last_dump;       // step of the last dump, UINT64_MAX before the first
 	unsigned dumps;
 	hsph_cli_snapshots *snapshots; // NULL without --snapshot-every
@@ -235,29 +259,47 @@ typedef struct run_state {
 	progress bar;
 } run_state;
 
-static int write_dump(run_state *s, uint64_t step)
+// DIR/NAME: the file is written, then listed in its series index by NAME (relative to DIR).
+static int dump_one(run_state *s, hsph_series *series, const char *name, const hsph_mesh_id *mesh)
 {
-	if (s->o->dump_every == 0 || s->last_dump == step)
-		return 0;
 	char error[1024];
-	snprintf(s->dump_path, s->dump_path_size, "%s/particles_%06" PRIu64 ".vtk", s->o->out_dir, step);
-	if (hsph_vtk_write_particles(s->world, s->dump_path, error, sizeof error) != HSPH_OK) {
+	snprintf(s->dump_path, s->dump_path_size, "%s/%s", s->o->out_dir, name);
+	hsph_result r;
+	if (mesh != NULL)
+		r = s->o->legacy_vtk ? hsph_vtk_write_mesh(s->world, *mesh, s->dump_path, error, sizeof error)
+		                     : hsph_vtu_write_mesh(s->world, *mesh, s->dump_path, error, sizeof error);
+	else
+		r = s->o->legacy_vtk ? hsph_vtk_write_particles(s->world, s->dump_path, error, sizeof error)
+		                     : hsph_vtp_write_particles(s->world, s->dump_path, error, sizeof error);
+	if (r == HSPH_OK && series != NULL)
+		r = hsph_series_add(series, hsph_world_time(s->world), name, error, sizeof error);
+	if (r != HSPH_OK) {
 		progress_clear(&s->bar);
 		hsph_cli_error("%s", error);
 		return -1;
 	}
-	// Every tissue mesh beside the particles: DIR/mesh_NAME_NNNNNN.vtk (names are [A-Za-z0-9_-]).
+	return 0;
+}
+
+static int write_dump(run_state *s, uint64_t step)
+{
+	if (s->o->dump_every == 0 || s->last_dump == step)
+		return 0;
+	char name[128];
+	if (s->fluid) {
+		snprintf(name, sizeof name, "particles_%06" PRIu64 ".%s", step, s->o->legacy_vtk ? "vtk" : "vtp");
+		if (dump_one(s, s->particle_series, name, NULL) != 0)
+			return -1;
+	}
+	// Every tissue mesh beside the particles: DIR/mesh_NAME_NNNNNN.vtu (names are [A-Za-z0-9_-]).
 	for (size_t k = 0; k < hsph_world_mesh_count(s->world); ++k) {
 		hsph_mesh_id id = hsph_world_mesh_at(s->world, k);
 		hsph_mesh_view view;
 		if (hsph_mesh_get_view(s->world, id, &view, sizeof view) != HSPH_OK)
 			continue;
-		snprintf(s->dump_path, s->dump_path_size, "%s/mesh_%s_%06" PRIu64 ".vtk", s->o->out_dir, view.name, step);
-		if (hsph_vtk_write_mesh(s->world, id, s->dump_path, error, sizeof error) != HSPH_OK) {
-			progress_clear(&s->bar);
-			hsph_cli_error("%s", error);
+		snprintf(name, sizeof name, "mesh_%s_%06" PRIu64 ".%s", view.name, step, s->o->legacy_vtk ? "vtk" : "vtu");
+		if (dump_one(s, k < s->meshes ? s->mesh_series[k] : NULL, name, &id) != 0)
 			return -1;
-		}
 	}
 	s->last_dump = step;
 	s->dumps++;
@@ -279,7 +321,7 @@ static int write_snapshot(run_state *s, uint64_t step)
 // The free surface at this step (default resolution and iso value) as DIR/surface_NNNNNN.ply.
 static int write_surface(run_state *s, uint64_t step)
 {
-	if (s->surface == NULL || s->last_surface == step)
+	if (s->surface == NULL || s->last_surface == step || !s->fluid)
 		return 0;
 	hsph_surface_def def;
 	hsph_surface_def_init(&def, sizeof def);
@@ -299,6 +341,138 @@ static int write_surface(run_state *s, uint64_t step)
 	}
 	s->last_surface = step;
 	s->surfaces++;
+	return 0;
+}
+
+// The files a run writes into --out, by name: numbered ones, PREFIX_NNNNNN.EXT (6 digits or more;
+// for meshes PREFIX is mesh_NAME), and the series indexes PREFIX.pvd and PREFIX.vtk.series. Two runs
+// into one directory would mix their files in one series, so an earlier run's are refused, or removed
+// with --overwrite, and nothing else in the directory is touched.
+static const struct {
+	const char *prefix;       // "mesh" also matches mesh_NAME
+	const char *exts[3];
+} run_files[] = {
+	{ "particles", { "vtp", "vtk", NULL } },
+	{ "mesh", { "vtu", "vtk", NULL } },
+	{ "surface", { "ply", NULL, NULL } },
+	{ "frame", { "ppm", "png", NULL } },
+};
+
+// 1 when name[0, n) is `prefix`, or for "mesh" is mesh_NAME with NAME of [A-Za-z0-9_-].
+static int prefix_matches(const char *name, size_t n, const char *prefix)
+{
+	size_t m = strlen(prefix);
+	if (strcmp(prefix, "mesh") != 0)
+		return n == m && strncmp(name, prefix, m) == 0;
+	if (n < 6 || strncmp(name, "mesh_", 5) != 0)
+		return 0;
+	for (size_t k = 5; k < n; ++k) {
+		char c = name[k];
+		if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-'))
+			return 0;
+	}
+	return 1;
+}
+
+static int is_run_file(const char *name)
+{
+	size_t len = strlen(name);
+	for (size_t k = 0; k < sizeof run_files / sizeof run_files[0]; ++k) {
+		const char *prefix = run_files[k].prefix;
+		int dumps = strcmp(prefix, "particles") == 0 || strcmp(prefix, "mesh") == 0;
+		static const char *const index_ext[] = { ".pvd", ".vtk.series" };
+		for (int i = 0; dumps && i < 2; ++i) {
+			size_t el = strlen(index_ext[i]);
+			if (len > el && strcmp(name + len - el, index_ext[i]) == 0 && prefix_matches(name, len - el, prefix))
+				return 1;
+		}
+		const char *dot = strrchr(name, '.');
+		if (dot == NULL)
+			continue;
+		int ext_ok = 0;
+		for (int e = 0; e < 3 && run_files[k].exts[e] != NULL; ++e)
+			ext_ok |= strcmp(dot + 1, run_files[k].exts[e]) == 0;
+		size_t digits = 0, stem = (size_t)(dot - name);
+		while (digits < stem && name[stem - 1 - digits] >= '0' && name[stem - 1 - digits] <= '9')
+			++digits;
+		if (ext_ok && digits >= 6 && stem > digits && name[stem - digits - 1] == '_' &&
+		    prefix_matches(name, stem - digits - 1, prefix))
+			return 1;
+	}
+	return 0;
+}
+
+// Refuse an --out directory that holds an earlier run's files, or remove exactly those with
+// --overwrite. A directory that does not exist yet holds none. Returns an exit status.
+static int check_earlier_run(const run_options *o)
+{
+	DIR *d = opendir(o->out_dir);
+	if (d == NULL)
+		return errno == ENOENT ? HSPH_EXIT_OK : (hsph_cli_error("%s: cannot read the output directory: %s",
+		                                                        o->out_dir, strerror(errno)), HSPH_EXIT_RUNTIME);
+	size_t found = 0, path_size = strlen(o->out_dir) + 2 + 256;
+	char example[256] = "";
+	char *path = malloc(path_size);
+	int status = path == NULL ? HSPH_EXIT_RUNTIME : HSPH_EXIT_OK;
+	if (path == NULL)
+		hsph_cli_error("out of memory");
+	struct dirent *e;
+	while (status == HSPH_EXIT_OK && (e = readdir(d)) != NULL) {
+		if (!is_run_file(e->d_name) || strlen(e->d_name) >= 256)
+			continue;
+		if (found++ == 0)
+			snprintf(example, sizeof example, "%s", e->d_name);
+		if (!o->overwrite)
+			continue;
+		snprintf(path, path_size, "%s/%s", o->out_dir, e->d_name);
+		if (remove(path) != 0) {
+			hsph_cli_error("%s: cannot remove the earlier run's file: %s", path, strerror(errno));
+			status = HSPH_EXIT_RUNTIME;
+		}
+	}
+	closedir(d);
+	free(path);
+	if (status == HSPH_EXIT_OK && found > 0 && !o->overwrite) {
+		hsph_cli_error("run: %s holds %zu file%s of an earlier run (%s%s); one series must not mix two runs: "
+		               "pass --overwrite to remove %s, or choose another --out",
+		               o->out_dir, found, found == 1 ? "" : "s", example, found > 1 ? ", ..." : "",
+		               found == 1 ? "it" : "them");
+		status = HSPH_EXIT_USAGE;
+	}
+	return status;
+}
+
+// The series indexes of the dumps, DIR/particles.pvd and DIR/mesh_NAME.pvd (.vtk.series with
+// --dump-format vtk), one per series rather than one for the run: a viewer then loads each as a plain
+// PolyData or UnstructuredGrid, to which its filters apply, rather than as a multiblock of both.
+static int open_series(run_state *s)
+{
+	const run_options *o = s->o;
+	const char *ext = o->legacy_vtk ? "vtk.series" : "pvd";
+	char error[1024];
+	size_t n = hsph_world_mesh_count(s->world);
+	if (n > 0 && (s->mesh_series = calloc(n, sizeof *s->mesh_series)) == NULL) {
+		hsph_cli_error("out of memory");
+		return -1;
+	}
+	s->meshes = n;
+	if (s->fluid) {
+		snprintf(s->dump_path, s->dump_path_size, "%s/particles.%s", o->out_dir, ext);
+		if (hsph_series_open(s->dump_path, &s->particle_series, error, sizeof error) != HSPH_OK) {
+			hsph_cli_error("%s", error);
+			return -1;
+		}
+	}
+	for (size_t k = 0; k < n; ++k) {
+		hsph_mesh_view view;
+		if (hsph_mesh_get_view(s->world, hsph_world_mesh_at(s->world, k), &view, sizeof view) != HSPH_OK)
+			continue;
+		snprintf(s->dump_path, s->dump_path_size, "%s/mesh_%s.%s", o->out_dir, view.name, ext);
+		if (hsph_series_open(s->dump_path, &s->mesh_series[k], error, sizeof error) != HSPH_OK) {
+			hsph_cli_error("%s", error);
+			return -1;
+		}
+	}
 	return 0;
 }
 
@@ -324,12 +498,20 @@ int hsph_cli_run(int argc, char **argv)
 	// the destroyed scene).
 	const double step_budget_ms = (double)hsph_scene_world_def(scene)->step_budget_ms;
 	const unsigned max_solver_iterations = (unsigned)hsph_scene_world_def(scene)->max_solver_iterations;
+	// Fluid comes from blocks, emitters and plugins (which may add particles); a scene with none of
+	// them is a mesh-only one, and empty particle and surface files would only clutter its series.
+	hsph_world_info start_info;
+	memset(&start_info, 0, sizeof start_info);
+	hsph_world_get_info(world, &start_info, sizeof start_info);
+	const int fluid = hsph_scene_block_count(scene) > 0 || hsph_world_emitter_at(world, 0).index != 0 ||
+	                  hsph_world_plugin_count(world) > 0 || start_info.particles > 0;
 	hsph_scene_destroy(scene);
 
 	run_state s;
 	memset(&s, 0, sizeof s);
 	s.o = &o;
 	s.world = world;
+	s.fluid = fluid;
 	s.last_dump = UINT64_MAX;
 	s.last_snapshot = UINT64_MAX;
 	s.last_surface = UINT64_MAX;
@@ -372,21 +554,33 @@ int hsph_cli_run(int argc, char **argv)
 			goto done;
 		}
 	}
+	if (o.dump_every > 0 || o.snapshot_every > 0 || o.surface_every > 0) {
+		int rc = check_earlier_run(&o);
+		if (rc != HSPH_EXIT_OK) {
+			status = rc;
+			goto done;
+		}
+	}
 	if (o.dump_every > 0 || o.snapshot_every > 0) {
 		if (hsph_cli_mkdir_p(o.out_dir) != 0) {
 			hsph_cli_error("%s: cannot create the output directory: %s", o.out_dir, strerror(errno));
 			goto done;
 		}
-		s.dump_path_size = strlen(o.out_dir) + 120; // room for mesh_NAME_ with a 64-character name
+		s.dump_path_size = strlen(o.out_dir) + 140; // room for mesh_NAME_ with a 64-character name
 		if ((s.dump_path = malloc(s.dump_path_size)) == NULL) {
 			hsph_cli_error("out of memory");
 			goto done;
 		}
+		if (o.dump_every > 0 && open_series(&s) != 0)
+			goto done;
 	}
 
 	if (o.snapshot_every > 0 && hsph_cli_snapshots_open(&render, o.out_dir, &s.snapshots) != 0)
 		goto done;
-	if (o.surface_every > 0) {
+	if (o.surface_every > 0 && !fluid && !o.quiet)
+		hsph_cli_error("run: note: %s has no fluid (no block, emitter or plugin): --surface-every writes no surface "
+		               "files", o.scene);
+	if (o.surface_every > 0 && fluid) {
 		if (hsph_cli_mkdir_p(o.out_dir) != 0) {
 			hsph_cli_error("%s: cannot create the output directory: %s", o.out_dir, strerror(errno));
 			goto done;
@@ -560,6 +754,10 @@ done:
 	if (csv != NULL)
 		hsph_stats_csv_close(csv);
 	free(s.dump_path);
+	hsph_series_close(s.particle_series);
+	for (size_t k = 0; k < s.meshes; ++k)
+		hsph_series_close(s.mesh_series[k]);
+	free(s.mesh_series);
 	hsph_cli_snapshots_close(s.snapshots);
 	hsph_surface_destroy(s.surface);
 	free(s.surface_path);
