@@ -1,5 +1,6 @@
-// Tests of src/io/io_vtk_write.c, src/io/io_vtk_read.c and src/io/io_csv.c: round trips through the public API, and a reader that
-// survives truncated, corrupted and hostile files.
+// Tests of src/io/io_vtk_write.c, src/io/io_vtk_read.c, src/io/io_vtk_xml_write.c, src/io/io_vtk_xml_read.c,
+// src/io/io_series.c and src/io/io_csv.c: round trips through the public API, and readers that survive
+// truncated, corrupted and hostile files.
 #define _POSIX_C_SOURCE 200809L
 
 #include <dirent.h>
@@ -14,6 +15,7 @@
 
 #include "hemosph/hemosph.h"
 #include "hemosph/io.h"
+#include "hemosph/mesh.h"
 #include "suites.h"
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -664,6 +666,442 @@ START_TEST(vtk_reader_survives_random_damage)
 }
 END_TEST
 
+
+// ---------------------------------------------------------------------------------------------
+// XML VTK (.vtp, .vtu) and series indexes
+// ---------------------------------------------------------------------------------------------
+
+static uint64_t le_u64(const unsigned char *p)
+{
+	uint64_t u = 0;
+	for (int i = 7; i >= 0; --i)
+		u = u << 8 | p[i];
+	return u;
+}
+
+static uint32_t le_u32(const unsigned char *p)
+{
+	return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+// The data of the appended array `name` (the first DataArray of that Name after `after`): checks the
+// block's UInt64 byte count is `bytes`.
+static const unsigned char *xml_array(const unsigned char *buf, size_t size, const char *after, const char *name,
+                                      uint64_t bytes)
+{
+	const char *text = (const char *)buf;
+	const char *start = strstr(text, after);
+	ck_assert_msg(start != NULL, "'%s' not in the file", after);
+	char key[96];
+	snprintf(key, sizeof key, "Name=\"%s\"", name);
+	const char *tag = strstr(start, key);
+	ck_assert_msg(tag != NULL, "no array %s", name);
+	const char *off = strstr(tag, "offset=\"");
+	ck_assert_ptr_nonnull(off);
+	unsigned long long offset = strtoull(off + 8, NULL, 10);
+	const char *data = strstr(text, "<AppendedData encoding=\"raw\">");
+	ck_assert_ptr_nonnull(data);
+	data = strchr(data, '_');
+	ck_assert_ptr_nonnull(data);
+	size_t at = (size_t)(data + 1 - text) + (size_t)offset;
+	ck_assert(at + 8 <= size);
+	ck_assert_msg(le_u64(buf + at) == bytes, "array %s: %llu bytes, %llu expected", name,
+	              (unsigned long long)le_u64(buf + at), (unsigned long long)bytes);
+	ck_assert(at + 8 + bytes <= size);
+	return buf + at + 8;
+}
+
+START_TEST(vtp_round_trip_is_bitwise)
+{
+	make_tmp_dir();
+	hsph_world *w = small_world(4);
+	char path[256], error[512] = "";
+	tmp_path(path, sizeof path, "particles.vtp");
+	ck_assert_msg(hsph_vtp_write_particles(w, path, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_msg(hsph_vtp_write_particles(w, path, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_int_eq(count_dir_entries(), 1);
+
+	hsph_particle_view v;
+	ck_assert_int_eq(hsph_world_get_particles(w, &v, sizeof v), HSPH_OK);
+	const double t = hsph_world_time(w);
+	ck_assert(t > 0.0);
+	// Both readers: the XML one directly and through the dispatcher.
+	for (int via = 0; via < 2; ++via) {
+		hsph_particle_dump d;
+		hsph_result r = via ? hsph_read_particles(path, &d, error, sizeof error)
+		                    : hsph_vtp_read_particles(path, &d, error, sizeof error);
+		ck_assert_msg(r == HSPH_OK, "%s", error);
+		ck_assert_uint_eq(d.count, v.count);
+		ck_assert(same_bits(&d.time, &t, sizeof t));
+		size_t fb = v.count * sizeof(float);
+		ck_assert(same_bits(d.x, v.x, fb) && same_bits(d.y, v.y, fb) && same_bits(d.z, v.z, fb));
+		ck_assert(same_bits(d.vx, v.vx, fb) && same_bits(d.vy, v.vy, fb) && same_bits(d.vz, v.vz, fb));
+		ck_assert(same_bits(d.density, v.density, fb));
+		ck_assert(same_bits(d.pressure, v.pressure, fb));
+		ck_assert(same_bits(d.id, v.id, v.count * sizeof(uint32_t)));
+		hsph_particle_dump_free(&d);
+	}
+	// The layout a third-party reader sees: little-endian blocks, phase and one vertex per particle.
+	size_t size;
+	unsigned char *buf = read_all(path, &size);
+	ck_assert_ptr_nonnull(strstr((const char *)buf, "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" "
+	                                                 "header_type=\"UInt64\">"));
+	const size_t n = v.count;
+	const unsigned char *time = xml_array(buf, size, "<FieldData>", "TimeValue", 8);
+	ck_assert(same_bits(&t, time, 8) || le_u64(time) != 0); // the bits on a little-endian host
+	const unsigned char *phase = xml_array(buf, size, "<PointData", "phase", n);
+	for (size_t i = 0; i < n; ++i)
+		ck_assert_uint_eq(phase[i], v.phase[i]);
+	const unsigned char *conn = xml_array(buf, size, "<Verts>", "connectivity", 4 * n);
+	const unsigned char *offs = xml_array(buf, size, "<Verts>", "offsets", 4 * n);
+	for (size_t i = 0; i < n; ++i) {
+		ck_assert_uint_eq(le_u32(conn + 4 * i), i);
+		ck_assert_uint_eq(le_u32(offs + 4 * i), i + 1);
+	}
+	const unsigned char *pts = xml_array(buf, size, "<Points>", "Points", 12 * n);
+	for (size_t i = 0; i < n; ++i) {
+		uint32_t u;
+		memcpy(&u, &v.y[i], 4);
+		ck_assert_uint_eq(le_u32(pts + 12 * i + 4), u);
+	}
+	free(buf);
+	hsph_world_destroy(w);
+	remove_tmp_dir();
+}
+END_TEST
+
+START_TEST(vtp_empty_world)
+{
+	make_tmp_dir();
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	char path[256], error[512] = "";
+	tmp_path(path, sizeof path, "empty.vtp");
+	ck_assert_msg(hsph_vtp_write_particles(w, path, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_particle_dump d;
+	ck_assert_msg(hsph_read_particles(path, &d, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_uint_eq(d.count, 0);
+	ck_assert(d.time == 0.0);
+	ck_assert(d.x != NULL && d.vx != NULL && d.density != NULL && d.id != NULL);
+	hsph_particle_dump_free(&d);
+	size_t size;
+	unsigned char *buf = read_all(path, &size);
+	ck_assert_ptr_nonnull(strstr((const char *)buf, "NumberOfPoints=\"0\" NumberOfVerts=\"0\""));
+	free(buf);
+	// The legacy writer's empty file is read back too (POINTS 0 alone).
+	tmp_path(path, sizeof path, "empty.vtk");
+	ck_assert_msg(hsph_vtk_write_particles(w, path, error, sizeof error) == HSPH_OK, "%s", error);
+	buf = read_all(path, &size);
+	ck_assert_ptr_null(strstr((const char *)buf, "VERTICES"));
+	free(buf);
+	ck_assert_msg(hsph_read_particles(path, &d, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_uint_eq(d.count, 0);
+	hsph_particle_dump_free(&d);
+	hsph_world_destroy(w);
+	remove_tmp_dir();
+}
+END_TEST
+
+START_TEST(vtp_write_and_read_errors)
+{
+	make_tmp_dir();
+	hsph_world *w = small_world(2);
+	char path[256], error[512] = "";
+	tmp_path(path, sizeof path, "no/such/dir/p.vtp");
+	ck_assert_int_eq(hsph_vtp_write_particles(w, path, error, sizeof error), HSPH_ERROR_IO);
+	ck_assert_msg(strstr(error, path) != NULL && strstr(error, strerror(ENOENT)) != NULL, "%s", error);
+	ck_assert_int_eq(hsph_vtp_write_particles(NULL, path, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_vtp_write_particles(w, NULL, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	hsph_mesh_id none = { 0, 0 };
+	tmp_path(path, sizeof path, "m.vtu");
+	ck_assert_int_eq(hsph_vtu_write_mesh(w, none, path, error, sizeof error), HSPH_ERROR_NOT_FOUND);
+	ck_assert_msg(strstr(error, path) != NULL, "%s", error);
+	hsph_particle_dump d;
+	tmp_path(path, sizeof path, "missing.vtp");
+	ck_assert_int_eq(hsph_vtp_read_particles(path, &d, error, sizeof error), HSPH_ERROR_IO);
+	ck_assert_int_eq(hsph_read_particles(path, &d, error, sizeof error), HSPH_ERROR_IO);
+	ck_assert_msg(strstr(error, path) != NULL, "%s", error);
+	ck_assert_int_eq(hsph_vtp_read_particles(tmp_dir, &d, error, sizeof error), HSPH_ERROR_IO);
+	ck_assert_int_eq(hsph_read_particles(path, NULL, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	hsph_world_destroy(w);
+	remove_tmp_dir();
+}
+END_TEST
+
+// Each edit of a good header gives a parse error that names the file and a byte offset, and says
+// what is not supported where that is the reason.
+START_TEST(vtp_corrupted_headers_fail_cleanly)
+{
+	static const char *const edits[][3] = {
+		{ "<VTKFile", "<VTKFoo", "first element" },
+		{ "type=\"PolyData\"", "type=\"ImageData\"", "only PolyData" },
+		{ "encoding=\"raw\"", "encoding=\"base64\"", "only raw" },
+		{ "header_type=\"UInt64\"", "header_type=\"UInt16\"", "header_type" },
+		{ "byte_order=\"LittleEndian\"", "byte_order=\"Middle\"", "byte_order" },
+		{ "header_type=\"UInt64\"", "header_type=\"UInt64\" compressor=\"vtkZLibDataCompressor\"", "compressed" },
+		{ "Name=\"density\" format=\"appended\"", "Name=\"density\" format=\"ascii\"", "only appended" },
+		{ "type=\"Float32\" Name=\"density\"", "type=\"Float16\" Name=\"density\"", "unknown type" },
+		{ "NumberOfPoints=\"", "NumberOfPoints=\"x", "not a non-negative integer" },
+		{ "NumberOfPoints=\"", "NumberOfPoints=\"9", "bytes, but" },
+		{ "NumberOfPoints=\"", "NumberOfPoints=\"99999999999999", "too large" },
+		{ "offset=\"16\"", "offset=\"99999999\"", "past the end" },
+		{ "Name=\"velocity\" NumberOfComponents=\"3\"", "Name=\"velocity\" NumberOfComponents=\"2\"", "components" },
+		{ "<Piece", "<Piece NumberOfPoints=\"1\"/><Piece", "second <Piece>" },
+		{ "<AppendedData", "<AppendedDota", "text in the XML header" },
+		{ "<AppendedData encoding=\"raw\">", "</VTKFile>", "no <AppendedData>" },
+		{ "   _", "   x", "start with '_'" },
+		{ "<!--", "<!-", "" },
+		{ "<Points>", "<Points>text", "text in the XML header" },
+	};
+	make_tmp_dir();
+	hsph_world *w = small_world(2);
+	char path[256], bad_path[256], error[512];
+	tmp_path(path, sizeof path, "good.vtp");
+	tmp_path(bad_path, sizeof bad_path, "bad.vtp");
+	ck_assert_int_eq(hsph_vtp_write_particles(w, path, error, sizeof error), HSPH_OK);
+	size_t size;
+	unsigned char *buf = read_all(path, &size);
+	for (size_t k = 0; k < sizeof edits / sizeof edits[0]; ++k) {
+		size_t n;
+		unsigned char *bad = splice(buf, size, edits[k][0], edits[k][1], &n);
+		write_bytes(bad_path, bad, n);
+		hsph_particle_dump d;
+		error[0] = '\0';
+		hsph_result r = hsph_vtp_read_particles(bad_path, &d, error, sizeof error);
+		assert_parse_error(r, error, bad_path, edits[k][1]);
+		ck_assert_msg(strstr(error, edits[k][2]) != NULL, "edit '%s': message '%s' lacks '%s'", edits[k][1], error,
+		              edits[k][2]);
+		ck_assert_ptr_null(d.x);
+		free(bad);
+	}
+	free(buf);
+	hsph_world_destroy(w);
+	remove_tmp_dir();
+}
+END_TEST
+
+// Every prefix of a file fails cleanly until the data is complete (the closing tags after it are
+// not needed to read it); random damage never crashes, hangs or leaks (run this under ASan).
+START_TEST(vtp_reader_survives_truncation_and_damage)
+{
+	make_tmp_dir();
+	hsph_world *w = small_world(2);
+	char path[256], bad_path[256], error[512];
+	tmp_path(path, sizeof path, "good.vtp");
+	tmp_path(bad_path, sizeof bad_path, "bad.vtp");
+	ck_assert_int_eq(hsph_vtp_write_particles(w, path, error, sizeof error), HSPH_OK);
+	size_t size;
+	unsigned char *buf = read_all(path, &size);
+	const char *tail = "\n  </AppendedData>";
+	size_t data_end = 0;
+	for (size_t i = size - strlen(tail); i > 0; --i)
+		if (memcmp(buf + i, tail, strlen(tail)) == 0) {
+			data_end = i;
+			break;
+		}
+	ck_assert(data_end > 0);
+	for (size_t cut = 0; cut < size; ++cut) {
+		write_bytes(bad_path, buf, cut);
+		hsph_particle_dump d;
+		hsph_result r = hsph_vtp_read_particles(bad_path, &d, error, sizeof error);
+		char context[64];
+		snprintf(context, sizeof context, "cut at %zu of %zu", cut, size);
+		if (cut >= data_end)
+			ck_assert_msg(r == HSPH_OK, "%s: %s", context, error);
+		else
+			assert_parse_error(r, error, bad_path, context);
+		hsph_particle_dump_free(&d);
+	}
+	unsigned char *bad = malloc(size);
+	ck_assert_ptr_nonnull(bad);
+	uint64_t state = 0x2545F4914F6CDD1Du;
+	int ok = 0;
+	for (int iter = 0; iter < 5000; ++iter) {
+		memcpy(bad, buf, size);
+		size_t n = size;
+		for (int e = 0; e < 1 + (int)(state % 3); ++e) {
+			state = state * 6364136223846793005u + 1442695040888963407u;
+			uint64_t r = state >> 16;
+			size_t at = (r & 3) ? (size_t)((r >> 2) % (n < 1400 ? n : 1400)) : (size_t)((r >> 2) % n);
+			static const char chars[] = "0123456789\"<>/= _";
+			switch ((r >> 40) % 4) {
+			case 0: bad[at] = (unsigned char)(r >> 48); break;
+			case 1: bad[at] = (unsigned char)chars[(r >> 48) % (sizeof chars - 1)]; break;
+			case 2: n = at; break;
+			default: bad[at] ^= (unsigned char)(1u << ((r >> 48) % 8)); break;
+			}
+			if (n == 0)
+				break;
+		}
+		write_bytes(bad_path, bad, n);
+		hsph_particle_dump d;
+		hsph_result res = hsph_vtp_read_particles(bad_path, &d, error, sizeof error);
+		ck_assert(res == HSPH_OK || res == HSPH_ERROR_PARSE);
+		if (res == HSPH_OK) {
+			++ok;
+			volatile float sum = 0.0f;
+			for (size_t i = 0; i < d.count; ++i)
+				sum += d.x[i] + d.y[i] + d.z[i] + d.vx[i] + d.vy[i] + d.vz[i] + d.density[i] + d.pressure[i] +
+				       (float)d.id[i];
+			(void)sum;
+		} else {
+			ck_assert_ptr_null(d.x);
+		}
+		hsph_particle_dump_free(&d);
+	}
+	ck_assert_int_gt(ok, 0);
+	free(bad);
+	free(buf);
+	hsph_world_destroy(w);
+	remove_tmp_dir();
+}
+END_TEST
+
+START_TEST(vtu_mesh_layout)
+{
+	make_tmp_dir();
+	hsph_world_def wd;
+	hsph_world_def_init(&wd, sizeof wd);
+	hsph_world *w = NULL;
+	char error[512] = "", path[256];
+	ck_assert_int_eq(hsph_world_create(&wd, &w, error, sizeof error), HSPH_OK);
+	hsph_box_mesh_params bp = { { 0, 0, 0 }, { 0.04f, 0.02f, 0.02f }, { 2, 1, 1 } };
+	hsph_mesh_data md_data;
+	ck_assert_int_eq(hsph_mesh_generate_box(&bp, &md_data, error, sizeof error), HSPH_OK);
+	hsph_mesh_def md;
+	hsph_mesh_def_init(&md, sizeof md);
+	md.name = "slab";
+	md.node_count = md_data.node_count;
+	md.nodes = md_data.nodes;
+	md.tet_count = md_data.tet_count;
+	md.tets = md_data.tets;
+	hsph_mesh_id id;
+	ck_assert_int_eq(hsph_world_add_mesh(w, &md, &id), HSPH_OK);
+	hsph_mesh_data_free(&md_data);
+	const float lo[3] = { -1, -1, -1 }, hi[3] = { 1e-6f, 1, 1 };
+	ck_assert_int_eq(hsph_mesh_fix_nodes_in_box(w, id, lo, hi, 1, NULL), HSPH_OK);
+	ck_assert_int_eq(hsph_world_step(w, 0.01), HSPH_OK);
+	hsph_mesh_view v;
+	ck_assert_int_eq(hsph_mesh_get_view(w, id, &v, sizeof v), HSPH_OK);
+	tmp_path(path, sizeof path, "mesh_slab_000001.vtu");
+	ck_assert_msg(hsph_vtu_write_mesh(w, id, path, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_int_eq(count_dir_entries(), 1);
+	size_t size;
+	unsigned char *buf = read_all(path, &size);
+	const size_t n = v.node_count, t = v.tet_count;
+	char piece[96];
+	snprintf(piece, sizeof piece, "<Piece NumberOfPoints=\"%zu\" NumberOfCells=\"%zu\">", n, t);
+	ck_assert_ptr_nonnull(strstr((const char *)buf, piece));
+	double time = hsph_world_time(w);
+	uint64_t tbits;
+	memcpy(&tbits, &time, 8);
+	ck_assert(le_u64(xml_array(buf, size, "<FieldData>", "TimeValue", 8)) == tbits);
+	const unsigned char *pts = xml_array(buf, size, "<Points>", "Points", 12 * n);
+	const unsigned char *disp = xml_array(buf, size, "<PointData", "displacement", 12 * n);
+	const unsigned char *vel = xml_array(buf, size, "<PointData", "velocity", 12 * n);
+	const unsigned char *fixed = xml_array(buf, size, "<PointData", "fixed", n);
+	int moved = 0, fixed_nodes = 0;
+	for (size_t k = 0; k < 3 * n; ++k) {
+		float d = v.positions[k] - v.rest_positions[k];
+		uint32_t a, b, c;
+		memcpy(&a, &v.positions[k], 4);
+		memcpy(&b, &d, 4);
+		memcpy(&c, &v.velocities[k], 4);
+		ck_assert_uint_eq(le_u32(pts + 4 * k), a);
+		ck_assert_uint_eq(le_u32(disp + 4 * k), b);
+		ck_assert_uint_eq(le_u32(vel + 4 * k), c);
+		moved |= d != 0.0f;
+	}
+	for (size_t k = 0; k < n; ++k) {
+		ck_assert_uint_eq(fixed[k], v.fixed[k] != 0);
+		fixed_nodes += fixed[k];
+	}
+	ck_assert(moved && fixed_nodes > 0);
+	const unsigned char *conn = xml_array(buf, size, "<Cells>", "connectivity", 16 * t);
+	const unsigned char *offs = xml_array(buf, size, "<Cells>", "offsets", 4 * t);
+	const unsigned char *types = xml_array(buf, size, "<Cells>", "types", t);
+	for (size_t c = 0; c < t; ++c) {
+		for (int a = 0; a < 4; ++a)
+			ck_assert_uint_eq(le_u32(conn + 16 * c + 4 * (size_t)a), v.tets[4 * c + (size_t)a]);
+		ck_assert_uint_eq(le_u32(offs + 4 * c), 4 * (c + 1));
+		ck_assert_uint_eq(types[c], 10);
+	}
+	// The particle reader refuses a mesh file with a message that says why.
+	hsph_particle_dump d;
+	ck_assert_int_eq(hsph_read_particles(path, &d, error, sizeof error), HSPH_ERROR_PARSE);
+	ck_assert_msg(strstr(error, "only PolyData") != NULL, "%s", error);
+	free(buf);
+	hsph_world_destroy(w);
+	remove_tmp_dir();
+}
+END_TEST
+
+START_TEST(series_indexes)
+{
+	make_tmp_dir();
+	char path[256], error[512] = "";
+	hsph_series *s = NULL;
+	tmp_path(path, sizeof path, "particles.pvd");
+	ck_assert_msg(hsph_series_open(path, &s, error, sizeof error) == HSPH_OK, "%s", error);
+	size_t size;
+	unsigned char *buf = read_all(path, &size);
+	ck_assert_str_eq((const char *)buf, "<?xml version=\"1.0\"?>\n"
+	                                    "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+	                                    "  <Collection>\n  </Collection>\n</VTKFile>\n");
+	free(buf);
+	ck_assert_int_eq(hsph_series_add(s, 0.0, "particles_000000.vtp", error, sizeof error), HSPH_OK);
+	ck_assert_int_eq(hsph_series_add(s, 0.1, "a&b<\"c\">.vtp", error, sizeof error), HSPH_OK);
+	ck_assert_uint_eq(hsph_series_count(s), 2);
+	// Refused entries leave the index as it was.
+	ck_assert_int_eq(hsph_series_add(s, 0.0 / 0.0, "x.vtp", error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_msg(strstr(error, path) != NULL && strstr(error, "x.vtp") != NULL, "%s", error);
+	ck_assert_int_eq(hsph_series_add(s, 1.0, "", error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_series_add(s, 1.0, "a\nb", error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_int_eq(hsph_series_add(NULL, 1.0, "a", error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_uint_eq(hsph_series_count(s), 2);
+	buf = read_all(path, &size);
+	ck_assert_str_eq((const char *)buf,
+	                 "<?xml version=\"1.0\"?>\n"
+	                 "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+	                 "  <Collection>\n"
+	                 "    <DataSet timestep=\"0\" part=\"0\" file=\"particles_000000.vtp\"/>\n"
+	                 "    <DataSet timestep=\"0.10000000000000001\" part=\"0\" file=\"a&amp;b&lt;&quot;c&quot;&gt;.vtp\"/>\n"
+	                 "  </Collection>\n</VTKFile>\n");
+	free(buf);
+	hsph_series_close(s);
+	ck_assert_int_eq(count_dir_entries(), 1); // no temporary file left behind
+
+	tmp_path(path, sizeof path, "particles.vtk.series");
+	ck_assert_msg(hsph_series_open(path, &s, error, sizeof error) == HSPH_OK, "%s", error);
+	buf = read_all(path, &size);
+	ck_assert_str_eq((const char *)buf, "{\n  \"file-series-version\" : \"1.0\",\n  \"files\" : [\n  ]\n}\n");
+	free(buf);
+	ck_assert_int_eq(hsph_series_add(s, 0.0, "p_0.vtk", error, sizeof error), HSPH_OK);
+	ck_assert_int_eq(hsph_series_add(s, 2.5e-3, "q\"\\.vtk", error, sizeof error), HSPH_OK);
+	buf = read_all(path, &size);
+	ck_assert_str_eq((const char *)buf, "{\n  \"file-series-version\" : \"1.0\",\n  \"files\" : [\n"
+	                                    "    { \"name\" : \"p_0.vtk\", \"time\" : 0 },\n"
+	                                    "    { \"name\" : \"q\\\"\\\\.vtk\", \"time\" : 0.0025000000000000001 }\n"
+	                                    "  ]\n}\n");
+	free(buf);
+	hsph_series_close(s);
+	hsph_series_close(NULL);
+	ck_assert_uint_eq(hsph_series_count(NULL), 0);
+
+	tmp_path(path, sizeof path, "index.txt");
+	ck_assert_int_eq(hsph_series_open(path, &s, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	ck_assert_ptr_null(s);
+	ck_assert_msg(strstr(error, path) != NULL && strstr(error, ".pvd") != NULL, "%s", error);
+	tmp_path(path, sizeof path, "no/dir/x.pvd");
+	ck_assert_int_eq(hsph_series_open(path, &s, error, sizeof error), HSPH_ERROR_IO);
+	ck_assert_msg(strstr(error, path) != NULL, "%s", error);
+	ck_assert_int_eq(hsph_series_open(NULL, &s, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	remove_tmp_dir();
+}
+END_TEST
+
 // ---------------------------------------------------------------------------------------------
 // CSV
 // ---------------------------------------------------------------------------------------------
@@ -842,6 +1280,16 @@ Suite *io_suite(void)
 	tcase_add_test(vtk, vtk_reads_other_legacy_files);
 	tcase_add_test(vtk, vtk_reader_survives_random_damage);
 	suite_add_tcase(s, vtk);
+	TCase *xml = tcase_create("xml");
+	tcase_set_timeout(xml, 60);
+	tcase_add_test(xml, vtp_round_trip_is_bitwise);
+	tcase_add_test(xml, vtp_empty_world);
+	tcase_add_test(xml, vtp_write_and_read_errors);
+	tcase_add_test(xml, vtp_corrupted_headers_fail_cleanly);
+	tcase_add_test(xml, vtp_reader_survives_truncation_and_damage);
+	tcase_add_test(xml, vtu_mesh_layout);
+	tcase_add_test(xml, series_indexes);
+	suite_add_tcase(s, xml);
 	TCase *csv = tcase_create("csv");
 	tcase_set_timeout(csv, 60);
 	tcase_add_test(csv, csv_round_trip);

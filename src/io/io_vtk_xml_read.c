@@ -413,22 +413,40 @@ static hsph_result read_header(xml_in *in, header *h)
 	return HSPH_OK;
 }
 
-// The bytes of one array in the appended data: its block header is checked against the file and
-// against the size its tuples need.
-static hsph_result array_data(xml_in *in, const header *h, const array_ref *a, uint64_t tuples,
-                              const unsigned char **out)
+// The block of one array lies inside the file; returns its declared byte count.
+static hsph_result block_bytes(xml_in *in, const header *h, const array_ref *a, uint64_t *bytes)
 {
 	int nn = (int)(a->name.n < 40 ? a->name.n : 40);
 	uint64_t left = in->size - h->data_start;
 	if (a->offset > left || left - a->offset < h->header_size)
 		return fail_at(in, a->at, "array '%.*s': offset %llu is past the end of the appended data (%llu bytes)", nn,
 		               a->name.p, (unsigned long long)a->offset, (unsigned long long)left);
+	*bytes = get_uint(in->data + h->data_start + a->offset, h->header_size, h->big_endian);
+	if (*bytes > left - a->offset - h->header_size)
+		return fail_at(in, h->data_start + (size_t)a->offset, "array '%.*s' declares %llu bytes but only %llu remain in the file",
+		               nn, a->name.p, (unsigned long long)*bytes,
+		               (unsigned long long)(left - a->offset - h->header_size));
+	return HSPH_OK;
+}
+
+static hsph_result check_block(xml_in *in, const header *h, const array_ref *a)
+{
+	uint64_t bytes = 0;
+	return block_bytes(in, h, a, &bytes);
+}
+
+// The bytes of one array in the appended data: its block header is checked against the file and
+// against the size its tuples need.
+static hsph_result array_data(xml_in *in, const header *h, const array_ref *a, uint64_t tuples,
+                              const unsigned char **out)
+{
+	int nn = (int)(a->name.n < 40 ? a->name.n : 40);
+	uint64_t bytes = 0;
+	hsph_result r = block_bytes(in, h, a, &bytes);
+	if (r != HSPH_OK)
+		return r;
 	const unsigned char *p = in->data + h->data_start + a->offset;
-	uint64_t bytes = get_uint(p, h->header_size, h->big_endian);
 	size_t at = h->data_start + (size_t)a->offset;
-	if (bytes > left - a->offset - h->header_size)
-		return fail_at(in, at, "array '%.*s' declares %llu bytes but only %llu remain in the file", nn, a->name.p,
-		               (unsigned long long)bytes, (unsigned long long)(left - a->offset - h->header_size));
 	// tuples <= 2^32 and ncomp <= 1024, size <= 8: no overflow.
 	uint64_t need = tuples * a->ncomp * a->type->size;
 	if (bytes != need)
@@ -485,11 +503,9 @@ static hsph_result read_arrays(xml_in *in, const header *h, hsph_particle_dump *
 		} else if (a->sec == SEC_FIELD && slice_is(a->name, "TimeValue")) {
 			// Field arrays carry their own tuple count; the time is the first value.
 			const unsigned char *p;
-			uint64_t bytes_left = in->size - h->data_start;
-			if (a->offset > bytes_left || bytes_left - a->offset < h->header_size)
-				return fail_at(in, a->at, "array 'TimeValue': offset %llu is past the end of the appended data",
-				               (unsigned long long)a->offset);
-			uint64_t bytes = get_uint(in->data + h->data_start + a->offset, h->header_size, h->big_endian);
+			uint64_t bytes = 0;
+			if ((r = block_bytes(in, h, a, &bytes)) != HSPH_OK)
+				return r;
 			if (bytes < a->type->size || a->type->kind != KIND_FLOAT)
 				return fail_at(in, a->at, "array 'TimeValue' must hold a Float32 or Float64 value");
 			if ((r = array_data(in, h, a, bytes / (a->type->size * a->ncomp), &p)) != HSPH_OK)
@@ -521,7 +537,11 @@ static hsph_result read_arrays(xml_in *in, const header *h, hsph_particle_dump *
 			}
 			continue;
 		} else {
-			continue; // phase, cell arrays, other field data: not part of a dump
+			// phase, cell arrays, other field data: not part of a dump, but a block that runs past the
+			// end of the file still means a cut file.
+			if ((r = check_block(in, h, a)) != HSPH_OK)
+				return r;
+			continue;
 		}
 		if (a->ncomp != want_ncomp)
 			return fail_at(in, a->at, "array '%.*s' has %llu components, %llu expected", nn, a->name.p,
