@@ -115,19 +115,42 @@ check "run: rows have 32 columns" awk -F, 'NF != 32 { exit 1 }' "$out/s30.csv"
 check "run: rows are steps 0..29" awk -F, 'NR > 1 && $1 != NR - 2 { exit 1 }' "$out/s30.csv"
 check "run: 512 particles" awk -F, 'NR > 1 && $4 != 512 { exit 1 }' "$out/s30.csv"
 for s in 000000 000010 000020 000030; do
-	check "run: dump of step $s" [ -s "$out/d30/particles_$s.vtk" ]
+	check "run: dump of step $s" [ -s "$out/d30/particles_$s.vtp" ]
+	check "run: the index lists step $s" grep -q "file=\"particles_$s.vtp\"/>" "$out/d30/particles.pvd"
 done
-check "run: exactly 4 dumps" [ "$(ls "$out/d30" | wc -l | tr -d ' ')" = 4 ]
-check "run: dump is legacy VTK" [ "$(head -n 1 "$out/d30/particles_000030.vtk")" = '# vtk DataFile Version 3.0' ]
-check "run: dump is binary POLYDATA" [ "$(sed -n '3,4p' "$out/d30/particles_000030.vtk" | tr '\n' ' ')" = 'BINARY DATASET POLYDATA ' ]
+check "run: exactly 4 dumps and the index" [ "$(ls "$out/d30" | wc -l | tr -d ' ')" = 5 ]
+check "run: dump is XML VTK PolyData" grep -aq '^<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" header_type="UInt64">$' "$out/d30/particles_000030.vtp"
+check "run: dump has the time" grep -aq 'Name="TimeValue"' "$out/d30/particles_000030.vtp"
+check "run: the index is a VTK collection" grep -q '^<VTKFile type="Collection"' "$out/d30/particles.pvd"
+check "run: the index starts at t = 0" grep -q '<DataSet timestep="0" part="0" file="particles_000000.vtp"/>' "$out/d30/particles.pvd"
+
+# --out holding an earlier run: refused, or exactly its files removed with --overwrite.
+: >"$out/d30/notes.txt"
+expect "run: --out with an earlier run's files" 2 run "$small" --steps 5 --dump-every 5 --out "$out/d30"
+check "run: the refusal names the directory and --overwrite" stderr_has "d30 holds 5 files of an earlier run (.*--overwrite"
+check "run: a refused run leaves the files" [ -s "$out/d30/particles_000030.vtp" ]
+expect "run: --surface-every into it is refused too" 2 run "$small" --steps 1 --surface-every 1 --out "$out/d30"
+expect "run --overwrite" 0 run "$small" --steps 5 --dump-every 5 --out "$out/d30" --overwrite --quiet
+check "run --overwrite: only the new run's files, others kept" [ "$(ls "$out/d30" | tr '\n' ' ')" = 'notes.txt particles.pvd particles_000000.vtp particles_000005.vtp ' ]
+check "run --overwrite: the index lists the new run only" [ "$(grep -c '<DataSet ' "$out/d30/particles.pvd")" = 2 ]
+expect "run: --overwrite takes no value" 2 run "$small" --steps 1 --overwrite=yes
+expect "run: --dump-format bad" 2 run "$small" --steps 1 --dump-every 1 --dump-format vtkx --out "$out/dfbad"
+check "run: --dump-format bad names the choices" stderr_has "'vtkx': vtp .* or vtk"
+
+# --dump-format vtk: the legacy files, indexed by ParaView's .series JSON.
+expect "run --dump-format vtk" 0 run "$small" --steps 10 --dump-every 10 --dump-format vtk --out "$out/legacy" --stats "$out/legacy.csv" --quiet
+check "run: legacy dump is legacy VTK" [ "$(head -n 1 "$out/legacy/particles_000010.vtk")" = '# vtk DataFile Version 3.0' ]
+check "run: legacy dump is binary POLYDATA" [ "$(sed -n '3,4p' "$out/legacy/particles_000010.vtk" | tr '\n' ' ')" = 'BINARY DATASET POLYDATA ' ]
+check "run: legacy files and their index" [ "$(ls "$out/legacy" | tr '\n' ' ')" = 'particles.vtk.series particles_000000.vtk particles_000010.vtk ' ]
+check "run: the .series index" grep -q '^    { "name" : "particles_000010.vtk", "time" : [0-9]' "$out/legacy/particles.vtk.series"
 
 expect "run 25 steps, dump every 10" 0 run "$small" --steps=25 --dump-every=10 --out "$out/d25" --quiet
 check "run --quiet prints nothing" stdout_empty
-check "run: final dump at step 25" [ -s "$out/d25/particles_000025.vtk" ]
-check "run: 4 dumps (0, 10, 20, 25)" [ "$(ls "$out/d25" | wc -l | tr -d ' ')" = 4 ]
+check "run: final dump at step 25" [ -s "$out/d25/particles_000025.vtp" ]
+check "run: 4 dumps (0, 10, 20, 25) and the index" [ "$(ls "$out/d25" | wc -l | tr -d ' ')" = 5 ]
 
 expect "run --steps 0" 0 run "$small" --steps 0 --dump-every 5 --out "$out/d0" --quiet
-check "run --steps 0 dumps step 0 once" [ "$(ls "$out/d0")" = particles_000000.vtk ]
+check "run --steps 0 dumps step 0 once" [ "$(ls "$out/d0" | tr '\n' ' ')" = 'particles.pvd particles_000000.vtp ' ]
 
 # Sources, sinks and plugins: what the public API can read of them (their names and the numbers the
 # scene gives are not readable yet, so the lines go by number).
@@ -155,8 +178,13 @@ fi
 expect "info vessel" 0 info "$scenes/vessel.ini"
 check "info lists the vessel mesh" grep -q '^mesh vessel: 216 nodes (48 fixed), 576 tetrahedra' "$out/stdout"
 expect "run vessel (meshes only)" 0 run "$scenes/vessel.ini" --steps 20 --dump-every 10 --out "$out/vessel" --quiet
-check "run vessel dumps the mesh at step 20" [ -s "$out/vessel/mesh_vessel_000020.vtk" ]
-check "run vessel mesh dump is an unstructured grid" grep -aq '^DATASET UNSTRUCTURED_GRID' "$out/vessel/mesh_vessel_000010.vtk"
+check "run vessel dumps the mesh at step 20" [ -s "$out/vessel/mesh_vessel_000020.vtu" ]
+check "run vessel mesh dump is an unstructured grid" grep -aq '^<VTKFile type="UnstructuredGrid" ' "$out/vessel/mesh_vessel_000010.vtu"
+check "run vessel: no particle files, a mesh index" [ "$(ls "$out/vessel" | tr '\n' ' ')" = 'mesh_vessel.pvd mesh_vessel_000000.vtu mesh_vessel_000010.vtu mesh_vessel_000020.vtu ' ]
+expect "run vessel --dump-format vtk --surface-every" 0 run "$scenes/vessel.ini" --steps 10 --dump-every 10 --surface-every 5 --dump-format vtk --out "$out/vessel-vtk"
+check "run vessel: legacy mesh dump" grep -aq '^DATASET UNSTRUCTURED_GRID' "$out/vessel-vtk/mesh_vessel_000010.vtk"
+check "run vessel: no surface files without fluid, and it says so" stderr_has 'has no fluid .*writes no surface files'
+check "run vessel: only the mesh files" [ "$(ls "$out/vessel-vtk" | tr '\n' ' ')" = 'mesh_vessel.vtk.series mesh_vessel_000000.vtk mesh_vessel_000010.vtk ' ]
 
 # An adaptive run to an end time lands exactly on it: the last row's time + dt is the end.
 expect "run --time (adaptive)" 0 run "$small" --time 0.004 --stats "$out/time.csv" --threads 2 --quiet
@@ -365,12 +393,17 @@ else
 	check "run: snapshots at steps 0, 2, 4" [ -f "$out/pics/frame_000000.ppm" ] && [ -f "$out/pics/frame_000002.ppm" ] && [ -f "$out/pics/frame_000004.ppm" ]
 	check "run: snapshot is a 64x48 P6" [ "$(head -c 13 "$out/pics/frame_000004.ppm" | tr '\n' ' ')" = "P6 64 48 255 " ]
 	check "run: snapshot size" [ "$(wc -c <"$out/pics/frame_000004.ppm" | tr -d ' ')" = $((13 + 3 * 64 * 48)) ]
-	expect "render a dump" 0 render "$out/pics/particles_000004.vtk" -o "$out/pics/again.ppm" --scene "$small"
+	expect "render a dump" 0 render "$out/pics/particles_000004.vtp" -o "$out/pics/again.ppm" --scene "$small"
 	check "render: same picture as the run's snapshot" cmp -s "$out/pics/again.ppm" "$out/pics/frame_000004.ppm"
-	expect "render: missing dump" 2 render "$out/pics/nothing.vtk" -o "$out/pics/n.ppm"
-	check "render: missing dump is named" stderr_has "nothing.vtk"
-	expect "render: no output" 2 render "$out/pics/particles_000004.vtk"
-	expect "render: bad width" 2 render "$out/pics/particles_000004.vtk" -o "$out/n.ppm" --width 3
+	expect "run --snapshot-every, legacy dumps" 0 run "$small" --steps 4 --snapshot-every 4 --dump-every 4 --dump-format vtk --out "$out/pics-vtk" --quiet
+	expect "render a legacy dump" 0 render "$out/pics-vtk/particles_000004.vtk" -o "$out/pics-vtk/again.ppm" --scene "$small"
+	check "render: a legacy dump gives the same picture" cmp -s "$out/pics-vtk/again.ppm" "$out/pics/frame_000004.ppm"
+	expect "render: a mesh file is refused" 2 render "$out/vessel/mesh_vessel_000010.vtu" -o "$out/pics/m.ppm"
+	check "render: the refusal says why" stderr_has "mesh_vessel_000010.vtu: byte [0-9]*: .*only PolyData"
+	expect "render: missing dump" 2 render "$out/pics/nothing.vtp" -o "$out/pics/n.ppm"
+	check "render: missing dump is named" stderr_has "nothing.vtp"
+	expect "render: no output" 2 render "$out/pics/particles_000004.vtp"
+	expect "render: bad width" 2 render "$out/pics/particles_000004.vtp" -o "$out/n.ppm" --width 3
 fi
 
 # --- run: free surface -----------------------------------------------------------------------
@@ -392,6 +425,40 @@ expect "run: --surface-every 0" 2 run "$small" --steps 1 --surface-every 0
 expect "bench: surface extraction" 0 bench --section dam,surface,fem,scene,render --sizes 250 --threads 1 --steps 2 \
 	--warmup 1
 check "bench: surface table" stdout_has 'vertices'
+
+# --- dumps read by a third-party reader (VTK's or meshio's Python bindings) ---------------------
+# tests/read_outputs.py checks the indexes, point counts, arrays and times against the statistics.
+# Debian's python3 has the packages; a python3 first on PATH (pyenv, a venv) may not.
+read_outputs=$(cd "$(dirname "$0")" && pwd)/read_outputs.py
+readers=""
+for py in /usr/bin/python3 python3; do
+	command -v "$py" >/dev/null 2>&1 || continue
+	for r in vtk meshio; do
+		case " $readers " in *" $r "*) continue ;; esac
+		if "$py" -c "import $r" >/dev/null 2>&1; then
+			readers="$readers $r"
+			eval "py_$r=\$py"
+		fi
+	done
+done
+if [ -z "$readers" ]; then
+	echo "cli_test: skipped the third-party reader checks: install python3-vtk9 or python3-meshio (Debian)"
+else
+	expect "run for the readers" 0 run "$small" --steps 30 --dump-every 7 --out "$out/readers" --stats "$out/readers.csv"
+	end_particles=$(sed -n 's/.*; \([0-9][0-9]*\) particles at the end.*/\1/p' "$out/stdout")
+	expect "run vessel for the readers" 0 run "$scenes/vessel.ini" --steps 20 --dump-every 10 --out "$out/readers-mesh" --stats "$out/readers-mesh.csv" --quiet
+	expect "run vessel, legacy, for the readers" 0 run "$scenes/vessel.ini" --steps 10 --dump-every 5 --dump-format vtk --out "$out/readers-mesh-vtk" --stats "$out/readers-mesh-vtk.csv" --quiet
+	for r in $readers; do
+		eval "py=\$py_$r"
+		check "$r reads the particle dumps" "$py" "$read_outputs" "$out/readers" "$out/readers.csv" --reader "$r" --end-particles "${end_particles:-0}"
+		check "$r reads the mesh dumps" "$py" "$read_outputs" "$out/readers-mesh" "$out/readers-mesh.csv" --reader "$r" --meshes vessel --no-particles
+		check "$r reads the legacy mesh dumps" "$py" "$read_outputs" "$out/readers-mesh-vtk" "$out/readers-mesh-vtk.csv" --reader "$r" --meshes vessel --no-particles --legacy
+	done
+	case " $readers " in
+	*" vtk "*) check "vtk reads the legacy particle dumps" "$py_vtk" "$read_outputs" "$out/legacy" "$out/legacy.csv" --reader vtk --legacy --end-particles 512 ;;
+	esac
+	case " $readers " in *" vtk "*) ;; *) echo "cli_test: the .vtp particle files were checked by index only: meshio has no PolyData reader (python3-vtk9 reads them)" ;; esac
+fi
 
 echo "cli_test: $passed checks passed"
 if [ "$failed" -ne 0 ]; then
