@@ -3,7 +3,7 @@
 #   make               libraries (build/lib) and the CLI (build/bin/hemosph)
 #   make check         the Check test suite and the CLI end-to-end tests
 #   make check-sanitize  the same under AddressSanitizer + UBSan, and the trainer example under TSan
-#   make demo          the built-in dam break into build/demo/
+#   make demo          the built-in dam break into build/demo/ (.vtp dumps, a .pvd index; replaces the last demo)
 #   make bench         the timing harness
 #   make fuzz          libFuzzer harnesses of the parsers (clang); make soak, make valgrind (long runs)
 #   make install PREFIX=/usr/local   (and LIBDIR, PLUGINDIR...: below); make uninstall with the same
@@ -288,8 +288,8 @@ check-sanitize: deps-test
 demo: all
 	@mkdir -p $(BUILD)/demo
 	$(CLI) run scenes/dam_break.ini --out $(BUILD)/demo --stats $(BUILD)/demo/stats.csv --dump-every 100 \
-	    $(if $(HAVE_OSMESA),--snapshot-every 100)
-	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps$(if $(HAVE_OSMESA), and pictures (frame_*.ppm)) in $(BUILD)/demo/"
+	    --dump-format vtp --overwrite $(if $(HAVE_OSMESA),--snapshot-every 100)
+	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps (particles_*.vtp; open particles.pvd in ParaView)$(if $(HAVE_OSMESA), and pictures (frame_*.ppm)) in $(BUILD)/demo/"
 
 bench: all
 	$(CLI) bench
