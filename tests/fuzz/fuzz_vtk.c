@@ -1,5 +1,6 @@
-// VTK particle dumps (src/io/io_vtk_read.c): the input is written to a file in the scratch directory and read
-// with hsph_vtk_read_particles(). A dump it accepts must have every array (zeros or 0..count-1
+// VTK particle dumps (src/io/io_vtk_read.c, src/io/io_vtk_xml_read.c): the input is written to a file in the
+// scratch directory and read with hsph_read_particles(), which hands legacy files ("# vtk" first) to
+// hsph_vtk_read_particles() and anything else to the XML reader hsph_vtp_read_particles(). A dump it accepts must have every array (zeros or 0..count-1
 // where the file had none), each readable over `count` elements (ASan sees an overrun). A small
 // dump is then put into a world with hsph_world_add_particles() (which must refuse non-finite or
 // outside positions with a message), and what the world accepted is written with
@@ -83,14 +84,14 @@ static int one_pass(const uint8_t *data, size_t size)
 
 	hsph_particle_dump dump;
 	char error[1024];
-	hsph_result r = hsph_vtk_read_particles(path, &dump, error, sizeof error);
+	hsph_result r = hsph_read_particles(path, &dump, error, sizeof error);
 	if (r != HSPH_OK) {
 		if (dump.count != 0 || dump.x != NULL || dump.id != NULL)
-			fuzz_fail("hsph_vtk_read_particles", "failed but left data");
-		fuzz_expect_message(error, path, "hsph_vtk_read_particles");
+			fuzz_fail("hsph_read_particles", "failed but left data");
+		fuzz_expect_message(error, path, "hsph_read_particles");
 		char prefix[520];
 		snprintf(prefix, sizeof prefix, "%s:", path);
-		fuzz_expect_position(error, prefix, size, "hsph_vtk_read_particles");
+		fuzz_expect_position(error, prefix, size, "hsph_read_particles");
 		fuzz_debug("read", error);
 		return 0;
 	}

@@ -68,6 +68,8 @@ int main(int argc, char **argv)
 	check(hsph_world_advance(w, 0.002, 100, NULL), "hsph_world_advance", hsph_world_last_error(w));
 	snprintf(path, sizeof path, "%s/vtk/block_moving.vtk", dir);
 	check(hsph_vtk_write_particles(w, path, error, sizeof error), "hsph_vtk_write_particles", error);
+	snprintf(path, sizeof path, "%s/vtk/block_moving.vtp", dir);
+	check(hsph_vtp_write_particles(w, path, error, sizeof error), "hsph_vtp_write_particles", error);
 
 	hsph_box_mesh_params box;
 	memset(&box, 0, sizeof box);
@@ -96,6 +98,8 @@ int main(int argc, char **argv)
 	w = small_world(0.0f);
 	snprintf(path, sizeof path, "%s/vtk/empty.vtk", dir);
 	check(hsph_vtk_write_particles(w, path, error, sizeof error), "hsph_vtk_write_particles", error);
+	snprintf(path, sizeof path, "%s/vtk/empty.vtp", dir);
+	check(hsph_vtp_write_particles(w, path, error, sizeof error), "hsph_vtp_write_particles", error);
 	hsph_world_destroy(w);
 	return 0;
 }
