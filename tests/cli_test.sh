@@ -135,7 +135,7 @@ check "run --overwrite: only the new run's files, others kept" [ "$(ls "$out/d30
 check "run --overwrite: the index lists the new run only" [ "$(grep -c '<DataSet ' "$out/d30/particles.pvd")" = 2 ]
 expect "run: --overwrite takes no value" 2 run "$small" --steps 1 --overwrite=yes
 expect "run: --dump-format bad" 2 run "$small" --steps 1 --dump-every 1 --dump-format vtkx --out "$out/dfbad"
-check "run: --dump-format bad names the choices" stderr_has "'vtkx': vtp .* or vtk"
+check "run: --dump-format bad names the choices" stderr_has "'vtkx': vtp .*vtu .* or vtk"
 
 # --dump-format vtk: the legacy files, indexed by ParaView's .series JSON.
 expect "run --dump-format vtk" 0 run "$small" --steps 10 --dump-every 10 --dump-format vtk --out "$out/legacy" --stats "$out/legacy.csv" --quiet
@@ -399,7 +399,7 @@ else
 	expect "render a legacy dump" 0 render "$out/pics-vtk/particles_000004.vtk" -o "$out/pics-vtk/again.ppm" --scene "$small"
 	check "render: a legacy dump gives the same picture" cmp -s "$out/pics-vtk/again.ppm" "$out/pics/frame_000004.ppm"
 	expect "render: a mesh file is refused" 2 render "$out/vessel/mesh_vessel_000010.vtu" -o "$out/pics/m.ppm"
-	check "render: the refusal says why" stderr_has "mesh_vessel_000010.vtu: byte [0-9]*: .*only PolyData"
+	check "render: the refusal says why" stderr_has "mesh_vessel_000010.vtu: byte [0-9]*: cell type 10: not a particle file"
 	expect "render: missing dump" 2 render "$out/pics/nothing.vtp" -o "$out/pics/n.ppm"
 	check "render: missing dump is named" stderr_has "nothing.vtp"
 	expect "render: no output" 2 render "$out/pics/particles_000004.vtp"
@@ -446,18 +446,25 @@ if [ -z "$readers" ]; then
 else
 	expect "run for the readers" 0 run "$small" --steps 30 --dump-every 7 --out "$out/readers" --stats "$out/readers.csv"
 	end_particles=$(sed -n 's/.*; \([0-9][0-9]*\) particles at the end.*/\1/p' "$out/stdout")
+	expect "run --dump-format vtu for the readers" 0 run "$small" --steps 12 --dump-every 6 --dump-format vtu --out "$out/readers-vtu" --stats "$out/readers-vtu.csv" --quiet
+	check "run --dump-format vtu: particle .vtu files" [ "$(ls "$out/readers-vtu" | tr '\n' ' ')" = 'particles.pvd particles_000000.vtu particles_000006.vtu particles_000012.vtu ' ]
+	run render "$out/readers-vtu/particles_000012.vtu" -o "$out/readers-vtu.ppm" --width 32 --height 24
+	if ! stderr_has "not available"; then
+		expect "render reads a .vtu particle file" 0 render "$out/readers-vtu/particles_000012.vtu" -o "$out/readers-vtu.ppm" --width 32 --height 24
+	fi
 	expect "run vessel for the readers" 0 run "$scenes/vessel.ini" --steps 20 --dump-every 10 --out "$out/readers-mesh" --stats "$out/readers-mesh.csv" --quiet
 	expect "run vessel, legacy, for the readers" 0 run "$scenes/vessel.ini" --steps 10 --dump-every 5 --dump-format vtk --out "$out/readers-mesh-vtk" --stats "$out/readers-mesh-vtk.csv" --quiet
 	for r in $readers; do
 		eval "py=\$py_$r"
 		check "$r reads the particle dumps" "$py" "$read_outputs" "$out/readers" "$out/readers.csv" --reader "$r" --end-particles "${end_particles:-0}"
 		check "$r reads the mesh dumps" "$py" "$read_outputs" "$out/readers-mesh" "$out/readers-mesh.csv" --reader "$r" --meshes vessel --no-particles
-		check "$r reads the legacy mesh dumps" "$py" "$read_outputs" "$out/readers-mesh-vtk" "$out/readers-mesh-vtk.csv" --reader "$r" --meshes vessel --no-particles --legacy
+		check "$r reads the particle dumps as .vtu" "$py" "$read_outputs" "$out/readers-vtu" "$out/readers-vtu.csv" --reader "$r" --format vtu --end-particles 512
+		check "$r reads the legacy mesh dumps" "$py" "$read_outputs" "$out/readers-mesh-vtk" "$out/readers-mesh-vtk.csv" --reader "$r" --meshes vessel --no-particles --format vtk
 	done
 	case " $readers " in
-	*" vtk "*) check "vtk reads the legacy particle dumps" "$py_vtk" "$read_outputs" "$out/legacy" "$out/legacy.csv" --reader vtk --legacy --end-particles 512 ;;
+	*" vtk "*) check "vtk reads the legacy particle dumps" "$py_vtk" "$read_outputs" "$out/legacy" "$out/legacy.csv" --reader vtk --format vtk --end-particles 512 ;;
 	esac
-	case " $readers " in *" vtk "*) ;; *) echo "cli_test: the .vtp particle files were checked by index only: meshio has no PolyData reader (python3-vtk9 reads them)" ;; esac
+	case " $readers " in *" vtk "*) ;; *) echo "cli_test: the .vtp particle files were checked by index only: meshio has no PolyData reader (python3-vtk9 reads them; meshio read the .vtu ones)" ;; esac
 fi
 
 echo "cli_test: $passed checks passed"

@@ -2,10 +2,10 @@
 """Open the dumps of a `hemosph run` with a third-party reader and check them against the run.
 
     read_outputs.py DIR STATS.csv [--reader vtk|meshio|auto] [--end-particles N]
-                    [--meshes NAME,NAME] [--no-particles] [--legacy]
+                    [--meshes NAME,NAME] [--no-particles] [--format vtp|vtu|vtk]
 
 DIR holds the run's dumps and indexes (`--dump-every`), STATS.csv its `--stats` file. For every
-series (particles, and each mesh NAME) the index (NAME.pvd, or NAME.vtk.series with --legacy) must
+series (particles, and each mesh NAME) the index (NAME.pvd, or NAME.vtk.series with --format vtk) must
 list exactly the numbered files of that series in DIR, in step order, each with the simulated time
 of its step as the statistics give it (row k's `time` for step k, the last row's `time + dt` for the
 end), and every file must open with the reader and hold that time in `TimeValue` (TIME for legacy
@@ -13,9 +13,9 @@ files), the point count (the statistics' `particles` for particle files; --end-p
 end), and the arrays the format documents (docs/output-formats.md).
 
 Readers: VTK's Python bindings (Debian python3-vtk9) read everything; meshio (python3-meshio) reads
-.vtu meshes and legacy UNSTRUCTURED_GRID meshes (without their TIME field), but has no reader for
-PolyData (.vtp or legacy), so with meshio alone particle files are checked through their index only,
-and this is said.
+.vtu files (the meshes, and the particles of --dump-format vtu) and legacy UNSTRUCTURED_GRID meshes
+(without their TIME field), but has no reader for PolyData (.vtp or legacy), so with meshio alone
+those particle files are checked through their index only, and this is said.
 Exit status 0: all checks passed; 1: a check failed (each failure is printed); 77: no reader.
 """
 import argparse
@@ -103,10 +103,13 @@ def read_vtk(path):
     if pd.GetArray("id") is not None:
         ids = [int(x) for x in vtk_to_numpy(pd.GetArray("id"))]
     cells = None
-    if path.endswith(".vtp") or (not path.endswith(".vtu") and data.IsA("vtkPolyData")):
+    if data.IsA("vtkPolyData"):
         cells = ("vertex", data.GetNumberOfVerts())
+    elif data.GetNumberOfCells() > 0:
+        kind = {1: "vertex", 10: "tetra"}.get(data.GetCellType(0), "other")
+        cells = (kind, data.GetNumberOfCells())
     else:
-        cells = ("tetra", data.GetNumberOfCells())
+        cells = ("none", 0)
     return data.GetNumberOfPoints(), arrays, time, ids, cells
 
 
@@ -135,8 +138,9 @@ def main():
     ap.add_argument("--end-particles", type=int)
     ap.add_argument("--meshes", default="")
     ap.add_argument("--no-particles", action="store_true")
-    ap.add_argument("--legacy", action="store_true")
+    ap.add_argument("--format", default="vtp", choices=["vtp", "vtu", "vtk"])
     a = ap.parse_args()
+    a.legacy = a.format == "vtk"
 
     reader = load_reader(a.reader)
     if reader is None:
@@ -155,7 +159,7 @@ def main():
     if a.end_particles is not None and rows:
         step_particles[len(rows)] = a.end_particles
 
-    ext_p, ext_m = ("vtk", "vtk") if a.legacy else ("vtp", "vtu")
+    ext_p, ext_m = {"vtp": ("vtp", "vtu"), "vtu": ("vtu", "vtu"), "vtk": ("vtk", "vtk")}[a.format]
     index_ext = "vtk.series" if a.legacy else "pvd"
     series = []
     if not a.no_particles:
@@ -198,7 +202,7 @@ def main():
             if step in step_time and t != step_time[step]:
                 fail("%s: %s at t = %r s, the statistics have %r s for step %d" % (index, name, t, step_time[step],
                                                                                 step))
-            if is_particles and reader == "meshio":
+            if is_particles and reader == "meshio" and ext != "vtu":
                 continue  # meshio has no PolyData reader
             n, arrays, time, ids, cells = (read_vtk if reader == "vtk" else read_meshio)(path)
             checked += 1
@@ -213,13 +217,13 @@ def main():
             if is_particles:
                 if step in step_particles and n != step_particles[step]:
                     fail("%s: %d points, the run had %d particles at step %d" % (path, n, step_particles[step], step))
-                if cells[1] != n and n > 0:
-                    fail("%s: %d vertex cells for %d points" % (path, cells[1], n))
+                if n > 0 and (cells[0] != "vertex" or cells[1] != n):
+                    fail("%s: cells %s for %d points, one vertex each expected" % (path, cells, n))
                 if ids is not None and len(set(ids)) != len(ids):
                     fail("%s: particle ids repeat" % path)
             elif cells[0] != "tetra" or cells[1] == 0:
                 fail("%s: cells %s, tetrahedra expected" % (path, cells))
-    if reader == "meshio" and not a.no_particles:
+    if reader == "meshio" and not a.no_particles and a.format != "vtu":
         print("note: meshio has no PolyData reader; the particle files were checked through their index only")
     print("read_outputs: %s read %d files in %s; %d failures" % (reader, checked, a.dir, len(failures)))
     return 1 if failures else 0

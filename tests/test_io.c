@@ -725,11 +725,16 @@ START_TEST(vtp_round_trip_is_bitwise)
 	ck_assert_int_eq(hsph_world_get_particles(w, &v, sizeof v), HSPH_OK);
 	const double t = hsph_world_time(w);
 	ck_assert(t > 0.0);
-	// Both readers: the XML one directly and through the dispatcher.
-	for (int via = 0; via < 2; ++via) {
+	// The .vtu of the same particles (vertex cells) reads back the same.
+	char vtu[256];
+	tmp_path(vtu, sizeof vtu, "particles.vtu");
+	ck_assert_msg(hsph_vtu_write_particles(w, vtu, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_int_eq(hsph_vtu_write_particles(w, NULL, error, sizeof error), HSPH_ERROR_INVALID_ARGUMENT);
+	// Both readers: the XML one directly and through the dispatcher, and the .vtu.
+	for (int via = 0; via < 3; ++via) {
 		hsph_particle_dump d;
-		hsph_result r = via ? hsph_read_particles(path, &d, error, sizeof error)
-		                    : hsph_vtp_read_particles(path, &d, error, sizeof error);
+		hsph_result r = via == 1 ? hsph_read_particles(path, &d, error, sizeof error)
+		                         : hsph_vtp_read_particles(via == 2 ? vtu : path, &d, error, sizeof error);
 		ck_assert_msg(r == HSPH_OK, "%s", error);
 		ck_assert_uint_eq(d.count, v.count);
 		ck_assert(same_bits(&d.time, &t, sizeof t));
@@ -764,6 +769,15 @@ START_TEST(vtp_round_trip_is_bitwise)
 		memcpy(&u, &v.y[i], 4);
 		ck_assert_uint_eq(le_u32(pts + 12 * i + 4), u);
 	}
+	free(buf);
+	buf = read_all(vtu, &size);
+	ck_assert_ptr_nonnull(strstr((const char *)buf, "<VTKFile type=\"UnstructuredGrid\""));
+	char piece[96];
+	snprintf(piece, sizeof piece, "<Piece NumberOfPoints=\"%zu\" NumberOfCells=\"%zu\">", n, n);
+	ck_assert_ptr_nonnull(strstr((const char *)buf, piece));
+	const unsigned char *types = xml_array(buf, size, "<Cells>", "types", n);
+	for (size_t i = 0; i < n; ++i)
+		ck_assert_uint_eq(types[i], 1); // VTK_VERTEX
 	free(buf);
 	hsph_world_destroy(w);
 	remove_tmp_dir();
@@ -836,7 +850,7 @@ START_TEST(vtp_corrupted_headers_fail_cleanly)
 {
 	static const char *const edits[][3] = {
 		{ "<VTKFile", "<VTKFoo", "first element" },
-		{ "type=\"PolyData\"", "type=\"ImageData\"", "only PolyData" },
+		{ "type=\"PolyData\"", "type=\"ImageData\"", "only PolyData (.vtp) or UnstructuredGrid" },
 		{ "encoding=\"raw\"", "encoding=\"base64\"", "only raw" },
 		{ "header_type=\"UInt64\"", "header_type=\"UInt16\"", "header_type" },
 		{ "byte_order=\"LittleEndian\"", "byte_order=\"Middle\"", "byte_order" },
@@ -1031,7 +1045,7 @@ START_TEST(vtu_mesh_layout)
 	// The particle reader refuses a mesh file with a message that says why.
 	hsph_particle_dump d;
 	ck_assert_int_eq(hsph_read_particles(path, &d, error, sizeof error), HSPH_ERROR_PARSE);
-	ck_assert_msg(strstr(error, "only PolyData") != NULL, "%s", error);
+	ck_assert_msg(strstr(error, "not a particle file") != NULL, "%s", error);
 	free(buf);
 	hsph_world_destroy(w);
 	remove_tmp_dir();

@@ -36,6 +36,12 @@ HSPH_API hsph_result hsph_vtk_write_mesh(const hsph_world *world, hsph_mesh_id m
 HSPH_API hsph_result hsph_vtp_write_particles(const hsph_world *world, const char *path, char *error,
                                               size_t error_size);
 
+/// The particles as hsph_vtp_write_particles() writes them, but as an XML VTK UnstructuredGrid (.vtu)
+/// of VTK_VERTEX cells (type 1), one per particle: for readers with no PolyData reader, such as meshio
+/// (and through it Blender add-ons and format converters). Same point arrays and `TimeValue`.
+HSPH_API hsph_result hsph_vtu_write_particles(const hsph_world *world, const char *path, char *error,
+                                              size_t error_size);
+
 /// Write tissue mesh `mesh` (mesh.h) as an XML VTK UnstructuredGrid file (.vtu), encoded like
 /// hsph_vtp_write_particles(): points at the current positions (m), one tetrahedron cell (VTK type 10)
 /// per element, point arrays `displacement` (position - rest position, m), `velocity` (m/s) and `fixed`
@@ -82,7 +88,8 @@ typedef struct hsph_particle_dump {
 HSPH_API hsph_result hsph_vtk_read_particles(const char *path, hsph_particle_dump *dump, char *error,
                                              size_t error_size);
 
-/// Read a particle dump written by hsph_vtp_write_particles(): XML VTK PolyData whose arrays are all
+/// Read a particle dump written by hsph_vtp_write_particles() or hsph_vtu_write_particles(): XML VTK
+/// PolyData or UnstructuredGrid (whose cells are not read) whose arrays are all
 /// appended raw binary (either byte order, UInt32 or UInt64 headers, no compression), with Float32 or
 /// Float64 points. The time is the `TimeValue` field (0 if absent); arrays it does not know (`phase`)
 /// are skipped. Errors name the file and the byte offset.

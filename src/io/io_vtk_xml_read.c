@@ -240,7 +240,7 @@ static const xml_type xml_types[] = {
 	{ "UInt64", 8, KIND_UNSIGNED },
 };
 
-typedef enum section { SEC_NONE, SEC_FIELD, SEC_POINT_DATA, SEC_POINTS, SEC_OTHER } section;
+typedef enum section { SEC_NONE, SEC_FIELD, SEC_POINT_DATA, SEC_POINTS, SEC_CELLS, SEC_OTHER } section;
 
 typedef struct array_ref {
 	section sec;
@@ -252,6 +252,7 @@ typedef struct array_ref {
 } array_ref;
 
 typedef struct header {
+	int unstructured;         // an UnstructuredGrid: particles are its VTK_VERTEX cells
 	int big_endian;
 	unsigned header_size;     // 4 (UInt32) or 8 (UInt64)
 	int have_piece;
@@ -299,8 +300,10 @@ static hsph_result read_header(xml_in *in, header *h)
 	if (t.closing || !slice_is(t.name, "VTKFile"))
 		return fail_at(in, t.at, "not a VTK XML file (the first element must be <VTKFile>)");
 	slice type = attr(&t, "type");
-	if (!slice_is(type, "PolyData"))
-		return fail_at(in, t.at, "VTKFile type=\"%.*s\" is not supported; only PolyData (.vtp)",
+	// An UnstructuredGrid is read for its points (hsph_vtu_write_particles()); its cells are skipped.
+	h->unstructured = slice_is(type, "UnstructuredGrid");
+	if (!slice_is(type, "PolyData") && !h->unstructured)
+		return fail_at(in, t.at, "VTKFile type=\"%.*s\" is not supported; only PolyData (.vtp) or UnstructuredGrid (.vtu)",
 		               (int)(type.n < 40 ? type.n : 40), type.p ? type.p : "");
 	slice order = attr(&t, "byte_order"), htype = attr(&t, "header_type");
 	if (attr(&t, "compressor").p != NULL)
@@ -359,7 +362,7 @@ static hsph_result read_header(xml_in *in, header *h)
 		} sections[] = {
 			{ "FieldData", SEC_FIELD }, { "PointData", SEC_POINT_DATA }, { "Points", SEC_POINTS },
 			{ "CellData", SEC_OTHER },  { "Verts", SEC_OTHER },          { "Lines", SEC_OTHER },
-			{ "Strips", SEC_OTHER },    { "Polys", SEC_OTHER },
+			{ "Strips", SEC_OTHER },    { "Polys", SEC_OTHER },          { "Cells", SEC_CELLS },
 		};
 		int known = 0;
 		for (size_t k = 0; k < sizeof sections / sizeof sections[0]; ++k)
@@ -368,7 +371,7 @@ static hsph_result read_header(xml_in *in, header *h)
 				if (!t.empty)
 					sec = t.closing ? SEC_NONE : sections[k].sec;
 			}
-		if (known || slice_is(t.name, "PolyData") || slice_is(t.name, "Piece"))
+		if (known || slice_is(t.name, "PolyData") || slice_is(t.name, "UnstructuredGrid") || slice_is(t.name, "Piece"))
 			continue;
 		if (!slice_is(t.name, "DataArray")) {
 			if (!t.empty && !t.closing)
@@ -379,6 +382,8 @@ static hsph_result read_header(xml_in *in, header *h)
 			continue;
 		if (sec == SEC_NONE)
 			return fail_at(in, t.at, "<DataArray> outside PointData, Points, FieldData or a cell section");
+		if (sec == SEC_CELLS && !h->unstructured)
+			sec = SEC_OTHER; // <Cells> belongs to an UnstructuredGrid
 		slice name = attr(&t, "Name"), tname = attr(&t, "type"), format = attr(&t, "format");
 		if (name.p == NULL)
 			name.p = "", name.n = 0; // messages print it
@@ -409,7 +414,7 @@ static hsph_result read_header(xml_in *in, header *h)
 			depth_other = 1; // up to </DataArray>: an appended array has no content, only Information
 	}
 	if (!h->have_piece)
-		return fail_at(in, in->pos, "no <Piece> in the PolyData");
+		return fail_at(in, in->pos, "no <Piece> in the dataset");
 	return HSPH_OK;
 }
 
@@ -534,6 +539,21 @@ static hsph_result read_arrays(xml_in *in, const header *h, hsph_particle_dump *
 				if (!(v >= 0.0 && v <= 4294967295.0))
 					return fail_at(in, (size_t)(p - in->data), "array 'id': value %g is not an unsigned 32-bit integer", v);
 				d->id[i] = (uint32_t)v;
+			}
+			continue;
+		} else if (a->sec == SEC_CELLS && h->unstructured && slice_is(a->name, "types")) {
+			// A tissue mesh (tetrahedra) is an UnstructuredGrid too: refused, not read as particles.
+			uint64_t bytes = 0;
+			if ((r = block_bytes(in, h, a, &bytes)) != HSPH_OK)
+				return r;
+			const unsigned char *p = in->data + h->data_start + a->offset + h->header_size;
+			if (a->type->kind == KIND_FLOAT)
+				return fail_at(in, a->at, "cell types of type %s", a->type->name);
+			for (uint64_t i = 0; i < bytes / a->type->size; ++i, p += a->type->size) {
+				double v = decode(a->type, p, h->big_endian);
+				if (v != 1.0)
+					return fail_at(in, (size_t)(p - in->data), "cell type %g: not a particle file (a mesh?); particles "
+					               "are VTK_VERTEX cells (type 1)", v);
 			}
 			continue;
 		} else {

@@ -1,5 +1,6 @@
-// Particle and mesh dumps as XML VTK: PolyData (.vtp) for the particles, UnstructuredGrid (.vtu) for
-// the tissue meshes; the writers hsph_vtp_write_particles() and hsph_vtu_write_mesh() of hemosph/io.h
+// Particle and mesh dumps as XML VTK: PolyData (.vtp) for the particles (or an UnstructuredGrid of
+// vertices, .vtu, for meshio), UnstructuredGrid (.vtu) for the tissue meshes; the writers
+// hsph_vtp_write_particles(), hsph_vtu_write_particles() and hsph_vtu_write_mesh() of hemosph/io.h
 // (the reader is io_vtk_xml_read.c, the legacy format io_vtk_write.c).
 //
 // A format module: it sees the world only through the public API, like any host. The layout is
@@ -244,10 +245,14 @@ static void index_type(uint64_t largest, const char **type, unsigned *size)
 	*size = wide ? 8u : 4u;
 }
 
-hsph_result hsph_vtp_write_particles(const hsph_world *world, const char *path, char *error, size_t error_size)
+// The particles as PolyData with one vertex cell each (.vtp), or as an UnstructuredGrid of VTK_VERTEX
+// cells (.vtu) for readers that have no PolyData reader (meshio): the same point data either way.
+static hsph_result write_particles(const hsph_world *world, const char *path, int unstructured, char *error,
+                                   size_t error_size)
 {
 	if (path == NULL) {
-		hsph__message(error, error_size, "hsph_vtp_write_particles: path is NULL");
+		hsph__message(error, error_size, "%s: path is NULL",
+		              unstructured ? "hsph_vtu_write_particles" : "hsph_vtp_write_particles");
 		return HSPH_ERROR_INVALID_ARGUMENT;
 	}
 	hsph_particle_view v;
@@ -271,18 +276,37 @@ hsph_result hsph_vtp_write_particles(const hsph_world *world, const char *path, 
 		{ SEC_POINT_DATA, "phase", "UInt8", 1, 1, n, SRC_U8, { v.phase, NULL, NULL }, 0, 0, 0 },
 		{ SEC_POINTS, "Points", "Float32", 4, 3, n, SRC_F32, { v.x, v.y, v.z }, 0, 0, 0 },
 		// One vertex cell per particle, so that ParaView draws the points without a filter.
-		{ SEC_VERTS, "connectivity", itype, isize, 1, n, SRC_RANGE, { NULL, NULL, NULL }, 0, 0, 1 },
-		{ SEC_VERTS, "offsets", itype, isize, 1, n, SRC_RANGE, { NULL, NULL, NULL }, 0, 1, 1 },
+		{ unstructured ? SEC_CELLS : SEC_VERTS, "connectivity", itype, isize, 1, n, SRC_RANGE, { NULL, NULL, NULL },
+		  0, 0, 1 },
+		{ unstructured ? SEC_CELLS : SEC_VERTS, "offsets", itype, isize, 1, n, SRC_RANGE, { NULL, NULL, NULL }, 0, 1,
+		  1 },
+		{ SEC_CELLS, "types", "UInt8", 1, 1, n, SRC_FILL, { NULL, NULL, NULL }, 0, 1, 0 }, // VTK_VERTEX
 	};
 	char piece[160], comment[160];
-	snprintf(piece, sizeof piece,
-	         "NumberOfPoints=\"%zu\" NumberOfVerts=\"%zu\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\"",
-	         n, n);
+	if (unstructured)
+		snprintf(piece, sizeof piece, "NumberOfPoints=\"%zu\" NumberOfCells=\"%zu\"", n, n);
+	else
+		snprintf(piece, sizeof piece,
+		         "NumberOfPoints=\"%zu\" NumberOfVerts=\"%zu\" NumberOfLines=\"0\" NumberOfStrips=\"0\" "
+		         "NumberOfPolys=\"0\"",
+		         n, n);
 	char t[40];
 	hsph__io_format_double(t, sizeof t, time);
 	snprintf(comment, sizeof comment, "hemosph %s particles, time %s s", hsph_version_string(), t);
-	return write_xml_file(path, "PolyData", comment, piece, "Scalars=\"density\" Vectors=\"velocity\"", arr,
-	                      sizeof arr / sizeof arr[0], error, error_size);
+	// PolyData has no cell types: its arrays end before `types`.
+	size_t count = sizeof arr / sizeof arr[0] - (unstructured ? 0 : 1);
+	return write_xml_file(path, unstructured ? "UnstructuredGrid" : "PolyData", comment, piece,
+	                      "Scalars=\"density\" Vectors=\"velocity\"", arr, count, error, error_size);
+}
+
+hsph_result hsph_vtp_write_particles(const hsph_world *world, const char *path, char *error, size_t error_size)
+{
+	return write_particles(world, path, 0, error, error_size);
+}
+
+hsph_result hsph_vtu_write_particles(const hsph_world *world, const char *path, char *error, size_t error_size)
+{
+	return write_particles(world, path, 1, error, error_size);
 }
 
 hsph_result hsph_vtu_write_mesh(const hsph_world *world, hsph_mesh_id mesh, const char *path, char *error,

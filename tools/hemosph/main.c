@@ -8,7 +8,7 @@
 
 static const char usage_run[] =
     "  hemosph run SCENE [--time T | --steps N] [--threads N] [--out DIR] [--stats FILE.csv]\n"
-    "                    [--dump-every K] [--dump-format vtp|vtk] [--snapshot-every K]\n"
+    "                    [--dump-every K] [--dump-format vtp|vtu|vtk] [--snapshot-every K]\n"
     "                    [--surface-every K] [--overwrite] [--quiet]\n"
     "      Simulate a scene file. Steps have the scene's fixed dt, or are adaptive (dt = auto); a run\n"
     "      to an end time lands exactly on it.\n"
@@ -23,8 +23,9 @@ static const char usage_run[] =
     "                      for each tissue mesh at step 0, every K steps and at the end, each series\n"
     "                      listed with its simulated times in DIR/particles.pvd, DIR/mesh_NAME.pvd\n"
     "                      (a scene with no block, emitter or plugin writes no particle files)\n"
-    "      --dump-format F vtp (default): XML VTK as above; vtk: legacy VTK .vtk files, indexed by\n"
-    "                      DIR/particles.vtk.series and DIR/mesh_NAME.vtk.series\n"
+    "      --dump-format F vtp (default): XML VTK as above; vtu: the same, with the particles as\n"
+    "                      particles_NNNNNN.vtu (vertex cells, which meshio reads); vtk: legacy VTK\n"
+    "                      .vtk files, indexed by DIR/particles.vtk.series, DIR/mesh_NAME.vtk.series\n"
     "      --snapshot-every K  render DIR/frame_NNNNNN.ppm (OSMesa; the scene's [render] section) at\n"
     "                      step 0, every K steps and at the end\n"
     "      --surface-every K  write the free surface as DIR/surface_NNNNNN.ply (binary PLY) at\n"

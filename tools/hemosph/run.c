@@ -37,6 +37,7 @@ typedef struct run_options {
 	uint64_t snapshot_every;  // 0: no pictures
 	uint64_t surface_every;   // 0: no free-surface meshes
 	int legacy_vtk;           // --dump-format vtk: legacy .vtk dumps and .vtk.series indexes
+	int particles_vtu;        // --dump-format vtu: particles as .vtu vertices (for meshio)
 	int overwrite;            // --overwrite: remove an earlier run's files from --out first
 	int quiet;
 } run_options;
@@ -85,12 +86,14 @@ static int parse_options(int argc, char **argv, run_options *o)
 			const char *v = hsph_cli_value(&a, name, value);
 			if (v == NULL)
 				return HSPH_EXIT_USAGE;
-			if (strcmp(v, "vtp") != 0 && strcmp(v, "vtk") != 0) {
-				hsph_cli_error("run: --dump-format '%s': vtp (XML VTK: particles .vtp, meshes .vtu, a .pvd index) or "
-				               "vtk (legacy VTK, a .vtk.series index)", v);
+			if (strcmp(v, "vtp") != 0 && strcmp(v, "vtu") != 0 && strcmp(v, "vtk") != 0) {
+				hsph_cli_error("run: --dump-format '%s': vtp (XML VTK: particles .vtp, meshes .vtu, a .pvd index), "
+				               "vtu (the same with the particles as .vtu, for meshio) or vtk (legacy VTK, a "
+				               ".vtk.series index)", v);
 				return HSPH_EXIT_USAGE;
 			}
 			o->legacy_vtk = strcmp(v, "vtk") == 0;
+			o->particles_vtu = strcmp(v, "vtu") == 0;
 			continue;
 		}
 		int is_time = strcmp(name, "--time") == 0, is_steps = strcmp(name, "--steps") == 0;
@@ -268,9 +271,12 @@ static int dump_one(run_state *s, hsph_series *series, const char *name, const h
 	if (mesh != NULL)
 		r = s->o->legacy_vtk ? hsph_vtk_write_mesh(s->world, *mesh, s->dump_path, error, sizeof error)
 		                     : hsph_vtu_write_mesh(s->world, *mesh, s->dump_path, error, sizeof error);
+	else if (s->o->legacy_vtk)
+		r = hsph_vtk_write_particles(s->world, s->dump_path, error, sizeof error);
+	else if (s->o->particles_vtu)
+		r = hsph_vtu_write_particles(s->world, s->dump_path, error, sizeof error);
 	else
-		r = s->o->legacy_vtk ? hsph_vtk_write_particles(s->world, s->dump_path, error, sizeof error)
-		                     : hsph_vtp_write_particles(s->world, s->dump_path, error, sizeof error);
+		r = hsph_vtp_write_particles(s->world, s->dump_path, error, sizeof error);
 	if (r == HSPH_OK && series != NULL)
 		r = hsph_series_add(series, hsph_world_time(s->world), name, error, sizeof error);
 	if (r != HSPH_OK) {
@@ -287,7 +293,8 @@ static int write_dump(run_state *s, uint64_t step)
 		return 0;
 	char name[128];
 	if (s->fluid) {
-		snprintf(name, sizeof name, "particles_%06" PRIu64 ".%s", step, s->o->legacy_vtk ? "vtk" : "vtp");
+		snprintf(name, sizeof name, "particles_%06" PRIu64 ".%s", step,
+		         s->o->legacy_vtk ? "vtk" : s->o->particles_vtu ? "vtu" : "vtp");
 		if (dump_one(s, s->particle_series, name, NULL) != 0)
 			return -1;
 	}
@@ -352,7 +359,7 @@ static const struct {
 	const char *prefix;       // "mesh" also matches mesh_NAME
 	const char *exts[3];
 } run_files[] = {
-	{ "particles", { "vtp", "vtk", NULL } },
+	{ "particles", { "vtp", "vtu", "vtk" } },
 	{ "mesh", { "vtu", "vtk", NULL } },
 	{ "surface", { "ply", NULL, NULL } },
 	{ "frame", { "ppm", "png", NULL } },
