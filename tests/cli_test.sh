@@ -126,12 +126,14 @@ check "run: the index starts at t = 0" grep -q '<DataSet timestep="0" part="0" f
 
 # --out holding an earlier run: refused, or exactly its files removed with --overwrite.
 : >"$out/d30/notes.txt"
-expect "run: --out with an earlier run's files" 2 run "$small" --steps 5 --dump-every 5 --out "$out/d30"
+cp "$out/s30.csv" "$out/d30/stats.csv"
+expect "run: --out with an earlier run's files" 2 run "$small" --steps 5 --dump-every 5 --out "$out/d30" --stats "$out/d30/stats.csv"
+check "run: a refused run leaves the statistics alone" cmp -s "$out/s30.csv" "$out/d30/stats.csv"
 check "run: the refusal names the directory and --overwrite" stderr_has "d30 holds 5 files of an earlier run (.*--overwrite"
 check "run: a refused run leaves the files" [ -s "$out/d30/particles_000030.vtp" ]
 expect "run: --surface-every into it is refused too" 2 run "$small" --steps 1 --surface-every 1 --out "$out/d30"
 expect "run --overwrite" 0 run "$small" --steps 5 --dump-every 5 --out "$out/d30" --overwrite --quiet
-check "run --overwrite: only the new run's files, others kept" [ "$(ls "$out/d30" | tr '\n' ' ')" = 'notes.txt particles.pvd particles_000000.vtp particles_000005.vtp ' ]
+check "run --overwrite: only the new run's files, others kept" [ "$(ls "$out/d30" | tr '\n' ' ')" = 'notes.txt particles.pvd particles_000000.vtp particles_000005.vtp stats.csv ' ]
 check "run --overwrite: the index lists the new run only" [ "$(grep -c '<DataSet ' "$out/d30/particles.pvd")" = 2 ]
 expect "run: --overwrite takes no value" 2 run "$small" --steps 1 --overwrite=yes
 expect "run: --dump-format bad" 2 run "$small" --steps 1 --dump-every 1 --dump-format vtkx --out "$out/dfbad"

@@ -537,6 +537,15 @@ int hsph_cli_run(int argc, char **argv)
 		status = HSPH_EXIT_USAGE;
 		goto done;
 	}
+	// Before anything is written: a refused run must leave the earlier run's files, its statistics
+	// among them, as they were.
+	if (o.dump_every > 0 || o.snapshot_every > 0 || o.surface_every > 0) {
+		int rc = check_earlier_run(&o);
+		if (rc != HSPH_EXIT_OK) {
+			status = rc;
+			goto done;
+		}
+	}
 	if (o.stats_path != NULL) {
 		// Like --out, the statistics file's directory is created if needed.
 		const char *slash = strrchr(o.stats_path, '/');
@@ -558,13 +567,6 @@ int hsph_cli_run(int argc, char **argv)
 		}
 		if (hsph_stats_csv_open(o.stats_path, &csv, error, sizeof error) != HSPH_OK) {
 			hsph_cli_error("%s", error);
-			goto done;
-		}
-	}
-	if (o.dump_every > 0 || o.snapshot_every > 0 || o.surface_every > 0) {
-		int rc = check_earlier_run(&o);
-		if (rc != HSPH_EXIT_OK) {
-			status = rc;
 			goto done;
 		}
 	}
