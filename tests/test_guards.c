@@ -225,6 +225,9 @@ static hsph_result call_hsph_world_get_surface_iso(hsph_world *w, fixture *f)
 // io.h
 WRAP(hsph_vtk_write_particles, w, f->vtk_path, NULL, 0)
 WRAP(hsph_vtk_write_mesh, w, f->mesh, f->vtk_path, NULL, 0)
+WRAP(hsph_vtp_write_particles, w, f->vtk_path, NULL, 0)
+WRAP(hsph_vtu_write_particles, w, f->vtk_path, NULL, 0)
+WRAP(hsph_vtu_write_mesh, w, f->mesh, f->vtk_path, NULL, 0)
 
 // coupling.h and the host surfaces of host.h (src/boundary/coupling.c)
 WRAP(hsph_mesh_set_coupling, w, f->mesh, &f->coupling_def)
@@ -304,6 +307,9 @@ static const entry guarded[] = {
 	ENTRY(hsph_world_get_surface_iso, READ),
 	ENTRY(hsph_vtk_write_particles, THROUGH),
 	ENTRY(hsph_vtk_write_mesh, THROUGH),
+	ENTRY(hsph_vtp_write_particles, THROUGH),
+	ENTRY(hsph_vtu_write_particles, THROUGH),
+	ENTRY(hsph_vtu_write_mesh, THROUGH),
 	ENTRY(hsph_mesh_set_coupling, OUTSIDE_STEP),
 	ENTRY(hsph_mesh_open_wound, OUTSIDE_STEP),
 	ENTRY(hsph_mesh_get_coupling_stats, READ),
@@ -318,7 +324,8 @@ static const char *const no_world[] = {
 	"hsph_block_def_init", "hsph_coupling_def_init", "hsph_emitter_def_init", "hsph_mesh_data_free",
 	"hsph_mesh_def_init", "hsph_mesh_generate_box", "hsph_mesh_generate_tube", "hsph_mesh_read_tetgen",
 	"hsph_outlet_def_init", "hsph_param_get_flags", "hsph_param_get_info", "hsph_particle_dump_free", "hsph_phase_def_init",
-	"hsph_plugin_abi_version", "hsph_ply_write_surface", "hsph_render_settings_init", "hsph_result_string",
+	"hsph_plugin_abi_version", "hsph_ply_write_surface", "hsph_read_particles", "hsph_render_settings_init",
+	"hsph_result_string", "hsph_series_add", "hsph_series_close", "hsph_series_count", "hsph_series_open",
 	"hsph_scene_block_count", "hsph_scene_create_world", "hsph_scene_create_world_limited",
 	"hsph_scene_destroy", "hsph_scene_get_block", "hsph_scene_get_render_settings",
 	"hsph_scene_get_run_settings", "hsph_scene_limits_init", "hsph_scene_load", "hsph_scene_mesh_count",
@@ -326,7 +333,7 @@ static const char *const no_world[] = {
 	"hsph_set_misuse_handler", "hsph_stats_csv_close", "hsph_stats_csv_open", "hsph_stats_csv_write",
 	"hsph_suction_def_init", "hsph_surface_create", "hsph_surface_def_init", "hsph_surface_destroy",
 	"hsph_surface_get_view", "hsph_tool_def_init", "hsph_version_number", "hsph_version_string",
-	"hsph_vtk_read_particles", "hsph_world_create", "hsph_world_def_init", "hsph_world_destroy",
+	"hsph_vtk_read_particles", "hsph_vtp_read_particles", "hsph_world_create", "hsph_world_def_init", "hsph_world_destroy",
 };
 
 #define COUNT(a) (sizeof(a) / sizeof((a)[0]))

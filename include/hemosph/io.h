@@ -16,6 +16,9 @@ HSPH_C_BEGIN
 
 /// Write the world's particles as a legacy VTK POLYDATA file (binary, big-endian), with point arrays
 /// `velocity` (3 components), `density`, `pressure`, `id` and the simulated time in a FIELD array `TIME`.
+/// An empty world gives `POINTS 0 float` alone (no empty VERTICES or POINT_DATA blocks).
+/// @note Legacy files carry no time that viewers animate by, and meshio reads no POLYDATA:
+/// hsph_vtp_write_particles() (with an hsph_series index) is the default of `hemosph run`.
 HSPH_API hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, char *error,
                                               size_t error_size);
 
