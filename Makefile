@@ -3,7 +3,7 @@
 #   make               libraries (build/lib) and the CLI (build/bin/hemosph)
 #   make check         the Check test suite, the CLI end-to-end tests and the Python package's tests
 #   make check-sanitize  the same under AddressSanitizer + UBSan, and the trainer example under TSan
-#   make demo          the built-in dam break into build/demo/
+#   make demo          the built-in dam break into build/demo/ (.vtp dumps, a .pvd index; replaces the last demo)
 #   make bench         the timing harness
 #   make fuzz          libFuzzer harnesses of the parsers (clang); make soak, make valgrind (long runs)
 #   make install PREFIX=/usr/local   (and LIBDIR, PLUGINDIR...: below); make uninstall with the same
@@ -325,8 +325,8 @@ check-sanitize: deps-test
 demo: all
 	@mkdir -p $(BUILD)/demo
 	$(CLI) run scenes/dam_break.ini --out $(BUILD)/demo --stats $(BUILD)/demo/stats.csv --dump-dt 0.02 \
-	    $(if $(HAVE_RENDER),--fps 50 --movie $(BUILD)/demo/dam_break.mp4)
-	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps every 0.02 s$(if $(HAVE_RENDER), and pictures (frame_*.png, one per 0.02 s; dam_break.mp4 when ffmpeg is installed)) in $(BUILD)/demo/"
+	    --dump-format vtp --overwrite $(if $(HAVE_RENDER),--fps 50 --movie $(BUILD)/demo/dam_break.mp4)
+	@echo "demo: stats in $(BUILD)/demo/stats.csv, particle dumps every 0.02 s (particles_*.vtp; open particles.pvd in ParaView)$(if $(HAVE_RENDER), and pictures (frame_*.png, one per 0.02 s; dam_break.mp4 when ffmpeg is installed)) in $(BUILD)/demo/"
 
 bench: all
 	$(CLI) bench

@@ -1,4 +1,4 @@
-// hemosph render DUMP.vtk -o out.png, and the snapshots of `hemosph run --snapshot-every K`.
+// hemosph render DUMP.vtp (or .vtu, legacy .vtk) -o out.png, and the snapshots of `hemosph run --snapshot-every K`.
 // Built with the renderer when OSMesa or EGL was found (HSPH_HAVE_RENDER); otherwise both say how to get it.
 #define _POSIX_C_SOURCE 200809L
 
@@ -241,7 +241,7 @@ static int parse_render_options(int argc, char **argv, render_options *o)
 			return HSPH_EXIT_USAGE;
 	}
 	if ((o->input_count == 0 && o->scene == NULL) || o->output == NULL) {
-		hsph_cli_error("render: usage: hemosph render [DUMP.vtk] [MESH.vtk ...] [SURFACE.ply] -o OUT.png "
+		hsph_cli_error("render: usage: hemosph render [DUMP.vtp] [MESH.vtk ...] [SURFACE.ply] -o OUT.png "
 		               "[--scene SCENE]");
 		return HSPH_EXIT_USAGE;
 	}
@@ -272,6 +272,10 @@ static input_kind input_kind_of(const char *path)
 {
 	if (ends_with(path, ".ply"))
 		return INPUT_SURFACE;
+	// XML particle dumps (.vtp, and .vtu of vertex cells; hsph_read_particles refuses a mesh .vtu, whose
+	// reader is not written yet, with a message).
+	if (ends_with(path, ".vtp") || ends_with(path, ".vtu"))
+		return INPUT_PARTICLES;
 	if (!ends_with(path, ".vtk"))
 		return INPUT_UNKNOWN;
 	// The DATASET line comes within the first few hundred bytes of a legacy file (its title is at
@@ -390,7 +394,7 @@ static int read_inputs(const render_options *o, render_inputs *in)
 				hsph_cli_error("render: more than one particle dump ('%s' is the second)", path);
 				return HSPH_EXIT_USAGE;
 			}
-			if (hsph_vtk_read_particles(path, &in->dump, error, sizeof error) != HSPH_OK) {
+			if (hsph_read_particles(path, &in->dump, error, sizeof error) != HSPH_OK) {
 				hsph_cli_error("%s", error);
 				return HSPH_EXIT_USAGE;
 			}
@@ -418,8 +422,8 @@ static int read_inputs(const render_options *o, render_inputs *in)
 			in->surface_view.triangles = in->surface.triangles;
 			break;
 		default:
-			hsph_cli_error("render: %s: not a file it draws (particle dumps and tissue meshes: legacy .vtk; "
-			               "free surfaces: .ply)", path);
+			hsph_cli_error("render: %s: not a file it draws (particle dumps: .vtp, .vtu, legacy .vtk; tissue meshes: "
+			               "legacy .vtk; free surfaces: .ply)", path);
 			return HSPH_EXIT_USAGE;
 		}
 	}
