@@ -779,7 +779,8 @@ int hsph_cli_run(int argc, char **argv)
 	    hsph_cli_snapshots_open(&render, o.out_dir, (hsph_cli_picture)o.snapshot_format, &s.snapshots) != 0)
 		goto done;
 	if (schedule_on(&s.surface_when) && !fluid && !o.quiet)
-		hsph_cli_error("run: note: %s has no fluid (no block, emitter or plugin): the free surface is not written",
+		hsph_cli_error("run: note: %s has no fluid (no block, emitter or plugin): --surface-every/--surface-dt writes no surface "
+		               "files",
 		               o.scene);
 	if (schedule_on(&s.surface_when) && fluid) {
 		if (hsph_cli_mkdir_p(o.out_dir) != 0) {
