@@ -129,7 +129,11 @@ typedef enum hsph_tool_shape {
 /// within h of its surface and pushes them with the mirrored pressure (the coupling's wall model,
 /// docs/coupling.md, integrated over the tool's volume); closer than dx/2 a penalty keeps them out.
 /// A tool held still in fluid at rest feels the buoyancy (tests/test_host.c: -10 % for a 3 mm sphere
-/// at dx = 1 mm, 3.6 % rms fluctuation). Initialise with hsph_tool_def_init(&def, sizeof def).
+/// at dx = 1 mm, 3.6 % rms fluctuation). With `friction` > 0 the tool's wall also takes part in the
+/// fluid's viscosity (no slip at 1), moving with the velocity hsph_tool_set_pose() gives it, so a
+/// moving tool feels the viscous drag (docs/validation.md, section 7: a sphere dragged through a
+/// viscous pool); with the default 0 it is free-slip, pressure and contact only.
+/// Initialise with hsph_tool_def_init(&def, sizeof def).
 typedef struct hsph_tool_def {
 	uint32_t struct_size;
 	uint32_t internal_cookie;
@@ -140,6 +144,7 @@ typedef struct hsph_tool_def {
 	float position[3];        ///< m
 	float orientation[4];     ///< unit quaternion (x, y, z, w); default identity
 	float stiffness;          ///< penalty acceleration scale, in units of k / h; default 1
+	float friction;           ///< wall viscosity, as a multiple of the fluid's (as hsph_coupling_def's); 1: no slip; default 0 (free slip)
 } hsph_tool_def;
 
 /// Force and torque (about the tool's position) that the fluid exerted on a tool in the last step.

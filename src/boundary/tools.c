@@ -26,6 +26,9 @@ typedef struct rigid_tool {
 	// share of the number density (1/m^3) and of the pressure gradient (1/m^4), at d = j h / TOOL_TABLE.
 	float wall_density[TOOL_TABLE + 1];
 	float wall_gradient[TOOL_TABLE + 1];
+	// Its share of the viscosity Laplacian sum (1/m^5), the displaced fluid's velocity extrapolated
+	// (tool_tables: Morris et al. 1997) so that the fluid sticks to the tool's surface.
+	float wall_viscous[TOOL_TABLE + 1];
 	float velocity[3], angular_velocity[3];
 	double force[3], torque[3]; // accumulated by the step
 	uint64_t seq;
@@ -111,7 +114,8 @@ hsph_result hsph_world_add_tool(hsph_world *w, const hsph_tool_def *def, hsph_to
 	hsph_result r;
 	if ((r = hsph__param_check_world(w, "tool", HSPH_PARAM_TOOL_RADIUS, d.radius)) != HSPH_OK ||
 	    (r = hsph__param_check_world(w, "tool", HSPH_PARAM_TOOL_HALF_LENGTH, d.half_length)) != HSPH_OK ||
-	    (r = hsph__param_check_world(w, "tool", HSPH_PARAM_TOOL_STIFFNESS, d.stiffness)) != HSPH_OK)
+	    (r = hsph__param_check_world(w, "tool", HSPH_PARAM_TOOL_STIFFNESS, d.stiffness)) != HSPH_OK ||
+	    (r = hsph__param_check_world(w, "tool", HSPH_PARAM_COUPLING_FRICTION, d.friction)) != HSPH_OK)
 		return r;
 	for (int a = 0; a < 3; ++a)
 		if ((r = hsph__param_check_world(w, "tool", HSPH_PARAM_TOOL_HALF_EXTENTS, d.half_extents[a])) != HSPH_OK)
@@ -316,12 +320,55 @@ static double shell_integral(const kernel_coeffs *k, int poly6, int gradient, do
 	return sum * step / 3.0;
 }
 
-// The same two quantities summed over the lattice sites beyond a flat face, for the particle of the
+// No-slip: the velocity of the fluid the tool displaces, at depth s inside the surface, is extrapolated
+// from the particle's, at distance d outside, so that it is the wall's at the surface: Morris, Fox and
+// Zhu (1997, J. Comput. Phys. 136, eq. 29-30), v_b - v_i = beta (v_w - v_i), beta = 1 + s / d, capped
+// at 1.5 as they do (beyond it the term grows without bound as d -> 0 and limits the step).
+#define NO_SLIP_BETA_MAX 1.5
+
+static double no_slip_beta(double s, double d)
+{
+	if (s <= 0.0)
+		return 0.0;
+	double beta = d > 0.0 ? 1.0 + s / d : NO_SLIP_BETA_MAX;
+	return beta < NO_SLIP_BETA_MAX ? beta : NO_SLIP_BETA_MAX;
+}
+
+// The viscous share of the tool: L(d) = int_tool beta(s, d) lap W_visc(r) dV over the tool's volume for
+// a particle at distance d from its surface, s the depth of the volume element below the surface. In
+// shells of radius r around the particle, cosine c of the angle to the inward normal: for a flat wall
+// s = r c - d; for a sphere of radius R, centre at D = R + d, s = R - sqrt(D^2 + r^2 - 2 D r c).
+// Simpson's rule on 256 x 64 intervals.
+static double viscous_integral(const kernel_coeffs *k, double d, double radius)
+{
+	const int nr = 256, nc = 64;
+	double step = k->h / nr, cstep = 2.0 / nc, sum = 0.0;
+	for (int j = 1; j <= nr; ++j) {
+		double r = j * step, shell = 0.0;
+		for (int q = 0; q <= nc; ++q) {
+			double c = -1.0 + q * cstep, s;
+			if (radius > 0.0) {
+				double D = radius + d, rho2 = D * D + r * r - 2.0 * D * r * c;
+				s = radius - sqrt(rho2 > 0.0 ? rho2 : 0.0);
+			} else {
+				s = r * c - d;
+			}
+			shell += no_slip_beta(s, d) * (q == 0 || q == nc ? 1.0 : (q % 2 ? 4.0 : 2.0));
+		}
+		shell *= cstep / 3.0;
+		double f = visc_lap(k, (float)r) * 2.0 * M_PI * r * r * shell;
+		sum += f * (j == nr ? 1.0 : (j % 2 ? 4.0 : 2.0));
+	}
+	return sum * step / 3.0;
+}
+
+// The same quantities summed over the lattice sites beyond a flat face, for the particle of the
 // first layer (dx/2 from the face): what a resting layer next to a wall is missing.
-static void lattice_deficit(const kernel_coeffs *k, int poly6, float dx, double *density, double *gradient)
+static void lattice_deficit(const kernel_coeffs *k, int poly6, float dx, double *density, double *gradient,
+                            double *viscous)
 {
 	int reach = (int)ceilf(k->h / dx);
-	*density = *gradient = 0.0;
+	*density = *gradient = *viscous = 0.0;
 	for (int i = -reach; i <= reach; ++i)
 		for (int l = 1; l <= reach; ++l)
 			for (int j = -reach; j <= reach; ++j) {
@@ -329,6 +376,8 @@ static void lattice_deficit(const kernel_coeffs *k, int poly6, float dx, double 
 				*density += density_kernel_w(k, poly6, r);
 				if (r > 0.0f)
 					*gradient += -spiky_dwdr(k, r) * (float)l * dx / r;
+				// The site's depth below the face is (l - 1/2) dx.
+				*viscous += no_slip_beta((l - 0.5) * dx, 0.5 * dx) * visc_lap(k, r);
 			}
 }
 
@@ -342,10 +391,11 @@ static void tool_tables(const hsph_world *w, rigid_tool *t)
 	const kernel_coeffs *k = &w->sph.kern;
 	const int poly6 = w->sph.density_kernel == HSPH_DENSITY_POLY6;
 	const double dx = w->sph.dx, v0 = dx * dx * dx;
-	double lat_density, lat_gradient;
-	lattice_deficit(k, poly6, (float)dx, &lat_density, &lat_gradient);
+	double lat_density, lat_gradient, lat_viscous;
+	lattice_deficit(k, poly6, (float)dx, &lat_density, &lat_gradient, &lat_viscous);
 	double scale_density = lat_density * v0 / shell_integral(k, poly6, 0, 0.5 * dx, 0.0);
 	double scale_gradient = lat_gradient * v0 / shell_integral(k, poly6, 1, 0.5 * dx, 0.0);
+	double scale_viscous = t->def.friction > 0.0f ? lat_viscous * v0 / viscous_integral(k, 0.5 * dx, 0.0) : 0.0;
 	const double radius = t->def.shape == HSPH_TOOL_BOX ? 0.0 : t->def.radius;
 	const double curved = t->def.shape == HSPH_TOOL_SPHERE ? 1.0 : t->def.shape == HSPH_TOOL_CAPSULE ? 0.5 : 0.0;
 	for (int j = 0; j <= TOOL_TABLE; ++j) {
@@ -355,8 +405,15 @@ static void tool_tables(const hsph_world *w, rigid_tool *t)
 			hd += curved * (shell_integral(k, poly6, 0, d, radius) - hd);
 			gd += curved * (shell_integral(k, poly6, 1, d, radius) - gd);
 		}
+		double ld = 0.0;
+		if (t->def.friction > 0.0f) {
+			ld = viscous_integral(k, d, 0.0);
+			if (curved > 0.0)
+				ld += curved * (viscous_integral(k, d, radius) - ld);
+		}
 		t->wall_density[j] = (float)(scale_density * hd / v0);
 		t->wall_gradient[j] = (float)(scale_gradient * gd / v0);
+		t->wall_viscous[j] = (float)(t->def.friction * scale_viscous * ld / v0);
 	}
 }
 
@@ -424,7 +481,11 @@ hsph_result hsph__tools_prepare_density(hsph_world *w)
 // A particle at distance d < h from a tool's surface gets the mirrored pressure
 // 2 p_i V_i^2 G(d) / dx^3 along the surface normal (tool_tables) and, closer than c = dx / 2 (where a
 // resting fluid layer sits), the penalty acceleration stiffness * (k / h) * ((c - d) / c)^2 that keeps
-// it out; the fluid exerts minus the force on the tool at the surface point.
+// it out; and, for a tool with friction > 0, the viscous pair force of eq. 10 (sph_forces.c:
+// mu V_i V_j (v_j - v_i) lap W) with the displaced fluid, friction mu_i V_i^2 L(d) (v_w - v_i), v_w the
+// tool's rigid velocity at the surface point: no slip at friction 1, as the box walls' images give
+// (free-slip, a sphere dragged through a viscous pool felt 0.30 of the drag, docs/validation.md
+// section 7). The fluid exerts minus the force on the tool at the surface point.
 static void tool_range(void *context, size_t begin, size_t end, int chunk)
 {
 	tool_context *tc = context;
@@ -436,20 +497,39 @@ static void tool_range(void *context, size_t begin, size_t end, int chunk)
 	cb->failed = 0;
 	const float reach = w->sph.h, inv_step = (float)TOOL_TABLE / w->sph.h;
 	for (uint32_t k = 0; k < ts->tool_count; ++k) {
-		const hsph_tool_def *d = &ts->tools[k].def;
+		const rigid_tool *t = &ts->tools[k];
+		const hsph_tool_def *d = &t->def;
 		float bound2 = tool_reach2(d, reach);
 		for (size_t i = begin; i < end; ++i) {
 			float p[3] = { ps->x[i], ps->y[i], ps->z[i] }, n[3], dist;
 			if (!near_tool(d, p, bound2, reach, n, &dist))
 				continue;
 			float m = w->sph.phase_mass[ps->phase[i]];
-			float radial = 2.0f * w->gradient_scale * ps->p[i] * ps->vol[i] * ps->vol[i] * table_at(ts->tools[k].wall_gradient, dist, inv_step);
+			float radial = 2.0f * w->gradient_scale * ps->p[i] * ps->vol[i] * ps->vol[i] * table_at(t->wall_gradient, dist, inv_step);
 			if (dist < tc->contact) {
 				float depth = (tc->contact - dist) / tc->contact;
 				radial += m * d->stiffness * tc->strength * depth * depth;
 			}
-			if (!(radial > 0.0f))
-				continue; // at zero pressure beyond the contact distance: nothing to exchange
+			float at[3], fv[3] = { 0.0f, 0.0f, 0.0f };
+			for (int ax = 0; ax < 3; ++ax)
+				at[ax] = p[ax] - dist * n[ax];
+			const int viscous = d->friction > 0.0f;
+			if (viscous) {
+				float visc = ps->mu[i] * ps->vol[i] * ps->vol[i] * table_at(t->wall_viscous, dist, inv_step);
+				float arm[3] = { at[0] - d->position[0], at[1] - d->position[1], at[2] - d->position[2] }, vw[3];
+				const float *om = t->angular_velocity;
+				vw[0] = t->velocity[0] + om[1] * arm[2] - om[2] * arm[1];
+				vw[1] = t->velocity[1] + om[2] * arm[0] - om[0] * arm[2];
+				vw[2] = t->velocity[2] + om[0] * arm[1] - om[1] * arm[0];
+				fv[0] = visc * (vw[0] - ps->vx[i]);
+				fv[1] = visc * (vw[1] - ps->vy[i]);
+				fv[2] = visc * (vw[2] - ps->vz[i]);
+			}
+			if (!(radial > 0.0f)) {
+				if (!viscous)
+					continue; // at zero pressure beyond the contact distance: nothing to exchange
+				radial = 0.0f; // no tension: the wall only pushes
+			}
 			tool_contact *grown = hsph__array_grow(cb->items, &cb->capacity, cb->count + 1, sizeof *grown, 256);
 			if (grown == NULL) {
 				cb->failed = 1;
@@ -460,8 +540,8 @@ static void tool_range(void *context, size_t begin, size_t end, int chunk)
 			c->i = (uint32_t)i;
 			c->tool = k;
 			for (int ax = 0; ax < 3; ++ax) {
-				c->f[ax] = radial * n[ax];
-				c->at[ax] = p[ax] - dist * n[ax];
+				c->f[ax] = viscous ? radial * n[ax] + fv[ax] : radial * n[ax];
+				c->at[ax] = at[ax];
 			}
 		}
 	}

@@ -240,6 +240,9 @@ void hsph_tool_def_init(hsph_tool_def *def, size_t struct_size)
 	d.half_extents[0] = d.half_extents[1] = d.half_extents[2] = 0.002f;
 	d.orientation[3] = 1.0f;
 	d.stiffness = 1.0f;
+	// Free slip, as before the field existed: hosts and tests tuned on pressure-only tools keep their
+	// feedback (at 1 the buoyancy test read -14.7 % instead of -9.7 %, docs/validation.md section 7).
+	d.friction = 0.0f;
 	memcpy(def, &d, d.struct_size);
 }
 

@@ -72,6 +72,7 @@ int main(void)
 	FIELD(hsph_tool_def, position);
 	FIELD(hsph_tool_def, orientation);
 	FIELD(hsph_tool_def, stiffness);
+	FIELD(hsph_tool_def, friction);
 	STRUCT(hsph_tool_feedback, GROW);
 	FIELD(hsph_tool_feedback, force);
 	FIELD(hsph_tool_feedback, torque);

@@ -89,6 +89,7 @@ static void sphere_drag_run(const hsph_validation_options *opts, hsph_validation
 	hsph_tool_def_init(&tool_def, sizeof tool_def);
 	tool_def.shape = HSPH_TOOL_SPHERE;
 	tool_def.radius = (float)R;
+	tool_def.friction = 1.0f; // no slip: the viscous drag (host.h)
 	memcpy(tool_def.position, start, sizeof start);
 	hsph_tool_id tool;
 	hsph_result r = hsph_world_add_tool(w, &tool_def, &tool);
@@ -197,8 +198,8 @@ static void sphere_drag_run(const hsph_validation_options *opts, hsph_validation
 			}
 		}
 		if (opts->log && st.time >= next_log) {
-			fprintf(opts->log, "sphere_drag: t = %.3f s (%ld steps, dt %.2e s), drag %.4e N = %.3f x 6 pi mu R U\n",
-			        st.time, out->steps, st.dt, drag, drag / stokes);
+			fprintf(opts->log, "sphere_drag: t = %.3f s (%ld steps, dt %.2e s, limit %d), drag %.4e N = %.3f x 6 pi mu R U\n",
+			        st.time, out->steps, st.dt, (int)st.dt_limit, drag, drag / stokes);
 			next_log += 0.1 * t_end;
 		}
 	}
