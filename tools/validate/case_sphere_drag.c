@@ -19,6 +19,12 @@
 // (a volume integral over the sphere, not boundary particles), calibrated so that the first fluid
 // layer sits dx/2 from the surface as at a box face, whose wall is that face. So the radius the
 // fluid sees is R, and the analytic drag takes R, not R + dx/2 (which would be 17-25 % larger).
+// The tool is no-slip (friction = 1, host.h): free-slip, it felt 0.30 of the analytic drag.
+//
+// Settling: the drag rises to its plateau over about 2.5 l^2/nu (measured at R = 2 dx, every
+// 0.45 l^2/nu from 0.45 to 4.05: 0.87, 0.92, 0.94, 0.95, 1.01, 1.03, 1.05, 1.06, 1.03 x 6 pi mu R U),
+// slower than the duct's slowest viscous mode (0.2 l^2/nu) predicts; the mean is taken over
+// [3, 3.5] l^2/nu.
 #define _POSIX_C_SOURCE 200809L
 
 #include "cases.h"
@@ -49,8 +55,8 @@ enum { SERIES_MAX = 4096 };
 static void sphere_drag_run(const hsph_validation_options *opts, hsph_validation_result *out)
 {
 	// Quick: R = 2 dx in a duct 24 dx wide (R/l = 1/6); full: R = 3 dx, 36 dx wide (same R/l).
-	const drag_setup s = opts->quick ? (drag_setup){ 0.001f, 2, 12, 1.0, 0.5 }
-	                                 : (drag_setup){ 0.001f, 3, 18, 1.0, 0.5 };
+	const drag_setup s = opts->quick ? (drag_setup){ 0.001f, 2, 12, 3.0, 0.5 }
+	                                 : (drag_setup){ 0.001f, 3, 18, 3.0, 0.5 };
 	const double rho0 = 1000.0, mu = 1.0, nu = mu / rho0; // 1000 x water's viscosity: Re < 0.1 at 1 cm/s
 	const double U = 0.01;                                // m/s
 	const double c = 1.0;                                 // sound speed, m/s: Mach 0.01
@@ -224,8 +230,8 @@ static void sphere_drag_run(const hsph_validation_options *opts, hsph_validation
 	                                                       analytic * 1e3, 10.0);
 	if (row && !row->pass)
 		snprintf(out->limited_by, sizeof out->limited_by,
-		         "the tool's wall exchanges only normal (pressure and contact) forces: no tangential viscous "
-		         "stress, so the sphere is free-slip for the fluid (docs/validation.md, section 7)");
+		         "the fluid's viscosity: eq. 10 with the spiky-calibrated volumes V = 1/sum W is 0.80 mu on the "
+		         "lattice at h = 2 dx; and R/dx = %d (docs/validation.md, section 7)", s.radius_cells);
 }
 
 const hsph_validation_case hsph_validation_case_sphere_drag = {
