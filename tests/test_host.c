@@ -355,6 +355,117 @@ START_TEST(test_tool_buoyancy)
 }
 END_TEST
 
+// A no-slip tool (friction = 1) moved through a small viscous pool: the fluid's viscosity acts on it,
+// so its feedback holds a drag against the motion that the free-slip tool (the default, friction = 0)
+// does not feel, and particles beside it are carried along; the force and the fluid are bitwise the
+// same on 1, 2 and 3 threads (the contacts are summed in particle order). The drag against Stokes'
+// law is the validation case sphere_drag (docs/validation.md, section 7).
+typedef struct friction_run {
+	double drag, lateral;     // mean -F_x and |F_y| + |F_z| over the last half of the steps, N
+	double carried;           // mean vx of the particles within dx of the tool's surface, m/s
+	hsph_tool_feedback last;
+	float *vx;                // every particle's vx after the run, by id
+	size_t count;
+} friction_run;
+
+static void run_friction_tool(float friction, int threads, friction_run *out)
+{
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = 0.001f;
+	def.gravity[1] = 0.0f;
+	def.surface_tension = 0.0f;
+	def.viscosity = 1.0f;
+	def.stiffness = 1.0f;
+	def.num_threads = threads;
+	def.domain_max[0] = def.domain_max[1] = def.domain_max[2] = 0.012f;
+	hsph_world *w = NULL;
+	ck_assert_int_eq(hsph_world_create(&def, &w, NULL, 0), HSPH_OK);
+	hsph_tool_def t;
+	hsph_tool_def_init(&t, sizeof t);
+	ck_assert_float_eq(t.friction, 0.0f); // free slip unless asked for
+	t.friction = -1.0f;
+	ck_assert_int_eq(hsph_world_add_tool(w, &t, NULL), HSPH_ERROR_INVALID_ARGUMENT);
+	const float R = 0.002f, centre[3] = { 0.005f, 0.006f, 0.006f }, U = 0.01f;
+	t.friction = friction;
+	t.radius = R;
+	memcpy(t.position, centre, sizeof centre);
+	hsph_tool_id tool;
+	ck_assert_int_eq(hsph_world_add_tool(w, &t, &tool), HSPH_OK);
+	float pos[3 * 12 * 12 * 12];
+	size_t n = 0;
+	for (int i = 0; i < 12; ++i)
+		for (int j = 0; j < 12; ++j)
+			for (int k = 0; k < 12; ++k) {
+				float p[3] = { (i + 0.5f) * 1e-3f, (j + 0.5f) * 1e-3f, (k + 0.5f) * 1e-3f }, d2 = 0.0f;
+				for (int a = 0; a < 3; ++a)
+					d2 += (p[a] - centre[a]) * (p[a] - centre[a]);
+				if (d2 >= (R + 0.5e-3f) * (R + 0.5e-3f))
+					memcpy(pos + 3 * n++, p, sizeof p);
+			}
+	ck_assert_int_eq(hsph_world_add_particles(w, n, pos, NULL, NULL), HSPH_OK);
+	const int steps = 120;
+	const float velocity[3] = { U, 0.0f, 0.0f };
+	memset(out, 0, sizeof *out);
+	for (int s = 0; s < steps; ++s) {
+		float at[3] = { centre[0] + U * (float)hsph_world_time(w), centre[1], centre[2] };
+		ck_assert_int_eq(hsph_tool_set_pose(w, tool, at, NULL, velocity, NULL), HSPH_OK);
+		test_step_ok(w, 2e-4);
+		ck_assert_int_eq(hsph_tool_get_feedback(w, tool, &out->last, sizeof out->last), HSPH_OK);
+		if (s >= steps / 2) {
+			out->drag += -out->last.force[0] / (steps / 2);
+			out->lateral += (fabs(out->last.force[1]) + fabs(out->last.force[2])) / (steps / 2);
+		}
+	}
+	hsph_particle_view v;
+	ck_assert_int_eq(hsph_world_get_particles(w, &v, sizeof v), HSPH_OK);
+	out->count = v.count;
+	out->vx = calloc(v.count, sizeof *out->vx);
+	ck_assert_ptr_nonnull(out->vx);
+	float now[3] = { centre[0] + U * (float)hsph_world_time(w), centre[1], centre[2] };
+	size_t near = 0;
+	for (size_t i = 0; i < v.count; ++i) {
+		ck_assert_uint_lt(v.id[i], v.count);
+		out->vx[v.id[i]] = v.vx[i];
+		float d[3] = { v.x[i] - now[0], v.y[i] - now[1], v.z[i] - now[2] };
+		if (sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) < R + 1e-3f) {
+			out->carried += v.vx[i];
+			++near;
+		}
+	}
+	ck_assert_uint_gt(near, 0);
+	out->carried /= (double)near;
+	hsph_world_destroy(w);
+}
+
+START_TEST(test_tool_friction)
+{
+	friction_run slip, stick[3];
+	run_friction_tool(0.0f, 1, &slip);
+	for (int k = 0; k < 3; ++k)
+		run_friction_tool(1.0f, k + 1, &stick[k]);
+	const double stokes = 6.0 * M_PI * 1.0 * 0.002 * 0.01;
+	printf("host: sphere tool (R = 2 mm) dragged at 1 cm/s through 1 Pa s: mean drag %.3e N no-slip, %.3e N free-slip "
+	       "(6 pi mu R U = %.3e N); fluid within dx of the surface moves at %.2f U (free-slip %.2f U)\n",
+	       stick[0].drag, slip.drag, stokes, stick[0].carried / 0.01, slip.carried / 0.01);
+	// The viscous drag is there and opposes the motion; the free-slip tool feels much less of it and
+	// carries the fluid beside it less.
+	ck_assert_msg(stick[0].drag > 0.3 * stokes, "no-slip drag %g N", stick[0].drag);
+	ck_assert_msg(stick[0].drag > 1.5 * slip.drag, "no-slip %g N vs free-slip %g N", stick[0].drag, slip.drag);
+	ck_assert_msg(stick[0].carried > slip.carried + 0.1 * 0.01, "carried %g vs %g m/s", stick[0].carried, slip.carried);
+	ck_assert_msg(stick[0].lateral < 0.05 * stick[0].drag, "lateral %g N", stick[0].lateral);
+	for (int k = 1; k < 3; ++k) {
+		ck_assert_uint_eq(stick[k].count, stick[0].count);
+		ck_assert_int_eq(memcmp(stick[k].last.force, stick[0].last.force, sizeof stick[0].last.force), 0);
+		ck_assert_int_eq(memcmp(stick[k].last.torque, stick[0].last.torque, sizeof stick[0].last.torque), 0);
+		ck_assert_int_eq(memcmp(stick[k].vx, stick[0].vx, stick[0].count * sizeof *stick[0].vx), 0);
+	}
+	free(slip.vx);
+	for (int k = 0; k < 3; ++k)
+		free(stick[k].vx);
+}
+END_TEST
+
 // The host's own task system (here: a serial one that hands out ranges in reverse order, to show the
 // order does not matter) gives bitwise the same particles as OpenMP threads.
 static void *reverse_enqueue(hsph_task_fn *task, size_t count, size_t min_range, void *task_context, void *user)
@@ -565,6 +676,7 @@ Suite *host_suite(void)
 	tcase_add_test(tc, test_attributes_follow_particles);
 	tcase_add_test(tc, test_tool_feedback);
 	tcase_add_test(tc, test_tool_buoyancy);
+	tcase_add_test(tc, test_tool_friction);
 	tcase_add_test(tc, test_task_system);
 	tcase_add_test(tc, test_queries_and_log);
 	tcase_add_test(tc, test_host_surface_carries_weight);
