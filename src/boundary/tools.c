@@ -321,9 +321,10 @@ static double shell_integral(const kernel_coeffs *k, int poly6, int gradient, do
 }
 
 // No-slip: the velocity of the fluid the tool displaces, at depth s inside the surface, is extrapolated
-// from the particle's, at distance d outside, so that it is the wall's at the surface: Morris, Fox and
-// Zhu (1997, J. Comput. Phys. 136, eq. 29-30), v_b - v_i = beta (v_w - v_i), beta = 1 + s / d, capped
-// at 1.5 as they do (beyond it the term grows without bound as d -> 0 and limits the step).
+// from the particle's, at distance d outside, so that it is the wall's at the surface, as Morris, Fox
+// and Zhu (1997, J. Comput. Phys. 136) do for their boundary particles: v_b - v_i = beta (v_w - v_i),
+// beta = 1 + s / d, capped at 1.5 as theirs (beyond it the term grows without bound as d -> 0 and
+// limits the step).
 #define NO_SLIP_BETA_MAX 1.5
 
 static double no_slip_beta(double s, double d)
