@@ -381,4 +381,4 @@ clean:
 -include tests/fuzz/fuzz.mk
 -include tests/soak/soak.mk
 
--include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TEST_OBJ:.o=.d) $(RENDER_OBJ:.o=.d) $(RENDER_TEST_OBJ:.o=.d)
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(VALIDATE_OBJ:.o=.d) $(TEST_OBJ:.o=.d) $(RENDER_OBJ:.o=.d) $(RENDER_TEST_OBJ:.o=.d)
