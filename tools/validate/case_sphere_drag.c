@@ -230,9 +230,9 @@ static void sphere_drag_run(const hsph_validation_options *opts, hsph_validation
 	                                                       analytic * 1e3, 10.0);
 	if (row && !row->pass)
 		snprintf(out->limited_by, sizeof out->limited_by,
-		         "resolution, R/dx = %d (the drag grows from R = 2 dx to 3 dx), and the fluid's viscosity scale "
-		         "(eq. 10 with the volumes 1/sum W_spiky: 0.80 mu on the lattice at h = 2 dx); docs/validation.md, "
-		         "section 7", s.radius_cells);
+		         "resolution, R/dx = %d (-28, -16, -12.5 %% at 2, 3, 4 dx, converging to about -11 %%), and then "
+		         "the fluid's viscosity scale (eq. 10 with the volumes 1/sum W_spiky: 0.80 mu on the lattice) or "
+		         "the tool's no-slip wall; docs/validation.md, section 7", s.radius_cells);
 }
 
 const hsph_validation_case hsph_validation_case_sphere_drag = {
