@@ -241,7 +241,7 @@ void hsph_tool_def_init(hsph_tool_def *def, size_t struct_size)
 	d.orientation[3] = 1.0f;
 	d.stiffness = 1.0f;
 	// Free slip, as before the field existed: hosts and tests tuned on pressure-only tools keep their
-	// feedback (at 1 the buoyancy test read -14.7 % instead of -9.7 %, docs/validation.md section 7).
+	// feedback (at 1 the buoyancy test read -14.7 % instead of -9.7 %, docs/coupling.md).
 	d.friction = 0.0f;
 	memcpy(def, &d, d.struct_size);
 }
