@@ -5,7 +5,10 @@
 
 #include "validate.h"
 
+extern const hsph_validation_case hsph_validation_case_moens_korteweg;
+
 #define HSPH_VALIDATION_CASE_LIST \
+	&hsph_validation_case_moens_korteweg, \
 	NULL
 
 #endif

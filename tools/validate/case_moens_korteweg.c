@@ -1,0 +1,513 @@
+// Case 6 of issue 22 (docs/validation.md, section 6): the coupled vessel. A pressure pulse runs along
+// a fluid-filled compliant tube, and its speed is compared with Moens-Korteweg,
+//     c_MK = sqrt(E t / (rho D))                                   (Korteweg 1878, Moens 1878)
+// with t the wall thickness and D = 2a the lumen's diameter (the reference fixed before any run; the
+// issue's goal is 15 % of it). What the formula leaves out is computed beside it, not used for the
+// goal: the wall of the trainer is thick (t / a = 0.5), for which the quasi-static speed of
+// Bramwell and Hill (1922), c^2 = A / (rho dA/dp), with the Lame displacement of a thick cylinder in
+// plane strain (ends held, as here; u_r(a) below), is 14 % lower; the fluid is weakly compressible
+// (WCSPH), which adds its own compliance: 1 / c^2 = 1 / c_wall^2 + 1 / c_sound^2 (Korteweg's
+// correction; c_sound = sqrt(alpha k), alpha the gradient correction); the thin-wall form with the
+// wall tethered axially, c_MK / sqrt(1 - nu^2), is printed too.
+//
+// The setup (all through the public API, as a host builds it):
+// - the trainer's vessel cross-section and material (scenes/vessel_flow.ini: a = 3 mm, t = 1.5 mm,
+//   12 cells around, 1 across, 3 mm cells along, E = 50 kPa, nu = 0.45, 1060 kg/m^3), made longer
+//   with the library's tube generator: 60 mm (quick) or 120 mm (full) against 24 mm, because the
+//   formula needs a wavelength much longer than D and a run of stations to fit a slope; both end
+//   rings held;
+// - the wall's Rayleigh damping nearly off (alpha = 0, beta = 1e-4 s instead of the trainer's
+//   0.01 s): Moens-Korteweg is an elastic wall, and beta = 0.01 s at the pulse's ~100 Hz would make
+//   the wall's answer viscous (beta omega ~ 6) and the wave diffusive; 1e-4 s still damps the
+//   mesh's own kHz modes. The wall steps with every fluid step (step_interval 0): a 1 ms interval is
+//   an eighth of the pulse;
+// - the fluid of vessel_flow (dx = 0.6 mm, k = 100 m^2/s^2, blood's viscosity), no gravity (the
+//   formula has none) and no surface tension (the lumen is full: there is no free surface); the
+//   lumen filled on the lattice, every site at least dx/2 (the coupling's r0) inside the 12-gon of
+//   the inner wall; with wcsph negative pressure is not clamped: the fluid is enclosed, and a
+//   clamped deficit next to the wall would be slack the pulse first has to take up (a compliance
+//   the formula does not have);
+// - a piston: a host surface (a square plate across the lumen, wider than the tube, which the mesh
+//   does not see) at the inlet end, pushed in along the axis with a raised-cosine velocity
+//   u(t) = U sin^2(pi t / T) for T = 8 ms after a settling time. A piston keeps the pressure
+//   positive everywhere (p ~ rho c u >= 0), needs no emitter, and works with both solvers (dfsph
+//   refuses rigid tools); U gives ~300 Pa (rho c_MK U), a wall strain of ~1.6 %. The far end is
+//   the domain's face at the last ring: closed;
+// - the measurement: the mean radial displacement of each ring's inner nodes, every step; at each
+//   station the time its leading edge crosses half of its first peak; the speed is the slope of a
+//   least-squares line through (time, position) over the stations from 12 mm to 18 mm before the
+//   closed end (whose reflection must not reach the first peak there).
+#define _POSIX_C_SOURCE 200809L
+
+#include "cases.h"
+
+#include "hemosph/coupling.h"
+#include "hemosph/host.h"
+#include "hemosph/mesh.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+typedef struct mk_setup {
+	int cells_along;           // 3 mm cells: the tube's length / 3 mm
+	double settle;             // s before the piston moves
+} mk_setup;
+
+// The trainer's vessel (scenes/vessel_flow.ini).
+#define MK_A 0.003             // m, inner radius
+#define MK_T 0.0015            // m, wall thickness
+#define MK_CELL 0.003          // m, cell length along the axis (24 mm / 8)
+#define MK_AROUND 12
+#define MK_E 5.0e4             // Pa
+#define MK_NU 0.45
+#define MK_RHO 1060.0          // kg/m^3, wall and blood
+#define MK_DX 0.0006           // m, fluid spacing
+#define MK_K 100.0             // m^2/s^2
+#define MK_MU 0.0035           // Pa s
+#define MK_PULSE 0.008         // s, the piston's stroke T
+#define MK_P_TARGET 300.0      // Pa, rho c_MK U
+#define MK_X_PISTON 0.0015     // m, the piston's rest plane
+#define MK_CENTRE 0.007        // m, y and z of the axis
+#define MK_FIRST 0.012         // m, first station
+#define MK_LAST_GAP 0.018      // m, last station before the closed end
+
+typedef struct mk_series {
+	int stations;              // rings 0..stations-1
+	size_t n, cap;
+	double *t;                 // n
+	double *xi;                // n * stations: mean radial displacement of each ring's inner nodes, m
+} mk_series;
+
+static int series_push(mk_series *s, double t, const double *xi)
+{
+	if (s->n == s->cap) {
+		size_t cap = s->cap ? 2 * s->cap : 1024;
+		double *t2 = realloc(s->t, cap * sizeof *t2);
+		if (!t2)
+			return -1;
+		s->t = t2;
+		double *x2 = realloc(s->xi, cap * (size_t)s->stations * sizeof *x2);
+		if (!x2)
+			return -1;
+		s->xi = x2;
+		s->cap = cap;
+	}
+	s->t[s->n] = t;
+	memcpy(s->xi + s->n * (size_t)s->stations, xi, (size_t)s->stations * sizeof *xi);
+	++s->n;
+	return 0;
+}
+
+// The piston's displacement and velocity at time tau after it starts: u = U sin^2(pi tau / T).
+static void piston_motion(double tau, double U, double *x, double *v)
+{
+	if (tau <= 0.0) {
+		*x = 0.0, *v = 0.0;
+	} else if (tau >= MK_PULSE) {
+		*x = 0.5 * U * MK_PULSE, *v = 0.0;
+	} else {
+		*x = U * (0.5 * tau - MK_PULSE * sin(2.0 * M_PI * tau / MK_PULSE) / (4.0 * M_PI));
+		*v = U * sin(M_PI * tau / MK_PULSE) * sin(M_PI * tau / MK_PULSE);
+	}
+}
+
+// The half-peak arrival at one station (time series xi over t): the first sample at or above
+// `foot`, the largest value within one stroke after it, then the crossing of half of that on the
+// way up, interpolated. Returns a negative time when the pulse has not arrived.
+static double arrival_time(const mk_series *s, int station, double foot, double *peak_out)
+{
+	size_t n = s->n, first = n;
+	const double *xi = s->xi;
+	const int S = s->stations;
+	for (size_t i = 0; i < n; ++i)
+		if (xi[i * S + station] >= foot) {
+			first = i;
+			break;
+		}
+	if (first == n)
+		return -1.0;
+	size_t ipk = first;
+	for (size_t i = first; i < n && s->t[i] <= s->t[first] + MK_PULSE; ++i)
+		if (xi[i * S + station] > xi[ipk * S + station])
+			ipk = i;
+	double peak = xi[ipk * S + station];
+	*peak_out = peak;
+	size_t i = ipk;
+	while (i > 0 && xi[(i - 1) * S + station] >= 0.5 * peak)
+		--i;
+	if (i == 0)
+		return s->t[0];
+	double x0 = xi[(i - 1) * S + station], x1 = xi[i * S + station];
+	double f = (0.5 * peak - x0) / (x1 - x0);
+	return s->t[i - 1] + f * (s->t[i] - s->t[i - 1]);
+}
+
+static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validation_result *out)
+{
+	const mk_setup s = opts->quick ? (mk_setup){ 20, 0.002 } : (mk_setup){ 40, 0.003 };
+	const double L = s.cells_along * MK_CELL;
+	const double D = 2.0 * MK_A, b = MK_A + MK_T;
+	const double c_mk = sqrt(MK_E * MK_T / (MK_RHO * D));
+	const double c_tethered = c_mk / sqrt(1.0 - MK_NU * MK_NU);
+	// Lame, plane strain (docs/PHYSICS: u_r(a) = (1+nu) p a^2 / (E (b^2 - a^2)) [(1 - 2 nu) a + b^2 / a]);
+	// Bramwell-Hill c^2 = A / (rho dA/dp) = a / (2 rho du_r/dp).
+	const double dudp = (1.0 + MK_NU) * MK_A * MK_A / (MK_E * (b * b - MK_A * MK_A)) *
+	                    ((1.0 - 2.0 * MK_NU) * MK_A + b * b / MK_A);
+	const double c_lame = sqrt(MK_A / (2.0 * MK_RHO * dudp));
+	const double U = MK_P_TARGET / (MK_RHO * c_mk);
+
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.gravity[0] = def.gravity[1] = def.gravity[2] = 0.0f;
+	def.domain_min[0] = 0.0f;
+	def.domain_min[1] = def.domain_min[2] = 0.0f;
+	def.domain_max[0] = (float)L;
+	def.domain_max[1] = def.domain_max[2] = (float)(2.0 * MK_CENTRE);
+	def.rest_density = (float)MK_RHO;
+	def.viscosity = (float)MK_MU;
+	def.stiffness = (float)MK_K;
+	def.spacing = (float)MK_DX;
+	def.surface_tension = 0.0f;
+	def.clamp_negative_pressure = 0;
+	def.solver = opts->solver;
+	def.num_threads = opts->num_threads;
+	if (opts->solver == HSPH_SOLVER_DFSPH)
+		def.max_dt = 1e-4f; // the flow is slow (0.1 m/s): its CFL step would skip the wave (3.4 mm/ms)
+	hsph_world *w = NULL;
+	char error[256];
+	if (hsph_world_create(&def, &w, error, sizeof error) != HSPH_OK) {
+		hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: world: %s", error);
+		return;
+	}
+
+	// The vessel.
+	hsph_tube_mesh_params tp;
+	memset(&tp, 0, sizeof tp);
+	tp.origin[0] = 0.0f;
+	tp.origin[1] = tp.origin[2] = (float)MK_CENTRE;
+	tp.inner_radius = (float)MK_A;
+	tp.wall_thickness = (float)MK_T;
+	tp.length = (float)L;
+	tp.segments_around = MK_AROUND;
+	tp.segments_along = (uint32_t)s.cells_along;
+	tp.layers = 1;
+	hsph_mesh_data md;
+	memset(&md, 0, sizeof md);
+	if (hsph_mesh_generate_tube(&tp, &md, error, sizeof error) != HSPH_OK) {
+		hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: tube: %s", error);
+		hsph_world_destroy(w);
+		return;
+	}
+	hsph_mesh_def mdef;
+	hsph_mesh_def_init(&mdef, sizeof mdef);
+	mdef.name = "vessel";
+	mdef.node_count = md.node_count;
+	mdef.nodes = md.nodes;
+	mdef.tet_count = md.tet_count;
+	mdef.tets = md.tets;
+	mdef.young = (float)MK_E;
+	mdef.poisson = (float)MK_NU;
+	mdef.density = (float)MK_RHO;
+	mdef.damping_mass = 0.0f;
+	mdef.damping_stiffness = 1e-4f;
+	mdef.step_interval = 0.0f;
+	hsph_mesh_id mesh;
+	hsph_result r = hsph_world_add_mesh(w, &mdef, &mesh);
+	hsph_mesh_data_free(&md);
+	if (r != HSPH_OK) {
+		hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: mesh: %s", hsph_world_last_error(w));
+		hsph_world_destroy(w);
+		return;
+	}
+	const float big = 1.0f;
+	const float lo0[3] = { -big, -big, -big }, hi0[3] = { 1e-4f, big, big };
+	const float lo1[3] = { (float)L - 1e-4f, -big, -big }, hi1[3] = { big, big, big };
+	hsph_mesh_fix_nodes_in_box(w, mesh, lo0, hi0, 1, NULL);
+	hsph_mesh_fix_nodes_in_box(w, mesh, lo1, hi1, 1, NULL);
+
+	// The stations: every ring of inner nodes, found from the rest positions.
+	hsph_mesh_view mv;
+	hsph_mesh_get_view(w, mesh, &mv, sizeof mv);
+	const int rings = s.cells_along + 1;
+	size_t nn = mv.node_count;
+	int *ring_of = malloc(nn * sizeof *ring_of);
+	double *r_rest = malloc(nn * sizeof *r_rest);
+	int *ring_count = calloc((size_t)rings, sizeof *ring_count);
+	double *xi_now = calloc((size_t)rings, sizeof *xi_now);
+	mk_series ser;
+	memset(&ser, 0, sizeof ser);
+	ser.stations = rings;
+	if (!ring_of || !r_rest || !ring_count || !xi_now) {
+		hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: out of memory");
+		goto done;
+	}
+	for (size_t i = 0; i < nn; ++i) {
+		const float *q = mv.rest_positions + 3 * i;
+		double dy = q[1] - MK_CENTRE, dz = q[2] - MK_CENTRE;
+		r_rest[i] = sqrt(dy * dy + dz * dz);
+		ring_of[i] = r_rest[i] < MK_A + 0.5 * MK_T ? (int)lround(q[0] / MK_CELL) : -1;
+		if (ring_of[i] >= 0)
+			ring_count[ring_of[i]]++;
+	}
+
+	// The piston: a square plate 11 mm wide (the tube is 9 mm) in the plane x = MK_X_PISTON.
+	const double hw = 0.0055;
+	float plate[12] = {
+		(float)MK_X_PISTON, (float)(MK_CENTRE - hw), (float)(MK_CENTRE - hw),
+		(float)MK_X_PISTON, (float)(MK_CENTRE + hw), (float)(MK_CENTRE - hw),
+		(float)MK_X_PISTON, (float)(MK_CENTRE + hw), (float)(MK_CENTRE + hw),
+		(float)MK_X_PISTON, (float)(MK_CENTRE - hw), (float)(MK_CENTRE + hw),
+	};
+	const uint32_t plate_tris[6] = { 0, 1, 2, 0, 2, 3 };
+	hsph_host_surface_id piston;
+	r = hsph_world_add_host_surface(w, 4, plate, 2, plate_tris, &piston);
+	if (r != HSPH_OK) {
+		hsph_validation_fail(out, r == HSPH_ERROR_UNSUPPORTED ? HSPH_VALIDATION_UNSUPPORTED : HSPH_VALIDATION_FAILED,
+		                     "%s", hsph_world_last_error(w));
+		goto done;
+	}
+
+	// The lumen: lattice sites (centred on the axis) at least dx/2 inside every face of the 12-gon
+	// of the inner wall (apothem a cos(15 deg)), from dx/2 before the piston to dx/2 before the end.
+	{
+		const double apothem = MK_A * cos(M_PI / MK_AROUND);
+		const int nx = (int)floor((L - MK_X_PISTON) / MK_DX);
+		const int nr = (int)ceil(MK_A / MK_DX) + 1;
+		float *pos = malloc(3 * sizeof *pos * (size_t)nx * (size_t)(2 * nr) * (size_t)(2 * nr));
+		if (!pos) {
+			hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: out of memory");
+			goto done;
+		}
+		size_t n = 0;
+		for (int i = 0; i < nx; ++i)
+			for (int j = -nr; j < nr; ++j)
+				for (int k = -nr; k < nr; ++k) {
+					double y = (j + 0.5) * MK_DX, z = (k + 0.5) * MK_DX;
+					int inside = 1;
+					for (int f = 0; f < MK_AROUND && inside; ++f) {
+						double th = 2.0 * M_PI * (f + 0.5) / MK_AROUND;
+						if (y * cos(th) + z * sin(th) > apothem - 0.5 * MK_DX)
+							inside = 0;
+					}
+					if (!inside)
+						continue;
+					pos[3 * n + 0] = (float)(MK_X_PISTON + (i + 0.5) * MK_DX);
+					pos[3 * n + 1] = (float)(MK_CENTRE + y);
+					pos[3 * n + 2] = (float)(MK_CENTRE + z);
+					++n;
+				}
+		r = hsph_world_add_particles(w, n, pos, NULL, NULL);
+		free(pos);
+		if (r != HSPH_OK) {
+			hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: particles: %s",
+			                     hsph_world_last_error(w));
+			goto done;
+		}
+		if (opts->log)
+			fprintf(opts->log,
+			        "moens_korteweg: tube %.0f mm (%d x %d x 1 cells, %zu tets), a = %.1f mm, t = %.1f mm, "
+			        "E = %.0f Pa; %zu particles (dx = %.1f mm); c_MK = %.3f m/s (D = 2a), thin tethered "
+			        "%.3f, thick (Lame) %.3f; piston U = %.3f m/s for %.0f ms after %.0f ms\n",
+			        L * 1e3, MK_AROUND, s.cells_along, mv.tet_count, MK_A * 1e3, MK_T * 1e3, MK_E, n,
+			        MK_DX * 1e3, c_mk, c_tethered, c_lame, U, MK_PULSE * 1e3, s.settle * 1e3);
+	}
+
+	// Run: the piston's plane is set before each step to where it is at the step's start, with its
+	// velocity then. Until the last station has seen its first peak (or a cap: half c_MK's time).
+	const int last = (int)floor((L - MK_LAST_GAP) / MK_CELL + 1e-9);
+	const int first = (int)ceil(MK_FIRST / MK_CELL - 1e-9);
+	const double t_cap = s.settle + MK_PULSE + (last * MK_CELL) / (0.5 * c_mk);
+	double alpha_sum = 0.0;
+	long alpha_n = 0;
+	double foot_level = -1.0, last_max = 0.0, last_foot_t = -1.0;
+	double baseline_sum[64] = { 0 };
+	long baseline_n = 0;
+	if (rings > 64) {
+		hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: too many rings");
+		goto done;
+	}
+	for (;;) {
+		double t = hsph_world_time(w);
+		if (t >= t_cap)
+			break;
+		double xp, vp;
+		piston_motion(t - s.settle, U, &xp, &vp);
+		float pp[12], pv[12];
+		for (int v = 0; v < 4; ++v) {
+			pp[3 * v + 0] = (float)(MK_X_PISTON + xp);
+			pp[3 * v + 1] = plate[3 * v + 1];
+			pp[3 * v + 2] = plate[3 * v + 2];
+			pv[3 * v + 0] = (float)vp;
+			pv[3 * v + 1] = pv[3 * v + 2] = 0.0f;
+		}
+		hsph_host_surface_update(w, piston, pp, pv);
+		r = hsph_world_step(w, HSPH_DT_AUTO);
+		if (r != HSPH_OK) {
+			hsph_validation_fail(out, r == HSPH_ERROR_UNSUPPORTED ? HSPH_VALIDATION_UNSUPPORTED : HSPH_VALIDATION_FAILED,
+			                     "%s", hsph_world_last_error(w));
+			goto done;
+		}
+		out->steps++;
+		hsph_step_stats st;
+		hsph_world_get_step_stats(w, &st, sizeof st);
+		alpha_sum += st.gradient_scale;
+		alpha_n++;
+		hsph_mesh_get_view(w, mesh, &mv, sizeof mv);
+		for (int k = 0; k < rings; ++k)
+			xi_now[k] = 0.0;
+		for (size_t i = 0; i < nn; ++i) {
+			if (ring_of[i] < 0)
+				continue;
+			const float *q = mv.positions + 3 * i;
+			double dy = q[1] - MK_CENTRE, dz = q[2] - MK_CENTRE;
+			xi_now[ring_of[i]] += sqrt(dy * dy + dz * dz) - r_rest[i];
+		}
+		for (int k = 0; k < rings; ++k)
+			xi_now[k] /= ring_count[k];
+		double tn = hsph_world_time(w);
+		// The baseline: the last millisecond of settling, subtracted from every later sample.
+		if (tn <= s.settle && tn > s.settle - 0.001) {
+			for (int k = 0; k < rings; ++k)
+				baseline_sum[k] += xi_now[k];
+			baseline_n++;
+		}
+		if (tn > s.settle && baseline_n > 0)
+			for (int k = 0; k < rings; ++k)
+				xi_now[k] -= baseline_sum[k] / baseline_n;
+		if (series_push(&ser, tn, xi_now) != 0) {
+			hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: out of memory");
+			goto done;
+		}
+		// The end: the first station's pulse sets the foot (30 % of its peak once it has one); the
+		// run stops when the last station has passed its first peak.
+		if (tn > s.settle + MK_PULSE) {
+			double m0 = 0.0;
+			for (size_t i = 0; i < ser.n; ++i)
+				if (ser.t[i] > s.settle && ser.xi[i * rings + first] > m0)
+					m0 = ser.xi[i * rings + first];
+			foot_level = 0.3 * m0;
+			double xl = xi_now[last];
+			if (last_foot_t < 0.0 && foot_level > 0.0 && xl >= foot_level)
+				last_foot_t = tn;
+			if (last_foot_t >= 0.0) {
+				if (xl > last_max)
+					last_max = xl;
+				if (tn > last_foot_t + 0.5 * MK_PULSE && xl < 0.6 * last_max)
+					break;
+			}
+		}
+		if (opts->log && out->steps % 200 == 0)
+			fprintf(opts->log, "moens_korteweg: step %ld, t = %.2f ms, dt = %.1f us, xi(first) = %.2f um, "
+			        "xi(last) = %.2f um, v_max = %.3f m/s, rho %.1f..%.1f\n",
+			        out->steps, tn * 1e3, st.dt * 1e6, xi_now[first] * 1e6, xi_now[last] * 1e6,
+			        st.v_max, st.rho_min, st.rho_max);
+	}
+
+	// The arrivals and the fit.
+	{
+		double xs[64], ts[64], peaks[64];
+		int m = 0;
+		for (int k = first; k <= last; ++k) {
+			double pk = 0.0;
+			double ta = arrival_time(&ser, k, foot_level > 0.0 ? foot_level : 1e30, &pk);
+			if (ta < 0.0)
+				continue;
+			xs[m] = k * MK_CELL;
+			ts[m] = ta;
+			peaks[m] = pk;
+			++m;
+		}
+		const double alpha = alpha_n ? alpha_sum / alpha_n : 1.0;
+		const double c_sound = opts->solver == HSPH_SOLVER_DFSPH ? INFINITY : sqrt(alpha * MK_K);
+		const double c_corr = 1.0 / sqrt(1.0 / (c_lame * c_lame) + 1.0 / (c_sound * c_sound));
+		double c_meas = NAN, rms = NAN;
+		if (m >= 3) {
+			double mt = 0.0, mx = 0.0;
+			for (int i = 0; i < m; ++i)
+				mt += ts[i], mx += xs[i];
+			mt /= m, mx /= m;
+			double stt = 0.0, stx = 0.0;
+			for (int i = 0; i < m; ++i)
+				stt += (ts[i] - mt) * (ts[i] - mt), stx += (ts[i] - mt) * (xs[i] - mx);
+			c_meas = stx / stt;
+			double ss = 0.0;
+			for (int i = 0; i < m; ++i) {
+				double e = xs[i] - (mx + c_meas * (ts[i] - mt));
+				ss += e * e;
+			}
+			rms = sqrt(ss / m);
+			// The plot: arrival time against position, with the lines of c_MK and of the corrected
+			// speed through the fit's centre.
+			double tm[64], tl[64], tc[64], xmm[64];
+			for (int i = 0; i < m; ++i) {
+				xmm[i] = xs[i] * 1e3;
+				tm[i] = ts[i] * 1e3;
+				tl[i] = (mt + (xs[i] - mx) / c_mk) * 1e3;
+				tc[i] = (mt + (xs[i] - mx) / c_corr) * 1e3;
+			}
+			const double *ys[3] = { tm, tl, tc };
+			hsph_validation_plot(opts, opts->solver == HSPH_SOLVER_DFSPH ? "moens_korteweg_dfsph.png"
+			                                                             : "moens_korteweg_wcsph.png",
+			                     xmm, ys, 3, m);
+		}
+		if (opts->log) {
+			fprintf(opts->log, "moens_korteweg: %d stations, %zu samples to t = %.2f ms; foot %.2f um\n", m,
+			        ser.n, ser.n ? ser.t[ser.n - 1] * 1e3 : 0.0, foot_level * 1e6);
+			for (int i = 0; i < m; ++i)
+				fprintf(opts->log, "moens_korteweg:   x = %5.1f mm: arrival %.3f ms, first peak %.2f um\n",
+				        xs[i] * 1e3, ts[i] * 1e3, peaks[i] * 1e6);
+			fprintf(opts->log,
+			        "moens_korteweg: measured c = %.3f m/s (rms %.2f mm off the line); c_MK = %.3f (%+.1f %%); "
+			        "thick wall (Lame, plane strain) %.3f; with the fluid's c_sound = %.2f m/s (alpha %.3f): "
+			        "%.3f (%+.1f %%); thin, tethered %.3f\n",
+			        c_meas, rms * 1e3, c_mk, (c_meas / c_mk - 1.0) * 100.0, c_lame, c_sound, alpha, c_corr,
+			        (c_meas / c_corr - 1.0) * 100.0, c_tethered);
+		}
+		FILE *csv = hsph_validation_open_output(opts, opts->solver == HSPH_SOLVER_DFSPH
+		                                                  ? "moens_korteweg_dfsph.csv"
+		                                                  : "moens_korteweg_wcsph.csv");
+		if (csv) {
+			fprintf(csv, "# c_measured %.6g m/s, c_MK %.6g, c_lame %.6g, c_corrected %.6g, c_sound %.6g\n",
+			        c_meas, c_mk, c_lame, c_corr, c_sound);
+			fprintf(csv, "# station_mm,arrival_ms,peak_um\n");
+			for (int i = 0; i < m; ++i)
+				fprintf(csv, "# %.1f,%.5f,%.4f\n", xs[i] * 1e3, ts[i] * 1e3, peaks[i] * 1e6);
+			fprintf(csv, "t_ms");
+			for (int k = 0; k < rings; ++k)
+				fprintf(csv, ",xi_%.0fmm_um", k * MK_CELL * 1e3);
+			fprintf(csv, "\n");
+			for (size_t i = 0; i < ser.n; ++i) {
+				fprintf(csv, "%.5f", ser.t[i] * 1e3);
+				for (int k = 0; k < rings; ++k)
+					fprintf(csv, ",%.4f", ser.xi[i * rings + k] * 1e6);
+				fprintf(csv, "\n");
+			}
+			fclose(csv);
+		}
+		hsph_validation_add_percent(out, "pulse speed vs c_MK = sqrt(E t/(rho D))", c_meas, c_mk, "m/s", c_mk,
+		                            15.0);
+		if (!(fabs(c_meas / c_mk - 1.0) <= 0.15))
+			snprintf(out->limited_by, sizeof out->limited_by,
+			         "thick wall (t/a = 0.5): the Lame/Bramwell-Hill speed is %.2f m/s (%+.0f %% of c_MK), "
+			         "%.2f with the fluid's compressibility; measured %.2f",
+			         c_lame, (c_lame / c_mk - 1.0) * 100.0, c_corr, c_meas);
+	}
+
+done:
+	free(ring_of);
+	free(r_rest);
+	free(ring_count);
+	free(xi_now);
+	free(ser.t);
+	free(ser.xi);
+	hsph_world_destroy(w);
+}
+
+const hsph_validation_case hsph_validation_case_moens_korteweg = {
+	"moens_korteweg", "pulse wave speed in the coupled vessel (Moens-Korteweg)", moens_korteweg_run
+};
