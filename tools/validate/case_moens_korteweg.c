@@ -75,6 +75,7 @@ typedef struct mk_setup {
 #define MK_CENTRE 0.007        // m, y and z of the axis
 #define MK_FIRST 0.012         // m, first station
 #define MK_LAST_GAP 0.018      // m, last station before the closed end
+#define MK_OVERFILL 0.02       // extra lattice sites along the axis (a background pressure)
 
 typedef struct mk_series {
 	int stations;              // rings 0..stations-1
@@ -119,13 +120,13 @@ static void piston_motion(double tau, double U, double *x, double *v)
 // The half-peak arrival at one station (time series xi over t): the first sample at or above
 // `foot`, the largest value within one stroke after it, then the crossing of half of that on the
 // way up, interpolated. Returns a negative time when the pulse has not arrived.
-static double arrival_time(const mk_series *s, int station, double foot, double *peak_out)
+static double arrival_time(const mk_series *s, int station, double foot, double t_from, double *peak_out)
 {
 	size_t n = s->n, first = n;
 	const double *xi = s->xi;
 	const int S = s->stations;
 	for (size_t i = 0; i < n; ++i)
-		if (xi[i * S + station] >= foot) {
+		if (s->t[i] > t_from && xi[i * S + station] >= foot) {
 			first = i;
 			break;
 		}
@@ -138,10 +139,10 @@ static double arrival_time(const mk_series *s, int station, double foot, double 
 	double peak = xi[ipk * S + station];
 	*peak_out = peak;
 	size_t i = ipk;
-	while (i > 0 && xi[(i - 1) * S + station] >= 0.5 * peak)
+	while (i > first && xi[(i - 1) * S + station] >= 0.5 * peak)
 		--i;
-	if (i == 0)
-		return s->t[0];
+	if (i == first)
+		return s->t[first];
 	double x0 = xi[(i - 1) * S + station], x1 = xi[i * S + station];
 	double f = (0.5 * peak - x0) / (x1 - x0);
 	return s->t[i - 1] + f * (s->t[i] - s->t[i - 1]);
@@ -149,7 +150,7 @@ static double arrival_time(const mk_series *s, int station, double foot, double 
 
 static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validation_result *out)
 {
-	const mk_setup s = opts->quick ? (mk_setup){ 20, 0.002 } : (mk_setup){ 40, 0.003 };
+	const mk_setup s = opts->quick ? (mk_setup){ 20, 0.006 } : (mk_setup){ 40, 0.008 };
 	const double L = s.cells_along * MK_CELL;
 	const double D = 2.0 * MK_A, b = MK_A + MK_T;
 	const double c_mk = sqrt(MK_E * MK_T / (MK_RHO * D));
@@ -166,14 +167,13 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 	def.gravity[0] = def.gravity[1] = def.gravity[2] = 0.0f;
 	def.domain_min[0] = 0.0f;
 	def.domain_min[1] = def.domain_min[2] = 0.0f;
-	def.domain_max[0] = (float)L;
+	def.domain_max[0] = (float)(L + 0.002);
 	def.domain_max[1] = def.domain_max[2] = (float)(2.0 * MK_CENTRE);
 	def.rest_density = (float)MK_RHO;
 	def.viscosity = (float)MK_MU;
 	def.stiffness = (float)MK_K;
 	def.spacing = (float)MK_DX;
 	def.surface_tension = 0.0f;
-	def.clamp_negative_pressure = 0;
 	def.solver = opts->solver;
 	def.num_threads = opts->num_threads;
 	if (opts->solver == HSPH_SOLVER_DFSPH)
@@ -213,12 +213,13 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 	mdef.young = (float)MK_E;
 	mdef.poisson = (float)MK_NU;
 	mdef.density = (float)MK_RHO;
-	mdef.damping_mass = 0.0f;
-	mdef.damping_stiffness = 1e-4f;
+	mdef.damping_mass = 300.0f;     // 1/s while the fill settles (a drag on the wall's motion only); 0 from the launch
+	mdef.damping_stiffness = getenv("MK_BETA") ? (float)atof(getenv("MK_BETA")) : 1e-4f;
 	mdef.step_interval = 0.0f;
 	hsph_mesh_id mesh;
 	hsph_result r = hsph_world_add_mesh(w, &mdef, &mesh);
 	hsph_mesh_data_free(&md);
+	mdef.nodes = NULL, mdef.tets = NULL; // freed; hsph_mesh_set_parameters() ignores the geometry
 	if (r != HSPH_OK) {
 		hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: mesh: %s", hsph_world_last_error(w));
 		hsph_world_destroy(w);
@@ -272,36 +273,63 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		goto done;
 	}
 
-	// The lumen: lattice sites (centred on the axis) at least dx/2 inside every face of the 12-gon
-	// of the inner wall (apothem a cos(15 deg)), from dx/2 before the piston to dx/2 before the end.
+	// The closed end: the same plate, still, as far inside the last ring as the piston is inside the
+	// first (the tube's annular end faces, pseudo-particles too, are then beyond h of the fluid).
+	float endplate[12];
+	for (int v = 0; v < 4; ++v) {
+		endplate[3 * v + 0] = (float)(L - MK_X_PISTON);
+		endplate[3 * v + 1] = plate[3 * v + 1];
+		endplate[3 * v + 2] = plate[3 * v + 2];
+	}
+	hsph_host_surface_id endcap;
+	r = hsph_world_add_host_surface(w, 4, endplate, 2, plate_tris, &endcap);
+	if (r != HSPH_OK) {
+		hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "%s", hsph_world_last_error(w));
+		goto done;
+	}
+
+	// The lumen: rings of particles one spacing apart, the outermost dx/2 inside the circle of the
+	// 12-gon's area (radius R_f, pi R_f^2 = 3 a^2), each ring with round(2 pi r / dx) particles, so
+	// that every particle stands for dx^2 of the cross-section and the first layer sits at the
+	// coupling's r0 from the wall (a cubic lattice cut by the polygon, sites at least dx/2 inside,
+	// filled 20 % too little: 60 columns for the 75 of the area, and left the fluid slack); slices
+	// along the axis MK_OVERFILL closer than dx, for a background pressure that keeps the fluid
+	// pressed to the wall (a clamped deficit is slack the pulse would first take up).
 	{
-		const double apothem = MK_A * cos(M_PI / MK_AROUND);
-		const int nx = (int)floor((L - MK_X_PISTON) / MK_DX);
-		const int nr = (int)ceil(MK_A / MK_DX) + 1;
-		float *pos = malloc(3 * sizeof *pos * (size_t)nx * (size_t)(2 * nr) * (size_t)(2 * nr));
+		const double R_f = sqrt(0.5 * MK_AROUND * sin(2.0 * M_PI / MK_AROUND) / M_PI) * MK_A;
+		const double sx = MK_DX / (1.0 + MK_OVERFILL);
+		const int nx = (int)floor((L - 2.0 * MK_X_PISTON) / sx);
+		size_t per_slice = 0;
+		for (double rr = R_f - 0.5 * MK_DX; rr > 0.25 * MK_DX; rr -= MK_DX)
+			per_slice += (size_t)lround(2.0 * M_PI * rr / MK_DX);
+		per_slice += 1;
+		float *pos = malloc(3 * sizeof *pos * (size_t)nx * per_slice);
 		if (!pos) {
 			hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: out of memory");
 			goto done;
 		}
 		size_t n = 0;
-		for (int i = 0; i < nx; ++i)
-			for (int j = -nr; j < nr; ++j)
-				for (int k = -nr; k < nr; ++k) {
-					double y = (j + 0.5) * MK_DX, z = (k + 0.5) * MK_DX;
-					int inside = 1;
-					for (int f = 0; f < MK_AROUND && inside; ++f) {
-						double th = 2.0 * M_PI * (f + 0.5) / MK_AROUND;
-						if (y * cos(th) + z * sin(th) > apothem - 0.5 * MK_DX)
-							inside = 0;
-					}
-					if (!inside)
-						continue;
-					pos[3 * n + 0] = (float)(MK_X_PISTON + (i + 0.5) * MK_DX);
-					pos[3 * n + 1] = (float)(MK_CENTRE + y);
-					pos[3 * n + 2] = (float)(MK_CENTRE + z);
+		for (int i = 0; i < nx; ++i) {
+			double x = MK_X_PISTON + (i + 0.5) * sx;
+			int ring = 0;
+			for (double rr = R_f - 0.5 * MK_DX; rr > 0.25 * MK_DX; rr -= MK_DX, ++ring) {
+				long m = lround(2.0 * M_PI * rr / MK_DX);
+				// Successive slices and rings turned by half a place, so no two line up axially.
+				double phase = 0.5 * ((i + ring) % 2);
+				for (long q = 0; q < m; ++q) {
+					double th = 2.0 * M_PI * (q + phase) / (double)m;
+					pos[3 * n + 0] = (float)x;
+					pos[3 * n + 1] = (float)(MK_CENTRE + rr * cos(th));
+					pos[3 * n + 2] = (float)(MK_CENTRE + rr * sin(th));
 					++n;
 				}
-		r = hsph_world_add_particles(w, n, pos, NULL, NULL);
+			}
+			pos[3 * n + 0] = (float)x;
+			pos[3 * n + 1] = (float)MK_CENTRE;
+			pos[3 * n + 2] = (float)MK_CENTRE;
+			++n;
+		}
+		r = n ? hsph_world_add_particles(w, n, pos, NULL, NULL) : HSPH_ERROR_INVALID_ARGUMENT;
 		free(pos);
 		if (r != HSPH_OK) {
 			hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: particles: %s",
@@ -325,6 +353,7 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 	double alpha_sum = 0.0;
 	long alpha_n = 0;
 	double foot_level = -1.0, last_max = 0.0, last_foot_t = -1.0;
+	int launched = 0;
 	double baseline_sum[64] = { 0 };
 	long baseline_n = 0;
 	if (rings > 64) {
@@ -346,6 +375,14 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 			pv[3 * v + 1] = pv[3 * v + 2] = 0.0f;
 		}
 		hsph_host_surface_update(w, piston, pp, pv);
+		if (!launched && t >= s.settle) {
+			mdef.damping_mass = 0.0f;
+			if (hsph_mesh_set_parameters(w, mesh, &mdef) != HSPH_OK) {
+				hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "%s", hsph_world_last_error(w));
+				goto done;
+			}
+			launched = 1;
+		}
 		r = hsph_world_step(w, HSPH_DT_AUTO);
 		if (r != HSPH_OK) {
 			hsph_validation_fail(out, r == HSPH_ERROR_UNSUPPORTED ? HSPH_VALIDATION_UNSUPPORTED : HSPH_VALIDATION_FAILED,
@@ -371,7 +408,7 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 			xi_now[k] /= ring_count[k];
 		double tn = hsph_world_time(w);
 		// The baseline: the last millisecond of settling, subtracted from every later sample.
-		if (tn <= s.settle && tn > s.settle - 0.001) {
+		if (tn <= s.settle && tn > s.settle - 0.0005) {
 			for (int k = 0; k < rings; ++k)
 				baseline_sum[k] += xi_now[k];
 			baseline_n++;
@@ -401,6 +438,47 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 					break;
 			}
 		}
+		if (getenv("MK_DEBUG") && out->steps % 50 == 0) {
+			hsph_particle_view pv2;
+			hsph_world_get_particles(w, &pv2, sizeof pv2);
+			size_t iv = 0, ir = 0;
+			for (size_t i = 0; i < pv2.count; ++i) {
+				double v2 = pv2.vx[i] * pv2.vx[i] + pv2.vy[i] * pv2.vy[i] + pv2.vz[i] * pv2.vz[i];
+				double w2 = pv2.vx[iv] * pv2.vx[iv] + pv2.vy[iv] * pv2.vy[iv] + pv2.vz[iv] * pv2.vz[iv];
+				if (v2 > w2)
+					iv = i;
+				if (pv2.density[i] > pv2.density[ir])
+					ir = i;
+			}
+			const float *pf = NULL;
+			size_t pfn = 0;
+			hsph_host_surface_forces(w, piston, &pf, &pfn);
+			double fx = 0.0;
+			for (size_t i = 0; i < pfn; ++i)
+				fx += pf[3 * i];
+			double vxm = 0.0;
+			int vxn = 0;
+			for (size_t i = 0; i < pv2.count; ++i)
+				if (pv2.x[i] < 0.004)
+					vxm += pv2.vx[i], vxn++;
+			int behind = 0, beyond = 0, outside = 0;
+			double pmean = 0.0;
+			for (size_t i = 0; i < pv2.count; ++i) {
+				double dy = pv2.y[i] - MK_CENTRE, dz = pv2.z[i] - MK_CENTRE;
+				behind += pv2.x[i] < MK_X_PISTON + xp;
+				beyond += pv2.x[i] > L - MK_X_PISTON;
+				outside += dy * dy + dz * dz > MK_A * MK_A;
+				pmean += pv2.pressure[i];
+			}
+			fprintf(stderr, "dbg leaks: %d behind the piston, %d beyond the end, %d outside r = a; mean p %.1f Pa, mean rho %.2f\n",
+			        behind, beyond, outside, pmean / pv2.count, st.rho_mean);
+			fprintf(stderr, "dbg piston force %.3e N (p A would be %.3e), mean vx near it %.4f m/s\n", fx,
+			        MK_P_TARGET * M_PI * MK_A * MK_A, vxn ? vxm / vxn : 0.0);
+			fprintf(stderr, "dbg step %ld t %.2f ms: vmax at (%.2f %.3f %.3f) mm, rho max %.1f at (%.2f %.3f %.3f) mm, p there %.0f\n",
+			        out->steps, tn * 1e3, pv2.x[iv] * 1e3, (pv2.y[iv] - MK_CENTRE) * 1e3, (pv2.z[iv] - MK_CENTRE) * 1e3,
+			        pv2.density[ir], pv2.x[ir] * 1e3, (pv2.y[ir] - MK_CENTRE) * 1e3, (pv2.z[ir] - MK_CENTRE) * 1e3,
+			        pv2.pressure[ir]);
+		}
 		if (opts->log && out->steps % 200 == 0)
 			fprintf(opts->log, "moens_korteweg: step %ld, t = %.2f ms, dt = %.1f us, xi(first) = %.2f um, "
 			        "xi(last) = %.2f um, v_max = %.3f m/s, rho %.1f..%.1f\n",
@@ -414,7 +492,7 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		int m = 0;
 		for (int k = first; k <= last; ++k) {
 			double pk = 0.0;
-			double ta = arrival_time(&ser, k, foot_level > 0.0 ? foot_level : 1e30, &pk);
+			double ta = arrival_time(&ser, k, foot_level > 0.0 ? foot_level : 1e30, s.settle, &pk);
 			if (ta < 0.0)
 				continue;
 			xs[m] = k * MK_CELL;
