@@ -69,12 +69,14 @@ typedef struct mk_setup {
 #define MK_DX 0.0006           // m, fluid spacing
 #define MK_K 100.0             // m^2/s^2
 #define MK_MU 0.0035           // Pa s
+#define MK_MU_SETTLE 1.0       // Pa s, while the fill settles
 #define MK_PULSE 0.008         // s, the piston's stroke T
 #define MK_P_TARGET 300.0      // Pa, rho c_MK U
 #define MK_X_PISTON 0.0015     // m, the piston's rest plane
 #define MK_CENTRE 0.007        // m, y and z of the axis
 #define MK_FIRST 0.012         // m, first station
 #define MK_LAST_GAP 0.018      // m, last station before the closed end
+#define MK_HALF 0.0005         // s, half the window of the smoothed slope
 #define MK_OVERFILL 0.02       // extra lattice sites along the axis (a background pressure)
 
 typedef struct mk_series {
@@ -117,35 +119,60 @@ static void piston_motion(double tau, double U, double *x, double *v)
 	}
 }
 
-// The half-peak arrival at one station (time series xi over t): the first sample at or above
-// `foot`, the largest value within one stroke after it, then the crossing of half of that on the
-// way up, interpolated. Returns a negative time when the pulse has not arrived.
-static double arrival_time(const mk_series *s, int station, double foot, double t_from, double *peak_out)
+// The arrival at one station: the time of the steepest rise of its radial displacement (the
+// central difference over +-`half`, which smooths the wall's own ringing and is blind to a slow
+// drift), searched within [t_from, t_to], refined by a parabola through the largest slope and its
+// neighbours. For the raised-cosine stroke that is the pulse's half-height on its way up. Returns a
+// negative time when the window holds no rise.
+static double arrival_time(const mk_series *s, int station, double t_from, double t_to, double half,
+                           double *slope_out)
 {
-	size_t n = s->n, first = n;
-	const double *xi = s->xi;
 	const int S = s->stations;
-	for (size_t i = 0; i < n; ++i)
-		if (s->t[i] > t_from && xi[i * S + station] >= foot) {
-			first = i;
+	size_t lo = 0, hi = 0;
+	double best = 0.0, tb = -1.0, prev = 0.0, prev2 = 0.0, t_prev = 0.0;
+	int have = 0;
+	double d_before = 0.0, d_best = 0.0, d_after = 0.0, step = 0.0;
+	int after_pending = 0;
+	for (size_t i = 0; i < s->n; ++i) {
+		double t = s->t[i];
+		if (t < t_from + half || t > t_to - half)
+			continue;
+		while (lo + 1 < s->n && s->t[lo + 1] <= t - half)
+			++lo;
+		while (hi < s->n && s->t[hi] < t + half)
+			++hi;
+		if (hi >= s->n)
 			break;
+		double d = (s->xi[hi * S + station] - s->xi[lo * S + station]) / (s->t[hi] - s->t[lo]);
+		if (after_pending) {
+			d_after = d;
+			after_pending = 0;
 		}
-	if (first == n)
+		if (d > best) {
+			best = d;
+			tb = t;
+			d_best = d;
+			d_before = have ? prev : d;
+			step = have ? t - t_prev : 0.0;
+			after_pending = 1;
+			d_after = d;
+		}
+		prev2 = prev;
+		prev = d;
+		t_prev = t;
+		have = 1;
+	}
+	(void)prev2;
+	*slope_out = best;
+	if (tb < 0.0)
 		return -1.0;
-	size_t ipk = first;
-	for (size_t i = first; i < n && s->t[i] <= s->t[first] + MK_PULSE; ++i)
-		if (xi[i * S + station] > xi[ipk * S + station])
-			ipk = i;
-	double peak = xi[ipk * S + station];
-	*peak_out = peak;
-	size_t i = ipk;
-	while (i > first && xi[(i - 1) * S + station] >= 0.5 * peak)
-		--i;
-	if (i == first)
-		return s->t[first];
-	double x0 = xi[(i - 1) * S + station], x1 = xi[i * S + station];
-	double f = (0.5 * peak - x0) / (x1 - x0);
-	return s->t[i - 1] + f * (s->t[i] - s->t[i - 1]);
+	double den = d_before - 2.0 * d_best + d_after;
+	if (step > 0.0 && den < 0.0) {
+		double off = 0.5 * (d_before - d_after) / den;
+		if (fabs(off) < 1.0)
+			tb += off * step;
+	}
+	return tb;
 }
 
 static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validation_result *out)
@@ -349,10 +376,9 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 	// velocity then. Until the last station has seen its first peak (or a cap: half c_MK's time).
 	const int last = (int)floor((L - MK_LAST_GAP) / MK_CELL + 1e-9);
 	const int first = (int)ceil(MK_FIRST / MK_CELL - 1e-9);
-	const double t_cap = s.settle + MK_PULSE + (last * MK_CELL) / (0.5 * c_mk);
+	const double t_cap = s.settle + 0.5 * MK_PULSE + last * MK_CELL / (0.7 * c_mk) + 0.002 + MK_HALF;
 	double alpha_sum = 0.0;
 	long alpha_n = 0;
-	double foot_level = -1.0, last_max = 0.0, last_foot_t = -1.0;
 	int launched = 0;
 	double baseline_sum[64] = { 0 };
 	long baseline_n = 0;
@@ -375,6 +401,16 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 			pv[3 * v + 1] = pv[3 * v + 2] = 0.0f;
 		}
 		hsph_host_surface_update(w, piston, pp, pv);
+		// Settling: the fill's own waves (its overfill inflating the tube, the lattice finding the
+		// wall) ring along the tube for many round trips at blood's viscosity; a viscosity of
+		// MK_MU_SETTLE damps them at ~8 nu / a^2 = 900 1/s (Poiseuille's decay) until the launch.
+		{
+			float *mu = NULL;
+			size_t nmu = 0;
+			if (hsph_world_viscosity_values(w, &mu, &nmu) == HSPH_OK)
+				for (size_t i = 0; i < nmu; ++i)
+					mu[i] = (float)(t < s.settle ? MK_MU_SETTLE : MK_MU);
+		}
 		if (!launched && t >= s.settle) {
 			mdef.damping_mass = 0.0f;
 			if (hsph_mesh_set_parameters(w, mesh, &mdef) != HSPH_OK) {
@@ -419,24 +455,6 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		if (series_push(&ser, tn, xi_now) != 0) {
 			hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: out of memory");
 			goto done;
-		}
-		// The end: the first station's pulse sets the foot (30 % of its peak once it has one); the
-		// run stops when the last station has passed its first peak.
-		if (tn > s.settle + MK_PULSE) {
-			double m0 = 0.0;
-			for (size_t i = 0; i < ser.n; ++i)
-				if (ser.t[i] > s.settle && ser.xi[i * rings + first] > m0)
-					m0 = ser.xi[i * rings + first];
-			foot_level = 0.3 * m0;
-			double xl = xi_now[last];
-			if (last_foot_t < 0.0 && foot_level > 0.0 && xl >= foot_level)
-				last_foot_t = tn;
-			if (last_foot_t >= 0.0) {
-				if (xl > last_max)
-					last_max = xl;
-				if (tn > last_foot_t + 0.5 * MK_PULSE && xl < 0.6 * last_max)
-					break;
-			}
 		}
 		if (getenv("MK_DEBUG") && out->steps % 50 == 0) {
 			hsph_particle_view pv2;
@@ -492,7 +510,8 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		int m = 0;
 		for (int k = first; k <= last; ++k) {
 			double pk = 0.0;
-			double ta = arrival_time(&ser, k, foot_level > 0.0 ? foot_level : 1e30, s.settle, &pk);
+			double t_to = s.settle + 0.5 * MK_PULSE + k * MK_CELL / (0.7 * c_mk) + 0.002;
+			double ta = arrival_time(&ser, k, s.settle, t_to, MK_HALF, &pk);
 			if (ta < 0.0)
 				continue;
 			xs[m] = k * MK_CELL;
@@ -534,11 +553,11 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 			                     xmm, ys, 3, m);
 		}
 		if (opts->log) {
-			fprintf(opts->log, "moens_korteweg: %d stations, %zu samples to t = %.2f ms; foot %.2f um\n", m,
-			        ser.n, ser.n ? ser.t[ser.n - 1] * 1e3 : 0.0, foot_level * 1e6);
+			fprintf(opts->log, "moens_korteweg: %d stations, %zu samples to t = %.2f ms\n", m, ser.n,
+			        ser.n ? ser.t[ser.n - 1] * 1e3 : 0.0);
 			for (int i = 0; i < m; ++i)
-				fprintf(opts->log, "moens_korteweg:   x = %5.1f mm: arrival %.3f ms, first peak %.2f um\n",
-				        xs[i] * 1e3, ts[i] * 1e3, peaks[i] * 1e6);
+				fprintf(opts->log, "moens_korteweg:   x = %5.1f mm: arrival %.3f ms, steepest rise %.2f um/ms\n",
+				        xs[i] * 1e3, ts[i] * 1e3, peaks[i] * 1e3);
 			fprintf(opts->log,
 			        "moens_korteweg: measured c = %.3f m/s (rms %.2f mm off the line); c_MK = %.3f (%+.1f %%); "
 			        "thick wall (Lame, plane strain) %.3f; with the fluid's c_sound = %.2f m/s (alpha %.3f): "
@@ -552,9 +571,9 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		if (csv) {
 			fprintf(csv, "# c_measured %.6g m/s, c_MK %.6g, c_lame %.6g, c_corrected %.6g, c_sound %.6g\n",
 			        c_meas, c_mk, c_lame, c_corr, c_sound);
-			fprintf(csv, "# station_mm,arrival_ms,peak_um\n");
+			fprintf(csv, "# station_mm,arrival_ms,steepest_rise_um_per_ms\n");
 			for (int i = 0; i < m; ++i)
-				fprintf(csv, "# %.1f,%.5f,%.4f\n", xs[i] * 1e3, ts[i] * 1e3, peaks[i] * 1e6);
+				fprintf(csv, "# %.1f,%.5f,%.4f\n", xs[i] * 1e3, ts[i] * 1e3, peaks[i] * 1e3);
 			fprintf(csv, "t_ms");
 			for (int k = 0; k < rings; ++k)
 				fprintf(csv, ",xi_%.0fmm_um", k * MK_CELL * 1e3);
