@@ -175,6 +175,118 @@ static double arrival_time(const mk_series *s, int station, double t_from, doubl
 	return tb;
 }
 
+// The wall alone: the same tube without fluid, ends held, under a uniform pressure p on its inner
+// surface (node forces p A / 3 per inner triangle, along minus its outward normal), stepped to rest
+// with implicit Euler at 10 ms; returns du_r/dp of the inner nodes of the middle ring (m/Pa), or a
+// negative value. This is the wall the fluid meets: through Bramwell-Hill it gives the speed the
+// coupled tube would have with an incompressible, inviscid fluid and no wall inertia.
+static double wall_compliance(const hsph_tube_mesh_params *tp, const hsph_mesh_def *mdef_in, int rings,
+                              const hsph_validation_options *opts, long *steps)
+{
+	const double p = 100.0; // Pa: linear regime (a strain of 0.5 %)
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.gravity[0] = def.gravity[1] = def.gravity[2] = 0.0f;
+	def.domain_min[0] = tp->origin[0] - 0.01f;
+	def.domain_min[1] = tp->origin[1] - 0.01f;
+	def.domain_min[2] = tp->origin[2] - 0.01f;
+	def.domain_max[0] = tp->origin[0] + tp->length + 0.01f;
+	def.domain_max[1] = tp->origin[1] + 0.01f;
+	def.domain_max[2] = tp->origin[2] + 0.01f;
+	def.num_threads = opts->num_threads;
+	hsph_world *w = NULL;
+	char error[256];
+	if (hsph_world_create(&def, &w, error, sizeof error) != HSPH_OK) {
+		if (opts->log)
+			fprintf(opts->log, "moens_korteweg: the wall alone: %s\n", error);
+		return -1.0;
+	}
+	hsph_mesh_data md;
+	memset(&md, 0, sizeof md);
+	double result = -1.0;
+	uint32_t *nodes = NULL;
+	float *forces = NULL;
+	if (hsph_mesh_generate_tube(tp, &md, error, sizeof error) != HSPH_OK)
+		goto out;
+	hsph_mesh_def mdef = *mdef_in;
+	mdef.node_count = md.node_count;
+	mdef.nodes = md.nodes;
+	mdef.tet_count = md.tet_count;
+	mdef.tets = md.tets;
+	mdef.damping_mass = 0.0f;
+	mdef.damping_stiffness = 0.01f; // to rest sooner; the rest state does not depend on it
+	hsph_mesh_id mesh;
+	if (hsph_world_add_mesh(w, &mdef, &mesh) != HSPH_OK)
+		goto out;
+	const double L = tp->length;
+	const float lo0[3] = { -1.0f, -1.0f, -1.0f }, hi0[3] = { tp->origin[0] + 1e-4f, 1.0f, 1.0f };
+	const float lo1[3] = { tp->origin[0] + (float)L - 1e-4f, -1.0f, -1.0f }, hi1[3] = { 1.0f, 1.0f, 1.0f };
+	hsph_mesh_fix_nodes_in_box(w, mesh, lo0, hi0, 1, NULL);
+	hsph_mesh_fix_nodes_in_box(w, mesh, lo1, hi1, 1, NULL);
+	hsph_mesh_view mv;
+	hsph_mesh_get_view(w, mesh, &mv, sizeof mv);
+	size_t nn = mv.node_count;
+	nodes = malloc(nn * sizeof *nodes);
+	forces = calloc(3 * nn, sizeof *forces);
+	if (!nodes || !forces)
+		goto out;
+	const double cy = tp->origin[1], cz = tp->origin[2];
+	const double r_mid = tp->inner_radius + 0.5 * tp->wall_thickness;
+	for (size_t i = 0; i < nn; ++i)
+		nodes[i] = (uint32_t)i;
+	for (size_t f = 0; f < mv.triangle_count; ++f) {
+		const uint32_t *tri = mv.triangles + 3 * f;
+		const float *q[3];
+		int inner = 1;
+		for (int k = 0; k < 3; ++k) {
+			q[k] = mv.rest_positions + 3 * tri[k];
+			double dy = q[k][1] - cy, dz = q[k][2] - cz;
+			if (sqrt(dy * dy + dz * dz) > r_mid)
+				inner = 0;
+		}
+		if (!inner)
+			continue;
+		double e1[3], e2[3];
+		for (int k = 0; k < 3; ++k)
+			e1[k] = q[1][k] - q[0][k], e2[k] = q[2][k] - q[0][k];
+		// (e1 x e2) / 2 = A n, n the mesh's outward normal (into the lumen); the fluid pushes along -n.
+		double an[3] = { 0.5 * (e1[1] * e2[2] - e1[2] * e2[1]), 0.5 * (e1[2] * e2[0] - e1[0] * e2[2]),
+		                 0.5 * (e1[0] * e2[1] - e1[1] * e2[0]) };
+		for (int k = 0; k < 3; ++k)
+			for (int c = 0; c < 3; ++c)
+				forces[3 * tri[k] + c] += (float)(-p * an[c] / 3.0);
+	}
+	for (int it = 0; it < 300; ++it) {
+		if (hsph_mesh_add_node_forces(w, mesh, nn, nodes, forces) != HSPH_OK ||
+		    hsph_world_step(w, 0.01) != HSPH_OK)
+			goto out;
+		++*steps;
+	}
+	hsph_mesh_get_view(w, mesh, &mv, sizeof mv);
+	double sum = 0.0;
+	int cnt = 0;
+	const int mid = rings / 2;
+	for (size_t i = 0; i < nn; ++i) {
+		const float *r0 = mv.rest_positions + 3 * i, *x = mv.positions + 3 * i;
+		double dy0 = r0[1] - cy, dz0 = r0[2] - cz, dy = x[1] - cy, dz = x[2] - cz;
+		double rr0 = sqrt(dy0 * dy0 + dz0 * dz0);
+		if (rr0 > r_mid || lround((r0[0] - tp->origin[0]) / (L / (rings - 1))) != mid)
+			continue;
+		sum += sqrt(dy * dy + dz * dz) - rr0;
+		++cnt;
+	}
+	if (cnt > 0)
+		result = sum / cnt / p;
+out:
+	if (result < 0.0 && opts->log)
+		fprintf(opts->log, "moens_korteweg: the wall alone: %s\n", w ? hsph_world_last_error(w) : error);
+	free(nodes);
+	free(forces);
+	hsph_mesh_data_free(&md);
+	hsph_world_destroy(w);
+	return result;
+}
+
 static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validation_result *out)
 {
 	const mk_setup s = opts->quick ? (mk_setup){ 20, 0.006 } : (mk_setup){ 40, 0.008 };
@@ -241,9 +353,15 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 	mdef.poisson = (float)MK_NU;
 	mdef.density = (float)MK_RHO;
 	mdef.damping_mass = 300.0f;     // 1/s while the fill settles (a drag on the wall's motion only); 0 from the launch
-	mdef.damping_stiffness = getenv("MK_BETA") ? (float)atof(getenv("MK_BETA")) : 1e-4f;
+	mdef.damping_stiffness = 1e-4f;
 	mdef.step_interval = 0.0f;
 	hsph_mesh_id mesh;
+	const double dudp_fem = wall_compliance(&tp, &mdef, s.cells_along + 1, opts, &out->steps);
+	const double c_fem = dudp_fem > 0.0 ? sqrt(MK_A / (2.0 * MK_RHO * dudp_fem)) : NAN;
+	if (opts->log)
+		fprintf(opts->log, "moens_korteweg: the wall alone under 100 Pa: du_r/dp = %.4g m/Pa (Lame, plane strain: "
+		        "%.4g, %+.1f %%), its Bramwell-Hill speed %.3f m/s\n",
+		        dudp_fem, dudp, (dudp_fem / dudp - 1.0) * 100.0, c_fem);
 	hsph_result r = hsph_world_add_mesh(w, &mdef, &mesh);
 	hsph_mesh_data_free(&md);
 	mdef.nodes = NULL, mdef.tets = NULL; // freed; hsph_mesh_set_parameters() ignores the geometry
@@ -456,47 +574,6 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 			hsph_validation_fail(out, HSPH_VALIDATION_FAILED, "moens_korteweg: out of memory");
 			goto done;
 		}
-		if (getenv("MK_DEBUG") && out->steps % 50 == 0) {
-			hsph_particle_view pv2;
-			hsph_world_get_particles(w, &pv2, sizeof pv2);
-			size_t iv = 0, ir = 0;
-			for (size_t i = 0; i < pv2.count; ++i) {
-				double v2 = pv2.vx[i] * pv2.vx[i] + pv2.vy[i] * pv2.vy[i] + pv2.vz[i] * pv2.vz[i];
-				double w2 = pv2.vx[iv] * pv2.vx[iv] + pv2.vy[iv] * pv2.vy[iv] + pv2.vz[iv] * pv2.vz[iv];
-				if (v2 > w2)
-					iv = i;
-				if (pv2.density[i] > pv2.density[ir])
-					ir = i;
-			}
-			const float *pf = NULL;
-			size_t pfn = 0;
-			hsph_host_surface_forces(w, piston, &pf, &pfn);
-			double fx = 0.0;
-			for (size_t i = 0; i < pfn; ++i)
-				fx += pf[3 * i];
-			double vxm = 0.0;
-			int vxn = 0;
-			for (size_t i = 0; i < pv2.count; ++i)
-				if (pv2.x[i] < 0.004)
-					vxm += pv2.vx[i], vxn++;
-			int behind = 0, beyond = 0, outside = 0;
-			double pmean = 0.0;
-			for (size_t i = 0; i < pv2.count; ++i) {
-				double dy = pv2.y[i] - MK_CENTRE, dz = pv2.z[i] - MK_CENTRE;
-				behind += pv2.x[i] < MK_X_PISTON + xp;
-				beyond += pv2.x[i] > L - MK_X_PISTON;
-				outside += dy * dy + dz * dz > MK_A * MK_A;
-				pmean += pv2.pressure[i];
-			}
-			fprintf(stderr, "dbg leaks: %d behind the piston, %d beyond the end, %d outside r = a; mean p %.1f Pa, mean rho %.2f\n",
-			        behind, beyond, outside, pmean / pv2.count, st.rho_mean);
-			fprintf(stderr, "dbg piston force %.3e N (p A would be %.3e), mean vx near it %.4f m/s\n", fx,
-			        MK_P_TARGET * M_PI * MK_A * MK_A, vxn ? vxm / vxn : 0.0);
-			fprintf(stderr, "dbg step %ld t %.2f ms: vmax at (%.2f %.3f %.3f) mm, rho max %.1f at (%.2f %.3f %.3f) mm, p there %.0f\n",
-			        out->steps, tn * 1e3, pv2.x[iv] * 1e3, (pv2.y[iv] - MK_CENTRE) * 1e3, (pv2.z[iv] - MK_CENTRE) * 1e3,
-			        pv2.density[ir], pv2.x[ir] * 1e3, (pv2.y[ir] - MK_CENTRE) * 1e3, (pv2.z[ir] - MK_CENTRE) * 1e3,
-			        pv2.pressure[ir]);
-		}
 		if (opts->log && out->steps % 200 == 0)
 			fprintf(opts->log, "moens_korteweg: step %ld, t = %.2f ms, dt = %.1f us, xi(first) = %.2f um, "
 			        "xi(last) = %.2f um, v_max = %.3f m/s, rho %.1f..%.1f\n",
@@ -522,6 +599,7 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		const double alpha = alpha_n ? alpha_sum / alpha_n : 1.0;
 		const double c_sound = opts->solver == HSPH_SOLVER_DFSPH ? INFINITY : sqrt(alpha * MK_K);
 		const double c_corr = 1.0 / sqrt(1.0 / (c_lame * c_lame) + 1.0 / (c_sound * c_sound));
+		const double c_fem_corr = 1.0 / sqrt(1.0 / (c_fem * c_fem) + 1.0 / (c_sound * c_sound));
 		double c_meas = NAN, rms = NAN;
 		if (m >= 3) {
 			double mt = 0.0, mx = 0.0;
@@ -564,13 +642,16 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 			        "%.3f (%+.1f %%); thin, tethered %.3f\n",
 			        c_meas, rms * 1e3, c_mk, (c_meas / c_mk - 1.0) * 100.0, c_lame, c_sound, alpha, c_corr,
 			        (c_meas / c_corr - 1.0) * 100.0, c_tethered);
+			fprintf(opts->log, "moens_korteweg: against the discrete wall's %.3f m/s with the fluid's compressibility: "
+			        "%.3f (%+.1f %%)\n", c_fem, c_fem_corr, (c_meas / c_fem_corr - 1.0) * 100.0);
 		}
 		FILE *csv = hsph_validation_open_output(opts, opts->solver == HSPH_SOLVER_DFSPH
 		                                                  ? "moens_korteweg_dfsph.csv"
 		                                                  : "moens_korteweg_wcsph.csv");
 		if (csv) {
-			fprintf(csv, "# c_measured %.6g m/s, c_MK %.6g, c_lame %.6g, c_corrected %.6g, c_sound %.6g\n",
-			        c_meas, c_mk, c_lame, c_corr, c_sound);
+			fprintf(csv, "# c_measured %.6g m/s, c_MK %.6g, c_lame %.6g, c_corrected %.6g, c_sound %.6g, "
+			        "c_wall_fem %.6g, c_wall_fem_corrected %.6g\n",
+			        c_meas, c_mk, c_lame, c_corr, c_sound, c_fem, c_fem_corr);
 			fprintf(csv, "# station_mm,arrival_ms,steepest_rise_um_per_ms\n");
 			for (int i = 0; i < m; ++i)
 				fprintf(csv, "# %.1f,%.5f,%.4f\n", xs[i] * 1e3, ts[i] * 1e3, peaks[i] * 1e3);
@@ -590,9 +671,11 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		                            15.0);
 		if (!(fabs(c_meas / c_mk - 1.0) <= 0.15))
 			snprintf(out->limited_by, sizeof out->limited_by,
-			         "thick wall (t/a = 0.5): the Lame/Bramwell-Hill speed is %.2f m/s (%+.0f %% of c_MK), "
-			         "%.2f with the fluid's compressibility; measured %.2f",
-			         c_lame, (c_lame / c_mk - 1.0) * 100.0, c_corr, c_meas);
+			         "the wall: 1 layer of linear tets is %.0f %% stiffer than Lame (its speed %.2f m/s against "
+			         "Lame's %.2f), %.2f with c_sound %.1f m/s; measured %.2f = %+.0f %% of that%s",
+			         (dudp / dudp_fem - 1.0) * 100.0, c_fem, c_lame, c_fem_corr, c_sound, c_meas,
+			         (c_meas / c_fem_corr - 1.0) * 100.0,
+			         opts->solver == HSPH_SOLVER_WCSPH ? " (wcsph: the fluid at the wall is softer than its c_sound)" : "");
 	}
 
 done:
