@@ -3,40 +3,53 @@
 //     c_MK = sqrt(E t / (rho D))                                   (Korteweg 1878, Moens 1878)
 // with t the wall thickness and D = 2a the lumen's diameter (the reference fixed before any run; the
 // issue's goal is 15 % of it). What the formula leaves out is computed beside it, not used for the
-// goal: the wall of the trainer is thick (t / a = 0.5), for which the quasi-static speed of
-// Bramwell and Hill (1922), c^2 = A / (rho dA/dp), with the Lame displacement of a thick cylinder in
-// plane strain (ends held, as here; u_r(a) below), is 14 % lower; the fluid is weakly compressible
-// (WCSPH), which adds its own compliance: 1 / c^2 = 1 / c_wall^2 + 1 / c_sound^2 (Korteweg's
-// correction; c_sound = sqrt(alpha k), alpha the gradient correction); the thin-wall form with the
-// wall tethered axially, c_MK / sqrt(1 - nu^2), is printed too.
+// goal:
+// - the wall of the trainer is thick (t / a = 0.5): the quasi-static speed of Bramwell and Hill
+//   (1922), c^2 = A / (rho dA/dp) = a / (2 rho du_r/dp), with the Lame displacement of a thick
+//   cylinder in plane strain (ends held, as here), u_r(a) = (1+nu) p a^2 / (E (b^2 - a^2))
+//   [(1 - 2 nu) a + b^2 / a], is 14 % below c_MK;
+// - the wall the fluid meets is the mesh's, not Lame's: the same tube without fluid under a static
+//   100 Pa on its inner surface gives the discrete du_r/dp (wall_compliance()), and its
+//   Bramwell-Hill speed;
+// - the weakly compressible fluid (wcsph) adds its compliance: 1 / c^2 = 1 / c_wall^2 + 1 / c_sound^2
+//   (Korteweg's correction), c_sound = sqrt(alpha k) with alpha the gradient correction; dfsph is
+//   incompressible;
+// - the thin-wall form with the wall tethered axially, c_MK / sqrt(1 - nu^2), is printed too.
+// Left out (docs/validation.md says by how much): the wall's inertia (its ring frequency, ~290 Hz,
+// is not far above the pulse's ~60-125 Hz) and the fluid's radial inertia (k a ~ 0.7 for the
+// pulse's ~27 mm wavelength), both of which slow the pulse by a few per cent.
 //
 // The setup (all through the public API, as a host builds it):
 // - the trainer's vessel cross-section and material (scenes/vessel_flow.ini: a = 3 mm, t = 1.5 mm,
 //   12 cells around, 1 across, 3 mm cells along, E = 50 kPa, nu = 0.45, 1060 kg/m^3), made longer
-//   with the library's tube generator: 60 mm (quick) or 120 mm (full) against 24 mm, because the
+//   with the library's tube generator, 60 mm (quick) or 120 mm (full) against 24 mm, because the
 //   formula needs a wavelength much longer than D and a run of stations to fit a slope; both end
 //   rings held;
-// - the wall's Rayleigh damping nearly off (alpha = 0, beta = 1e-4 s instead of the trainer's
-//   0.01 s): Moens-Korteweg is an elastic wall, and beta = 0.01 s at the pulse's ~100 Hz would make
-//   the wall's answer viscous (beta omega ~ 6) and the wave diffusive; 1e-4 s still damps the
-//   mesh's own kHz modes. The wall steps with every fluid step (step_interval 0): a 1 ms interval is
-//   an eighth of the pulse;
+// - the wall's Rayleigh damping nearly off from the launch (alpha = 0, beta = 1e-4 s; the trainer's
+//   beta = 0.01 s at the pulse's frequencies, beta omega ~ 5, makes the wall viscous and the wave
+//   diffusive: measured, a smooth pulse slowed and spread out); while the fill settles, a wall drag
+//   alpha = 300 1/s. The wall steps with every fluid step (step_interval 0: 1 ms would be an
+//   eighth of the stroke);
 // - the fluid of vessel_flow (dx = 0.6 mm, k = 100 m^2/s^2, blood's viscosity), no gravity (the
-//   formula has none) and no surface tension (the lumen is full: there is no free surface); the
-//   lumen filled on the lattice, every site at least dx/2 (the coupling's r0) inside the 12-gon of
-//   the inner wall; with wcsph negative pressure is not clamped: the fluid is enclosed, and a
-//   clamped deficit next to the wall would be slack the pulse first has to take up (a compliance
-//   the formula does not have);
-// - a piston: a host surface (a square plate across the lumen, wider than the tube, which the mesh
-//   does not see) at the inlet end, pushed in along the axis with a raised-cosine velocity
-//   u(t) = U sin^2(pi t / T) for T = 8 ms after a settling time. A piston keeps the pressure
-//   positive everywhere (p ~ rho c u >= 0), needs no emitter, and works with both solvers (dfsph
-//   refuses rigid tools); U gives ~300 Pa (rho c_MK U), a wall strain of ~1.6 %. The far end is
-//   the domain's face at the last ring: closed;
-// - the measurement: the mean radial displacement of each ring's inner nodes, every step; at each
-//   station the time its leading edge crosses half of its first peak; the speed is the slope of a
-//   least-squares line through (time, position) over the stations from 12 mm to 18 mm before the
-//   closed end (whose reflection must not reach the first peak there).
+//   formula has none) and no surface tension (the lumen is full: no free surface). The lumen is
+//   filled with rings one spacing apart (see the fill below for why not the cubic lattice), 2 %
+//   closer along the axis than dx: a background pressure of a few hundred Pa that keeps the fluid
+//   pressed to the wall (a deficit, clamped to p = 0, would be slack the pulse first has to take
+//   up). The fill settles for 6 ms (8 ms full) at a viscosity of 1 Pa s, which damps its own waves
+//   along the tube (Poiseuille decay, ~8 nu / a^2 = 900 1/s), then blood's viscosity is back;
+// - the drive: a piston, a host surface (a square plate across the lumen, wider than the tube,
+//   which the mesh does not see) 1.5 mm inside the first ring, pushed along the axis with a
+//   raised-cosine velocity u(t) = U sin^2(pi t / T), T = 8 ms. A piston keeps the pressure positive
+//   (p ~ rho c u >= 0), needs no emitter, and works with both solvers (dfsph refuses rigid tools);
+//   U gives ~300 Pa (rho c_MK U). The far end is the same plate, still, 1.5 mm inside the last
+//   ring, so the tube's annular end faces (pseudo-particles too) are beyond h of the fluid (with
+//   the domain's face at the last ring, the fluid in that corner jetted at 1.5 m/s);
+// - the measurement: the mean radial displacement of each ring's inner nodes, every step, less its
+//   mean over the last 0.5 ms of settling; at each station the time of its steepest rise (the
+//   central difference over 1 ms: blind to slow drift, it smooths the wall's ringing; for the
+//   raised cosine it is the half-height of the leading edge), within a window that closes before
+//   the closed end's reflection arrives; the speed is the slope of a least-squares line through
+//   (time, position) over the stations from 12 mm to 18 mm before the closed end.
 #define _POSIX_C_SOURCE 200809L
 
 #include "cases.h"
