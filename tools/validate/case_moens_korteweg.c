@@ -47,8 +47,9 @@
 // - the measurement: the mean radial displacement of each ring's inner nodes, every step, less its
 //   mean over the last 0.5 ms of settling; at each station the time of its steepest rise (the
 //   central difference over 1 ms: blind to slow drift, it smooths the wall's ringing; for the
-//   raised cosine it is the half-height of the leading edge), within a window that closes before
-//   the closed end's reflection arrives; the speed is the slope of a least-squares line through
+//   raised cosine it is the half-height of the leading edge), within a window that admits speeds
+//   from 0.7 to 2 c_MK (it opens after the launch's jolt and closes before the closed end's
+//   reflection arrives); the speed is the slope of a least-squares line through
 //   (time, position) over the stations from 12 mm to 18 mm before the closed end.
 #define _POSIX_C_SOURCE 200809L
 
@@ -600,8 +601,12 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		int m = 0;
 		for (int k = first; k <= last; ++k) {
 			double pk = 0.0;
+			// The window admits speeds from 0.7 to 2 c_MK: it opens after the launch's own jolt
+			// (the viscosity back to blood's, felt along the whole tube at once) and closes before
+			// the closed end's reflection.
+			double t_from = s.settle + k * MK_CELL / (2.0 * c_mk);
 			double t_to = s.settle + 0.5 * MK_PULSE + k * MK_CELL / (0.7 * c_mk) + 0.002;
-			double ta = arrival_time(&ser, k, s.settle, t_to, MK_HALF, &pk);
+			double ta = arrival_time(&ser, k, t_from, t_to, MK_HALF, &pk);
 			if (ta < 0.0)
 				continue;
 			xs[m] = k * MK_CELL;
