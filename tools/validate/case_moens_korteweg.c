@@ -143,7 +143,7 @@ static double arrival_time(const mk_series *s, int station, double t_from, doubl
 {
 	const int S = s->stations;
 	size_t lo = 0, hi = 0;
-	double best = 0.0, tb = -1.0, prev = 0.0, prev2 = 0.0, t_prev = 0.0;
+	double best = 0.0, tb = -1.0, prev = 0.0, t_prev = 0.0;
 	int have = 0;
 	double d_before = 0.0, d_best = 0.0, d_after = 0.0, step = 0.0;
 	int after_pending = 0;
@@ -171,12 +171,10 @@ static double arrival_time(const mk_series *s, int station, double t_from, doubl
 			after_pending = 1;
 			d_after = d;
 		}
-		prev2 = prev;
 		prev = d;
 		t_prev = t;
 		have = 1;
 	}
-	(void)prev2;
 	*slope_out = best;
 	if (tb < 0.0)
 		return -1.0;
