@@ -4,6 +4,7 @@
 #include "base/pool.h"
 
 #include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <stdint.h>
 #include <time.h>
@@ -18,6 +19,12 @@
 // a shorter one puts it to sleep between the loops of one step, and each wake-up costs the caller a
 // system call and the thread ~10-50 us before it takes a chunk (the caller takes them meanwhile).
 #define POOL_SPIN_NS 30000
+// Then, up to this long since the wait began, it polls between sched_yield() calls before it sleeps:
+// on a core nobody else wants the yield returns at once, so a thread between two loops of a step is
+// still awake when the next comes (no wake-up to pay: 8-23 % of a 31k dam break's step at 2 threads
+// on an idle host, measured against OpenMP's long spin, docs/performance.md); on a core the host wants,
+// each yield hands it the core, as a sleep would.
+#define POOL_YIELD_NS 500000
 
 // The job word: the job's generation in the high bits, the next chunk to take in the low ones. One
 // compare-and-swap takes a chunk of one job, so a thread that read an older job's word cannot take a
@@ -55,20 +62,26 @@ static void cpu_relax(void)
 }
 
 
-// Spin until ready(pool, arg) holds or POOL_SPIN_NS have passed; 1 if it holds.
+// Spin until ready(pool, arg) holds, then yield-poll, until POOL_YIELD_NS have passed; 1 if it holds.
 static int spin_until(parallel_pool *p, int (*ready)(parallel_pool *, uint64_t), uint64_t arg)
 {
 	uint64_t start = 0;
+	int yielding = 0;
 	for (unsigned k = 0;; ++k) {
 		if (ready(p, arg))
 			return 1;
-		cpu_relax();
-		if ((k & 63) == 63) {
+		if (yielding)
+			sched_yield();
+		else
+			cpu_relax();
+		if (yielding || (k & 63) == 63) {
 			uint64_t t = hsph__clock_ns();
 			if (start == 0)
 				start = t;
-			else if (t - start > POOL_SPIN_NS)
+			else if (t - start > POOL_YIELD_NS)
 				return 0;
+			else if (t - start > POOL_SPIN_NS)
+				yielding = 1;
 		}
 	}
 }
