@@ -21,9 +21,10 @@
 #define POOL_SPIN_NS 30000
 // Then, up to this long since the wait began, it polls between sched_yield() calls before it sleeps:
 // on a core nobody else wants the yield returns at once, so a thread between two loops of a step is
-// still awake when the next comes (no wake-up to pay: 8-23 % of a 31k dam break's step at 2 threads
-// on an idle host, measured against OpenMP's long spin, docs/performance.md); on a core the host wants,
-// each yield hands it the core, as a sleep would.
+// still awake when the next comes and no wake-up is paid (measured in a quiet window, 31k dam break,
+// 2 threads: 169 ns per particle-step against 232 with the sleep after 30 us, OpenMP's long spin 183);
+// on a core the host wants each yield hands it over, as a sleep would (with a busy host thread,
+// 2 threads / 1 thread stayed 0.77-0.83; docs/performance.md).
 #define POOL_YIELD_NS 500000
 
 // The job word: the job's generation in the high bits, the next chunk to take in the low ones. One

@@ -10,9 +10,11 @@
 // not (parallel.h), so results are the same.
 //
 // Waiting is a short spin (POOL_SPIN_NS, tens of microseconds: the gap between two loops of a step
-// is shorter, so a step's loops find their threads awake), then a sleep on a condition variable, both
-// for a pool thread that waits for work and for the caller that waits for the chunks. The spin is
-// bounded in time, so a thread never burns more than that of a core its partner needs.
+// is shorter, so a step's loops find their threads awake), then polls between sched_yield() calls
+// (POOL_YIELD_NS, 0.5 ms: longer gaps, a step's serial parts, without a wake-up; the yield gives the
+// core to anyone else who wants it), then a sleep on a condition variable, both for a pool thread
+// that waits for work and for the caller that waits for the chunks. The spin is bounded in time, so a
+// thread never burns more than that of a core its partner needs.
 //
 // POSIX threads only; parallel.c keeps OpenMP for the build without them (HSPH_PARALLEL_OPENMP).
 #ifndef HSPH_POOL_H
