@@ -196,6 +196,7 @@ check "run vessel mesh dump is an unstructured grid" grep -aq '^<VTKFile type="U
 check "run vessel: no particle files, a mesh index" [ "$(ls "$out/vessel" | tr '\n' ' ')" = 'mesh_vessel.pvd mesh_vessel_000000.vtu mesh_vessel_000010.vtu mesh_vessel_000020.vtu ' ]
 expect "run vessel --dump-format vtk --surface-every" 0 run "$scenes/vessel.ini" --steps 10 --dump-every 10 --surface-every 5 --dump-format vtk --out "$out/vessel-vtk"
 check "run vessel: legacy mesh dump" grep -aq '^DATASET UNSTRUCTURED_GRID' "$out/vessel-vtk/mesh_vessel_000010.vtk"
+check "run vessel: the summary counts each kind of file" stdout_has '2 dumps in .*: 0 particle files (.vtk), 2 mesh files (.vtk), 1 .vtk.series index'
 check "run vessel: no surface files without fluid, and it says so" stderr_has 'has no fluid .*writes no surface files'
 check "run vessel: only the mesh files" [ "$(ls "$out/vessel-vtk" | tr '\n' ' ')" = 'mesh_vessel.vtk.series mesh_vessel_000000.vtk mesh_vessel_000010.vtk ' ]
 
@@ -542,7 +543,7 @@ fi
 
 # --- run: free surface -----------------------------------------------------------------------
 expect "run --surface-every" 0 run "$small" --steps 10 --surface-every 5 --out "$out/surf"
-check "run: summary counts the meshes" stdout_has '3 surface meshes'
+check "run: summary counts the meshes" stdout_has '3 surface meshes (.ply)'
 check "run: surface meshes at steps 0, 5, 10" [ "$(ls "$out/surf" | tr '\n' ' ')" = 'surface_000000.ply surface_000005.ply surface_000010.ply ' ]
 ply=$out/surf/surface_000010.ply
 check "surface: PLY magic and format" [ "$(head -n 2 "$ply" | tr '\n' ' ')" = 'ply format binary_little_endian 1.0 ' ]

@@ -349,6 +349,7 @@ typedef struct run_state {
 	size_t meshes;
 	uint64_t last_dump;       // step of the last dump, UINT64_MAX before the first
 	unsigned dumps;
+	unsigned particle_files, mesh_files; // of the dumps: the summary counts each kind
 	hsph_cli_snapshots *snapshots; // NULL without --snapshot-every
 	uint64_t last_snapshot;   // step of the last picture, UINT64_MAX before the first
 	hsph_surface *surface;    // NULL without --surface-every; its buffers are reused frame to frame
@@ -394,6 +395,7 @@ static int write_dump(run_state *s, uint64_t step)
 		         s->o->legacy_vtk ? "vtk" : s->o->particles_vtu ? "vtu" : "vtp");
 		if (dump_one(s, s->particle_series, name, NULL) != 0)
 			return -1;
+		s->particle_files++;
 	}
 	// Every tissue mesh beside the particles: DIR/mesh_NAME_NNNNNN.vtu (names are [A-Za-z0-9_-]).
 	for (size_t k = 0; k < hsph_world_mesh_count(s->world); ++k) {
@@ -404,6 +406,7 @@ static int write_dump(run_state *s, uint64_t step)
 		snprintf(name, sizeof name, "mesh_%s_%06" PRIu64 ".%s", view.name, step, s->o->legacy_vtk ? "vtk" : "vtu");
 		if (dump_one(s, k < s->meshes ? s->mesh_series[k] : NULL, name, &id) != 0)
 			return -1;
+		s->mesh_files++;
 	}
 	s->last_dump = step;
 	s->dumps++;
@@ -916,15 +919,24 @@ int hsph_cli_run(int argc, char **argv)
 		if (o.have_threads)
 			printf(" on %u thread%s", (unsigned)o.threads, o.threads == 1 ? "" : "s");
 		printf("; %u particles at the end", (unsigned)info.particles);
-		if (s.dumps > 0)
-			printf("; %u dumps in %s/", s.dumps, o.out_dir);
+		if (s.dumps > 0) {
+			// Each kind of file by its count: the particle files, the mesh files (one per mesh and
+			// dump), and the series indexes that list them.
+			const char *ext = o.legacy_vtk ? "vtk" : o.particles_vtu ? "vtu" : "vtp";
+			printf("; %u dumps in %s/: %u particle files (.%s)", s.dumps, o.out_dir, s.particle_files, ext);
+			if (s.mesh_files > 0)
+				printf(", %u mesh files (.%s)", s.mesh_files, o.legacy_vtk ? "vtk" : "vtu");
+			unsigned indexes = (s.particle_files > 0) + (unsigned)(s.mesh_files > 0 ? s.meshes : 0);
+			printf(", %u %s index%s", indexes, o.legacy_vtk ? ".vtk.series" : ".pvd", indexes == 1 ? "" : "es");
+		}
 		if (hsph_cli_snapshot_count(s.snapshots) > 0) {
-			printf("; %u pictures in %s/", hsph_cli_snapshot_count(s.snapshots), o.out_dir);
+			printf("; %u pictures (.%s) in %s/", hsph_cli_snapshot_count(s.snapshots),
+			       o.snapshot_format == HSPH_CLI_PPM ? "ppm" : "png", o.out_dir);
 			if (scale_origin != NULL)
 				printf(" (speed colours 0 to %.3g m/s in every one: %s)", (double)render.speed_max, scale_origin);
 		}
 		if (s.surfaces > 0)
-			printf("; %u surface meshes in %s/", s.surfaces, o.out_dir);
+			printf("; %u surface meshes (.ply) in %s/", s.surfaces, o.out_dir);
 		if (o.stats_path != NULL)
 			printf("; statistics in %s", o.stats_path);
 		printf(".\n");
