@@ -537,8 +537,8 @@ else
 	expect "run --snapshot-every, legacy dumps" 0 run "$small" --steps 4 --snapshot-every 4 --dump-every 4 --dump-format vtk --out "$out/pics-vtk" --quiet
 	expect "render a legacy dump" 0 render "$out/pics-vtk/particles_000004.vtk" -o "$out/pics-vtk/again.png" --scene "$small"
 	check "render: a legacy dump gives the same picture" cmp -s "$out/pics-vtk/again.png" "$out/pics/frame_000004.png"
-	expect "render: a mesh file is refused" 2 render "$out/vessel/mesh_vessel_000010.vtu" -o "$out/pics/m.ppm"
-	check "render: the refusal says why" stderr_has "mesh_vessel_000010.vtu: byte [0-9]*: cell type 10: not a particle file"
+	expect "render an XML mesh dump" 0 render "$out/vessel/mesh_vessel_000010.vtu" -o "$out/pics/m.ppm" --width 64 --height 48
+	check "render: the XML mesh is drawn (pink pixels)" [ "$(count_px "$out/pics/m.ppm" pink)" -gt 20 ]
 fi
 
 # --- run: free surface -----------------------------------------------------------------------

@@ -336,7 +336,7 @@ static const char *const no_world[] = {
 	"hsph_set_misuse_handler", "hsph_stats_csv_close", "hsph_stats_csv_open", "hsph_stats_csv_write",
 	"hsph_suction_def_init", "hsph_surface_create", "hsph_surface_def_init", "hsph_surface_destroy", "hsph_surface_dump_free",
 	"hsph_surface_get_view", "hsph_tool_def_init", "hsph_version_number", "hsph_version_string",
-	"hsph_vtk_read_mesh", "hsph_vtk_read_particles", "hsph_vtp_read_particles", "hsph_world_create", "hsph_world_def_init",
+	"hsph_vtk_read_mesh", "hsph_vtk_read_particles", "hsph_vtp_read_particles", "hsph_vtu_read_mesh", "hsph_world_create", "hsph_world_def_init",
 	"hsph_world_destroy",
 };
 

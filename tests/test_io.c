@@ -999,6 +999,7 @@ START_TEST(vtu_mesh_layout)
 	ck_assert_int_eq(hsph_world_step(w, 0.01), HSPH_OK);
 	hsph_mesh_view v;
 	ck_assert_int_eq(hsph_mesh_get_view(w, id, &v, sizeof v), HSPH_OK);
+	char cut[256];
 	tmp_path(path, sizeof path, "mesh_slab_000001.vtu");
 	ck_assert_msg(hsph_vtu_write_mesh(w, id, path, error, sizeof error) == HSPH_OK, "%s", error);
 	ck_assert_int_eq(count_dir_entries(), 1);
@@ -1046,6 +1047,27 @@ START_TEST(vtu_mesh_layout)
 	hsph_particle_dump d;
 	ck_assert_int_eq(hsph_read_particles(path, &d, error, sizeof error), HSPH_ERROR_PARSE);
 	ck_assert_msg(strstr(error, "not a particle file") != NULL, "%s", error);
+	// The mesh reader gives back the nodes (bit for bit) and the tetrahedra, and the time.
+	hsph_mesh_data back;
+	double back_time = -1.0;
+	ck_assert_msg(hsph_vtu_read_mesh(path, &back, &back_time, error, sizeof error) == HSPH_OK, "%s", error);
+	ck_assert_uint_eq(back.node_count, n);
+	ck_assert_uint_eq(back.tet_count, t);
+	ck_assert(back_time == time);
+	ck_assert(memcmp(back.nodes, v.positions, 12 * n) == 0);
+	ck_assert(memcmp(back.tets, v.tets, 16 * t) == 0);
+	hsph_mesh_data_free(&back);
+	// A cut file, a particle file and a missing one are refused with the file named.
+	tmp_path(cut, sizeof cut, "cut.vtu");
+	FILE *f = fopen(cut, "wb");
+	ck_assert_ptr_nonnull(f);
+	ck_assert_uint_eq(fwrite(buf, 1, size - 64, f), size - 64);
+	fclose(f);
+	ck_assert_int_eq(hsph_vtu_read_mesh(cut, &back, NULL, error, sizeof error), HSPH_ERROR_PARSE);
+	ck_assert_msg(strstr(error, "cut.vtu") != NULL, "%s", error);
+	ck_assert_ptr_null(back.nodes);
+	ck_assert_int_eq(hsph_vtu_read_mesh("/nonexistent/m.vtu", &back, NULL, error, sizeof error), HSPH_ERROR_IO);
+	remove(cut);
 	free(buf);
 	hsph_world_destroy(w);
 	remove_tmp_dir();

@@ -116,6 +116,14 @@ HSPH_API void hsph_particle_dump_free(hsph_particle_dump *dump);
 HSPH_API hsph_result hsph_vtk_read_mesh(const char *path, hsph_mesh_data *mesh, double *time, char *error,
                                         size_t error_size);
 
+/// Read a tissue mesh written by hsph_vtu_write_mesh() (an XML VTK UnstructuredGrid of tetrahedra,
+/// appended raw binary, the default mesh dump of `hemosph run`) into `mesh`, like hsph_vtk_read_mesh():
+/// the nodes and the tetrahedra; point arrays are skipped. `time` (may be NULL) gets TimeValue, 0 if
+/// absent. A cell other than a tetrahedron, an index past the nodes or a cut file is refused with the
+/// file and the byte offset named. Free with hsph_mesh_data_free().
+HSPH_API hsph_result hsph_vtu_read_mesh(const char *path, hsph_mesh_data *mesh, double *time, char *error,
+                                        size_t error_size);
+
 /// Writer of per-step statistics as CSV (one header line, then one row per step).
 typedef struct hsph_stats_csv hsph_stats_csv;
 

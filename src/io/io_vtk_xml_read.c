@@ -257,6 +257,7 @@ typedef struct header {
 	unsigned header_size;     // 4 (UInt32) or 8 (UInt64)
 	int have_piece;
 	uint64_t count;           // NumberOfPoints
+	uint64_t cells;           // NumberOfCells (an UnstructuredGrid's)
 	array_ref arrays[MAX_ARRAYS];
 	int narrays;
 	size_t data_start;        // offset of the first byte after the '_'
@@ -352,7 +353,8 @@ static hsph_result read_header(xml_in *in, header *h)
 				return fail_at(in, t.at, "a second <Piece>: only one piece is supported");
 			h->have_piece = 1;
 			// Counts above 2^32 could not be held by the dump's uint32 ids.
-			if ((r = parse_count(in, &t, "NumberOfPoints", UINT32_MAX, 1, 0, &h->count)) != HSPH_OK)
+			if ((r = parse_count(in, &t, "NumberOfPoints", UINT32_MAX, 1, 0, &h->count)) != HSPH_OK ||
+			    (r = parse_count(in, &t, "NumberOfCells", UINT32_MAX, 0, 0, &h->cells)) != HSPH_OK)
 				return r;
 			continue;
 		}
@@ -656,6 +658,146 @@ hsph_result hsph_vtp_read_particles(const char *path, hsph_particle_dump *dump, 
 	}
 	if (r != HSPH_OK)
 		hsph_particle_dump_free(dump);
+	hsph__mem_free(h);
+	hsph__mem_free(data);
+	return r;
+}
+
+// One integer array of an UnstructuredGrid's <Cells> (connectivity, offsets, types) into dst[0..n):
+// exactly n values, each in [0, max].
+static hsph_result decode_cell_ints(xml_in *in, const header *h, const array_ref *a, uint64_t n, uint64_t max,
+                                    uint64_t *dst)
+{
+	if (a->type->kind == KIND_FLOAT || a->ncomp != 1)
+		return fail_at(in, a->at, "cell array '%.*s': one integer component expected", (int)(a->name.n < 40 ? a->name.n : 40),
+		               a->name.p);
+	uint64_t bytes = 0;
+	hsph_result r = block_bytes(in, h, a, &bytes);
+	if (r != HSPH_OK)
+		return r;
+	if (bytes != n * a->type->size)
+		return fail_at(in, a->at, "cell array '%.*s' holds %llu values, %llu expected", (int)(a->name.n < 40 ? a->name.n : 40),
+		               a->name.p, (unsigned long long)(bytes / a->type->size), (unsigned long long)n);
+	const unsigned char *p;
+	if ((r = array_data(in, h, a, n, &p)) != HSPH_OK)
+		return r;
+	for (uint64_t i = 0; i < n; ++i, p += a->type->size) {
+		double v = decode(a->type, p, h->big_endian);
+		if (!(v >= 0.0 && v <= (double)max))
+			return fail_at(in, (size_t)(p - in->data), "cell array '%.*s': value %g outside [0, %llu]",
+			               (int)(a->name.n < 40 ? a->name.n : 40), a->name.p, v, (unsigned long long)max);
+		dst[i] = (uint64_t)v;
+	}
+	return HSPH_OK;
+}
+
+hsph_result hsph_vtu_read_mesh(const char *path, hsph_mesh_data *mesh, double *time, char *error, size_t error_size)
+{
+	if (mesh == NULL || path == NULL) {
+		hsph__message(error, error_size, "hsph_vtu_read_mesh: %s is NULL", path == NULL ? "path" : "mesh");
+		return HSPH_ERROR_INVALID_ARGUMENT;
+	}
+	memset(mesh, 0, sizeof *mesh);
+	if (time != NULL)
+		*time = 0.0;
+	unsigned char *data;
+	size_t size;
+	hsph_result r = read_file(path, &data, &size, error, error_size);
+	if (r != HSPH_OK)
+		return r;
+	header *h = hsph__mem_calloc(1, sizeof *h);
+	uint64_t *conn = NULL, *offsets = NULL, *types = NULL;
+	float *xyz[3] = { NULL, NULL, NULL };
+	xml_in in = { path, error, error_size, data, size, 0 };
+	if (h == NULL) {
+		r = HSPH_ERROR_OUT_OF_MEMORY;
+		goto done;
+	}
+	if ((r = read_header(&in, h)) != HSPH_OK)
+		goto done;
+	if (!h->unstructured) {
+		r = fail_at(&in, 0, "not an UnstructuredGrid: a tissue mesh is one (hsph_vtu_write_mesh)");
+		goto done;
+	}
+	const uint64_t n = h->count, cells = h->cells;
+	if ((conn = hsph__mem_alloc((4 * cells + 1) * sizeof *conn)) == NULL ||
+	    (offsets = hsph__mem_alloc((cells + 1) * sizeof *offsets)) == NULL ||
+	    (types = hsph__mem_alloc((cells + 1) * sizeof *types)) == NULL) {
+		r = HSPH_ERROR_OUT_OF_MEMORY;
+		goto done;
+	}
+	int have_points = 0, have_conn = 0, have_offsets = 0, have_types = 0;
+	for (int k = 0; k < h->narrays && r == HSPH_OK; ++k) {
+		const array_ref *a = &h->arrays[k];
+		if (a->sec == SEC_POINTS) {
+			if (have_points++ || a->type->kind != KIND_FLOAT || a->ncomp != 3) {
+				r = fail_at(&in, a->at, "<Points>: one array of 3 float components expected");
+				break;
+			}
+			for (int c = 0; c < 3; ++c)
+				if ((xyz[c] = hsph__mem_alloc((n + 1) * sizeof(float))) == NULL)
+					r = HSPH_ERROR_OUT_OF_MEMORY;
+			if (r == HSPH_OK)
+				r = decode_floats(&in, h, a, n, xyz);
+		} else if (a->sec == SEC_FIELD && slice_is(a->name, "TimeValue")) {
+			const unsigned char *p;
+			uint64_t bytes = 0;
+			if ((r = block_bytes(&in, h, a, &bytes)) == HSPH_OK && (bytes < a->type->size || a->type->kind != KIND_FLOAT))
+				r = fail_at(&in, a->at, "array 'TimeValue' must hold a Float32 or Float64 value");
+			if (r == HSPH_OK && (r = array_data(&in, h, a, bytes / (a->type->size * a->ncomp), &p)) == HSPH_OK &&
+			    time != NULL)
+				*time = decode(a->type, p, h->big_endian);
+		} else if (a->sec == SEC_CELLS && slice_is(a->name, "connectivity")) {
+			have_conn = 1;
+			r = decode_cell_ints(&in, h, a, 4 * cells, n > 0 ? n - 1 : 0, conn);
+		} else if (a->sec == SEC_CELLS && slice_is(a->name, "offsets")) {
+			have_offsets = 1;
+			r = decode_cell_ints(&in, h, a, cells, 4 * cells, offsets);
+		} else if (a->sec == SEC_CELLS && slice_is(a->name, "types")) {
+			have_types = 1;
+			r = decode_cell_ints(&in, h, a, cells, 255, types);
+		} else {
+			r = check_block(&in, h, a); // point and cell data: not part of the mesh, but a cut file still fails
+		}
+	}
+	if (r != HSPH_OK)
+		goto done;
+	if (!have_points || !have_conn || !have_offsets || !have_types) {
+		r = fail_at(&in, in.pos, "missing %s", !have_points ? "<Points>" : !have_conn ? "cell array 'connectivity'"
+		                                    : !have_offsets ? "cell array 'offsets'" : "cell array 'types'");
+		goto done;
+	}
+	// Tetrahedra only (VTK_TETRA = 10), four nodes each: the offsets are 4, 8, ...
+	for (uint64_t c = 0; c < cells; ++c)
+		if (types[c] != 10 || offsets[c] != 4 * (c + 1)) {
+			r = fail_at(&in, 0, "cell %llu: type %llu with %llu nodes: only tetrahedra (type 10, 4 nodes) are a tissue "
+			            "mesh", (unsigned long long)c, (unsigned long long)types[c],
+			            (unsigned long long)(offsets[c] - (c > 0 ? offsets[c - 1] : 0)));
+			goto done;
+		}
+	mesh->nodes = hsph__mem_alloc((3 * n + 1) * sizeof *mesh->nodes);
+	mesh->tets = hsph__mem_alloc((4 * cells + 1) * sizeof *mesh->tets);
+	if (mesh->nodes == NULL || mesh->tets == NULL) {
+		r = HSPH_ERROR_OUT_OF_MEMORY;
+		goto done;
+	}
+	for (uint64_t i = 0; i < n; ++i)
+		for (int c = 0; c < 3; ++c)
+			mesh->nodes[3 * i + (uint64_t)c] = xyz[c][i];
+	for (uint64_t i = 0; i < 4 * cells; ++i)
+		mesh->tets[i] = (uint32_t)conn[i];
+	mesh->node_count = (size_t)n;
+	mesh->tet_count = (size_t)cells;
+done:
+	if (r == HSPH_ERROR_OUT_OF_MEMORY)
+		hsph__message(error, error_size, "%s: out of memory", path);
+	if (r != HSPH_OK)
+		hsph_mesh_data_free(mesh);
+	for (int c = 0; c < 3; ++c)
+		hsph__mem_free(xyz[c]);
+	hsph__mem_free(conn);
+	hsph__mem_free(offsets);
+	hsph__mem_free(types);
 	hsph__mem_free(h);
 	hsph__mem_free(data);
 	return r;

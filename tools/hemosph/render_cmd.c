@@ -272,10 +272,23 @@ static input_kind input_kind_of(const char *path)
 {
 	if (ends_with(path, ".ply"))
 		return INPUT_SURFACE;
-	// XML particle dumps (.vtp, and .vtu of vertex cells; hsph_read_particles refuses a mesh .vtu, whose
-	// reader is not written yet, with a message).
-	if (ends_with(path, ".vtp") || ends_with(path, ".vtu"))
+	if (ends_with(path, ".vtp"))
 		return INPUT_PARTICLES;
+	if (ends_with(path, ".vtu")) {
+		// An XML UnstructuredGrid is a particle dump (vertex cells, --dump-format vtu) or a tissue mesh
+		// (tetrahedra): the dumps hemosph writes tell them apart in their XML header, before the
+		// binary data: particles carry a point array "density", meshes do not.
+		char head[4096];
+		FILE *f = fopen(path, "rb");
+		size_t n = f ? fread(head, 1, sizeof head - 1, f) : 0;
+		if (f)
+			fclose(f);
+		head[n] = '\0';
+		for (size_t i = 0; i < n; ++i)
+			if (head[i] == '\0')
+				head[i] = ' ';
+		return strstr(head, "Name=\"density\"") ? INPUT_PARTICLES : INPUT_MESH;
+	}
 	if (!ends_with(path, ".vtk"))
 		return INPUT_UNKNOWN;
 	// The DATASET line comes within the first few hundred bytes of a legacy file (its title is at
@@ -331,7 +344,9 @@ static int read_mesh_input(render_inputs *in, const char *path)
 	char error[1024];
 	size_t k = in->mesh_count;
 	double time = 0.0;
-	if (hsph_vtk_read_mesh(path, &in->meshes[k], &time, error, sizeof error) != HSPH_OK) {
+	hsph_result read = ends_with(path, ".vtu") ? hsph_vtu_read_mesh(path, &in->meshes[k], &time, error, sizeof error)
+	                                           : hsph_vtk_read_mesh(path, &in->meshes[k], &time, error, sizeof error);
+	if (read != HSPH_OK) {
 		hsph_cli_error("%s", error);
 		return -1;
 	}
@@ -423,7 +438,7 @@ static int read_inputs(const render_options *o, render_inputs *in)
 			break;
 		default:
 			hsph_cli_error("render: %s: not a file it draws (particle dumps: .vtp, .vtu, legacy .vtk; tissue meshes: "
-			               "legacy .vtk; free surfaces: .ply)", path);
+			               ".vtu, legacy .vtk; free surfaces: .ply)", path);
 			return HSPH_EXIT_USAGE;
 		}
 	}
