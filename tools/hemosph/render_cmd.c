@@ -268,6 +268,20 @@ static int ends_with(const char *s, const char *tail)
 	return 1;
 }
 
+// The first size - 1 bytes of a file as a string (NULs made spaces, so that strstr sees past them);
+// "" for a file that cannot be read (its reader then names it).
+static void read_head(const char *path, char *head, size_t size)
+{
+	FILE *f = fopen(path, "rb");
+	size_t n = f ? fread(head, 1, size - 1, f) : 0;
+	if (f)
+		fclose(f);
+	head[n] = '\0';
+	for (size_t i = 0; i < n; ++i)
+		if (head[i] == '\0')
+			head[i] = ' ';
+}
+
 static input_kind input_kind_of(const char *path)
 {
 	if (ends_with(path, ".ply"))
@@ -279,14 +293,7 @@ static input_kind input_kind_of(const char *path)
 		// (tetrahedra): the dumps hemosph writes tell them apart in their XML header, before the
 		// binary data: particles carry a point array "density", meshes do not.
 		char head[4096];
-		FILE *f = fopen(path, "rb");
-		size_t n = f ? fread(head, 1, sizeof head - 1, f) : 0;
-		if (f)
-			fclose(f);
-		head[n] = '\0';
-		for (size_t i = 0; i < n; ++i)
-			if (head[i] == '\0')
-				head[i] = ' ';
+		read_head(path, head, sizeof head);
 		return strstr(head, "Name=\"density\"") ? INPUT_PARTICLES : INPUT_MESH;
 	}
 	if (!ends_with(path, ".vtk"))
@@ -295,14 +302,7 @@ static input_kind input_kind_of(const char *path)
 	// most 256); the readers check everything else. An unreadable file goes to the particle reader,
 	// whose message names it.
 	char head[1024];
-	FILE *f = fopen(path, "rb");
-	size_t n = f ? fread(head, 1, sizeof head - 1, f) : 0;
-	if (f)
-		fclose(f);
-	head[n] = '\0';
-	for (size_t i = 0; i < n; ++i)
-		if (head[i] == '\0')
-			head[i] = ' ';
+	read_head(path, head, sizeof head);
 	return strstr(head, "\nDATASET UNSTRUCTURED_GRID") ? INPUT_MESH : INPUT_PARTICLES;
 }
 
