@@ -2,6 +2,7 @@
 // as a table: case, quantity, measured, analytic, error, goal, pass.
 #define _POSIX_C_SOURCE 200809L
 
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -20,9 +21,12 @@ static void print_result(const hsph_validation_case *c, const hsph_validation_re
 	}
 	for (int i = 0; i < r->row_count; ++i) {
 		const hsph_validation_row *row = &r->rows[i];
-		printf("%-14s %-44s %12.5g %12.5g %-6s %8.3g %-3s %6.3g  %s\n", i == 0 ? c->name : "", row->quantity,
-		       row->measured, row->analytic, row->unit, row->error, row->error_unit, row->goal,
-		       row->pass ? "pass" : row->known_miss ? "MISSED (documented)" : "MISSED");
+		char goal[16] = "-";
+		if (!isnan(row->goal))
+			snprintf(goal, sizeof goal, "%.3g", row->goal);
+		printf("%-14s %-44s %12.5g %12.5g %-6s %8.3g %-3s %6s  %s\n", i == 0 ? c->name : "", row->quantity,
+		       row->measured, row->analytic, row->unit, row->error, row->error_unit, goal,
+		       isnan(row->goal) ? "(no goal)" : row->pass ? "pass" : row->known_miss ? "MISSED (documented)" : "MISSED");
 		if (csv)
 			fprintf(csv, "%s,%s,%s,\"%s\",%.9g,%.9g,%s,%.6g,%s,%.6g,%s\n", c->name, solver_name,
 			        row->pass ? "pass" : row->known_miss ? "missed_documented" : "missed", row->quantity, row->measured, row->analytic, row->unit,

@@ -131,7 +131,7 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	// For the reader: the energy at the end against E0 exp(-4 nu k^2 t) (no goal of its own: the
 	// start's transient enters it).
 	hsph_validation_add_percent(out, "E(t_end) / E0 (no goal)", es[SAMPLES - 1] / e0, exact[SAMPLES - 1] / e0, "1",
-	                            exact[SAMPLES - 1] / e0, 1e30);
+	                            exact[SAMPLES - 1] / e0, NAN);
 	if (row && !row->pass)
 		snprintf(out->limited_by, sizeof out->limited_by,
 		         "resolution and the particle disorder the vortex leaves (the viscosity's lattice sum is corrected, "

@@ -79,7 +79,8 @@ hsph_validation_row *hsph_validation_add_percent(hsph_validation_result *out, co
 	row->error = isfinite(error) ? error : INFINITY;
 	snprintf(row->error_unit, sizeof row->error_unit, "%%");
 	row->goal = goal_percent;
-	row->pass = row->error <= goal_percent;
+	// A NaN goal: a row for the reader with no goal of its own (printed "-", never a miss).
+	row->pass = isnan(goal_percent) || row->error <= goal_percent;
 	return row;
 }
 

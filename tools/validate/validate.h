@@ -73,7 +73,8 @@ void hsph_validation_run_case(const hsph_validation_case *c, const hsph_validati
 // Helpers for the cases -------------------------------------------------------------------------
 
 // Appends a row; error = |measured - analytic| / |scale| * 100 in "%" (scale: the analytic value or
-// the peak the goal is relative to). Returns the row (NULL when the table is full).
+// the peak the goal is relative to). A NaN goal_percent makes a row with no goal (shown for the reader;
+// it passes). Returns the row (NULL when the table is full).
 hsph_validation_row *hsph_validation_add_percent(hsph_validation_result *out, const char *quantity,
                                                  double measured, double analytic, const char *unit,
                                                  double scale, double goal_percent);
