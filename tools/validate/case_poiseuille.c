@@ -169,8 +169,8 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	hsph_validation_known_miss(row);
 	if (missed)
 		snprintf(out->limited_by, sizeof out->limited_by,
-		         "steady profile 2.4-2.8 %% fast at 16 and 32 layers alike (transient within 0.5 %%): the no-slip wall "
-		         "images, not resolved (docs/validation.md)%s",
+		         "steady profile 2.4-2.8 %% fast at 16 and 32 layers alike (transient within 0.5 %%): the lattice's "
+		         "viscosity correction as the layers slide (docs/validation.md)%s",
 		         opts->solver == HSPH_SOLVER_DFSPH ? "; dfsph: its layers break up in the transient" : "");
 
 	FILE *csv = hsph_validation_open_output(opts, "poiseuille_profile.csv");
