@@ -3,6 +3,7 @@
 #include "io/io_file.h"
 
 #include <errno.h>
+#include <stdarg.h>
 #include <string.h>
 #include <fcntl.h>
 #include <locale.h>
@@ -89,4 +90,26 @@ int hsph__io_dump_complete(hsph_particle_dump *d)
 			d->id[i] = (uint32_t)i;
 	}
 	return 0;
+}
+
+void hsph__io_out_bytes(hsph__io_out *o, const void *data, size_t size)
+{
+	if (o->err || size == 0)
+		return;
+	errno = 0;
+	if (fwrite(data, 1, size, o->f) != size)
+		o->err = errno ? errno : EIO;
+}
+
+void hsph__io_out_text(hsph__io_out *o, const char *fmt, ...)
+{
+	if (o->err)
+		return;
+	va_list ap;
+	va_start(ap, fmt);
+	errno = 0;
+	int n = vfprintf(o->f, fmt, ap);
+	va_end(ap);
+	if (n < 0)
+		o->err = errno ? errno : EIO;
 }

@@ -7,6 +7,7 @@
 
 #include "hemosph/base.h"
 #include "hemosph/io.h"
+#include "base/message.h"
 
 // Open a fresh temporary file beside `path` (same directory, so rename() stays atomic) and write its
 // name into tmp. O_EXCL keeps two writers from sharing one; mode 0666 lets the umask decide, as
@@ -30,5 +31,17 @@ void hsph__io_c_decimal_point(char *num);
 
 // A number as "%.17g" (reads back to the same double) with the C decimal point; `size` >= 32.
 void hsph__io_format_double(char *buf, size_t size, double v);
+
+// The writer of the binary VTK formats (legacy and XML): the file, the errno of its first failed
+// write (0 while all is well: later writes do nothing, the commit reports it), and a buffer the format
+// fills with values converted to its byte order before writing them in large pieces.
+#define HSPH_IO_OUT_BUFFER 8192
+typedef struct hsph__io_out {
+	FILE *f;
+	int err;
+	unsigned char buf[HSPH_IO_OUT_BUFFER];
+} hsph__io_out;
+void hsph__io_out_bytes(hsph__io_out *o, const void *data, size_t size);
+void hsph__io_out_text(hsph__io_out *o, const char *fmt, ...) HSPH_PRINTF_LIKE(2, 3);
 
 #endif

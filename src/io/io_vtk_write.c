@@ -31,36 +31,9 @@
 // Writer
 // ---------------------------------------------------------------------------------------------
 
-// Values are converted to big-endian in this buffer and written in large pieces.
-#define OUT_BUFFER 8192
-
-typedef struct vtk_out {
-	FILE *f;
-	int err;                  // errno of the first failed write, 0 while all is well
-	unsigned char buf[OUT_BUFFER];
-} vtk_out;
-
-static void out_bytes(vtk_out *o, const void *data, size_t size)
-{
-	if (o->err || size == 0)
-		return;
-	errno = 0;
-	if (fwrite(data, 1, size, o->f) != size)
-		o->err = errno ? errno : EIO;
-}
-
-static void PRINTF_LIKE(2, 3) out_text(vtk_out *o, const char *fmt, ...)
-{
-	if (o->err)
-		return;
-	va_list ap;
-	va_start(ap, fmt);
-	errno = 0;
-	int n = vfprintf(o->f, fmt, ap);
-	va_end(ap);
-	if (n < 0)
-		o->err = errno ? errno : EIO;
-}
+// The writer (io_file.h); values are converted to big-endian in its buffer.
+#define OUT_BUFFER HSPH_IO_OUT_BUFFER
+typedef hsph__io_out vtk_out;
 
 static void put_be32(unsigned char *p, uint32_t u)
 {
@@ -84,7 +57,7 @@ static void out_floats(vtk_out *o, size_t count, int ncomp, const float *a, cons
 				memcpy(&u, &src[m][i + k], 4);
 				put_be32(p, u);
 			}
-		out_bytes(o, o->buf, (size_t)(p - o->buf));
+		hsph__io_out_bytes(o, o->buf, (size_t)(p - o->buf));
 		i += n;
 	}
 }
@@ -111,7 +84,7 @@ static void out_positions(vtk_out *o, const hsph_world *world, size_t count, con
 				memcpy(&u, &p[k][m], 4);
 				put_be32(o->buf + 12 * k + 4 * (size_t)m, u);
 			}
-		out_bytes(o, o->buf, 12 * n);
+		hsph__io_out_bytes(o, o->buf, 12 * n);
 		i += n;
 	}
 }
@@ -123,7 +96,7 @@ static void out_u32(vtk_out *o, size_t count, const uint32_t *v)
 		size_t n = count - i < per ? count - i : per;
 		for (size_t k = 0; k < n; ++k)
 			put_be32(o->buf + 4 * k, v[i + k]);
-		out_bytes(o, o->buf, 4 * n);
+		hsph__io_out_bytes(o, o->buf, 4 * n);
 		i += n;
 	}
 }
@@ -138,7 +111,7 @@ static void out_vertices(vtk_out *o, size_t count)
 			put_be32(o->buf + 8 * k, 1u);
 			put_be32(o->buf + 8 * k + 4, (uint32_t)(i + k));
 		}
-		out_bytes(o, o->buf, 8 * n);
+		hsph__io_out_bytes(o, o->buf, 8 * n);
 		i += n;
 	}
 }
@@ -150,7 +123,7 @@ static void out_double(vtk_out *o, double v)
 	unsigned char b[8];
 	put_be32(b, (uint32_t)(u >> 32));
 	put_be32(b + 4, (uint32_t)u);
-	out_bytes(o, b, 8);
+	hsph__io_out_bytes(o, b, 8);
 }
 
 hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, char *error, size_t error_size)
@@ -191,30 +164,30 @@ hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, 
 	}
 
 	size_t n = v.count;
-	out_text(o, "# vtk DataFile Version 3.0\n");
+	hsph__io_out_text(o, "# vtk DataFile Version 3.0\n");
 	// The title is for people; readers take the time from the TIME field below.
-	out_text(o, "hemosph %s particles, time %.17g s\n", hsph_version_string(), time);
-	out_text(o, "BINARY\nDATASET POLYDATA\n");
-	out_text(o, "FIELD FieldData 1\nTIME 1 1 double\n");
+	hsph__io_out_text(o, "hemosph %s particles, time %.17g s\n", hsph_version_string(), time);
+	hsph__io_out_text(o, "BINARY\nDATASET POLYDATA\n");
+	hsph__io_out_text(o, "FIELD FieldData 1\nTIME 1 1 double\n");
 	out_double(o, time);
-	out_text(o, "\nPOINTS %zu float\n", n);
+	hsph__io_out_text(o, "\nPOINTS %zu float\n", n);
 	out_positions(o, world, n, v.x, v.y, v.z);
 	// An empty world: no VERTICES and no POINT_DATA, whose empty binary blocks some VTK versions
 	// report as "Error reading vertices"; POINTS 0 alone is a valid empty dataset.
 	if (n == 0)
 		goto commit;
-	out_text(o, "\nVERTICES %zu %zu\n", n, 2 * n);
+	hsph__io_out_text(o, "\nVERTICES %zu %zu\n", n, 2 * n);
 	out_vertices(o, n);
-	out_text(o, "\nPOINT_DATA %zu\nVECTORS velocity float\n", n);
+	hsph__io_out_text(o, "\nPOINT_DATA %zu\nVECTORS velocity float\n", n);
 	out_floats(o, n, 3, v.vx, v.vy, v.vz);
-	out_text(o, "\nSCALARS density float 1\nLOOKUP_TABLE default\n");
+	hsph__io_out_text(o, "\nSCALARS density float 1\nLOOKUP_TABLE default\n");
 	out_floats(o, n, 1, v.density, NULL, NULL);
-	out_text(o, "\nSCALARS pressure float 1\nLOOKUP_TABLE default\n");
+	hsph__io_out_text(o, "\nSCALARS pressure float 1\nLOOKUP_TABLE default\n");
 	out_floats(o, n, 1, v.pressure, NULL, NULL);
-	out_text(o, "\nSCALARS id unsigned_int 1\nLOOKUP_TABLE default\n");
+	hsph__io_out_text(o, "\nSCALARS id unsigned_int 1\nLOOKUP_TABLE default\n");
 	out_u32(o, n, v.id);
 commit:
-	out_text(o, "\n");
+	hsph__io_out_text(o, "\n");
 
 	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);
 	hsph__mem_free(tmp);
@@ -269,34 +242,34 @@ hsph_result hsph_vtk_write_mesh(const hsph_world *world, hsph_mesh_id mesh, cons
 	for (size_t k = 0; k < 3 * n; ++k)
 		disp[k] = v.positions[k] - v.rest_positions[k];
 	double time = hsph_world_time(world);
-	out_text(o, "# vtk DataFile Version 3.0\n");
-	out_text(o, "hemosph %s mesh %s, time %.17g s\n", hsph_version_string(), v.name, time);
-	out_text(o, "BINARY\nDATASET UNSTRUCTURED_GRID\n");
-	out_text(o, "FIELD FieldData 1\nTIME 1 1 double\n");
+	hsph__io_out_text(o, "# vtk DataFile Version 3.0\n");
+	hsph__io_out_text(o, "hemosph %s mesh %s, time %.17g s\n", hsph_version_string(), v.name, time);
+	hsph__io_out_text(o, "BINARY\nDATASET UNSTRUCTURED_GRID\n");
+	hsph__io_out_text(o, "FIELD FieldData 1\nTIME 1 1 double\n");
 	out_double(o, time);
-	out_text(o, "\nPOINTS %zu float\n", n);
+	hsph__io_out_text(o, "\nPOINTS %zu float\n", n);
 	out_floats(o, 3 * n, 1, v.positions, NULL, NULL);
-	out_text(o, "\nCELLS %zu %zu\n", t, 5 * t);
+	hsph__io_out_text(o, "\nCELLS %zu %zu\n", t, 5 * t);
 	for (size_t c = 0; c < t && !o->err; ++c) {
 		unsigned char cell[20];
 		put_be32(cell, 4u);
 		for (int a = 0; a < 4; ++a)
 			put_be32(cell + 4 + 4 * a, v.tets[4 * c + (size_t)a]);
-		out_bytes(o, cell, sizeof cell);
+		hsph__io_out_bytes(o, cell, sizeof cell);
 	}
-	out_text(o, "\nCELL_TYPES %zu\n", t);
+	hsph__io_out_text(o, "\nCELL_TYPES %zu\n", t);
 	for (size_t c = 0; c < t && !o->err; ++c) {
 		unsigned char type[4];
 		put_be32(type, 10u); // VTK_TETRA
-		out_bytes(o, type, sizeof type);
+		hsph__io_out_bytes(o, type, sizeof type);
 	}
-	out_text(o, "\nPOINT_DATA %zu\nVECTORS displacement float\n", n);
+	hsph__io_out_text(o, "\nPOINT_DATA %zu\nVECTORS displacement float\n", n);
 	out_floats(o, 3 * n, 1, disp, NULL, NULL);
-	out_text(o, "\nVECTORS velocity float\n");
+	hsph__io_out_text(o, "\nVECTORS velocity float\n");
 	out_floats(o, 3 * n, 1, v.velocities, NULL, NULL);
-	out_text(o, "\nSCALARS fixed unsigned_char 1\nLOOKUP_TABLE default\n");
-	out_bytes(o, v.fixed, n);
-	out_text(o, "\n");
+	hsph__io_out_text(o, "\nSCALARS fixed unsigned_char 1\nLOOKUP_TABLE default\n");
+	hsph__io_out_bytes(o, v.fixed, n);
+	hsph__io_out_text(o, "\n");
 	hsph__mem_free(disp);
 
 	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);

@@ -32,36 +32,9 @@
 
 #define PRINTF_LIKE HSPH_PRINTF_LIKE
 
-// Values are converted to little-endian in this buffer and written in large pieces.
-#define OUT_BUFFER 8192
-
-typedef struct xml_out {
-	FILE *f;
-	int err;                  // errno of the first failed write, 0 while all is well
-	unsigned char buf[OUT_BUFFER];
-} xml_out;
-
-static void out_bytes(xml_out *o, const void *data, size_t size)
-{
-	if (o->err || size == 0)
-		return;
-	errno = 0;
-	if (fwrite(data, 1, size, o->f) != size)
-		o->err = errno ? errno : EIO;
-}
-
-static void PRINTF_LIKE(2, 3) out_text(xml_out *o, const char *fmt, ...)
-{
-	if (o->err)
-		return;
-	va_list ap;
-	va_start(ap, fmt);
-	errno = 0;
-	int n = vfprintf(o->f, fmt, ap);
-	va_end(ap);
-	if (n < 0)
-		o->err = errno ? errno : EIO;
-}
+// The writer (io_file.h); values are converted to little-endian in its buffer.
+#define OUT_BUFFER HSPH_IO_OUT_BUFFER
+typedef hsph__io_out xml_out;
 
 static void put_le(unsigned char *p, uint64_t u, unsigned size)
 {
@@ -143,13 +116,13 @@ static void out_array_data(xml_out *o, const xml_array *a)
 {
 	unsigned char head[8];
 	put_le(head, array_bytes(a), 8);
-	out_bytes(o, head, 8);
+	hsph__io_out_bytes(o, head, 8);
 	size_t total = a->tuples * a->ncomp, per = OUT_BUFFER / a->value_size, v = 0;
 	while (v < total && !o->err) {
 		size_t n = total - v < per ? total - v : per;
 		for (size_t k = 0; k < n; ++k)
 			put_le(o->buf + k * a->value_size, array_value(a, v + k), a->value_size);
-		out_bytes(o, o->buf, n * a->value_size);
+		hsph__io_out_bytes(o, o->buf, n * a->value_size);
 		v += n;
 	}
 }
@@ -166,11 +139,11 @@ static const char *const section_tag[] = {
 static void out_file(xml_out *o, const char *dataset, const char *comment, const char *piece,
                      const char *point_data, const xml_array *arr, size_t count)
 {
-	out_text(o, "<?xml version=\"1.0\"?>\n");
+	hsph__io_out_text(o, "<?xml version=\"1.0\"?>\n");
 	// For people; readers take the time from TimeValue.
-	out_text(o, "<!-- %s -->\n", comment);
-	out_text(o, "<VTKFile type=\"%s\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n", dataset);
-	out_text(o, "  <%s>\n", dataset);
+	hsph__io_out_text(o, "<!-- %s -->\n", comment);
+	hsph__io_out_text(o, "<VTKFile type=\"%s\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n", dataset);
+	hsph__io_out_text(o, "  <%s>\n", dataset);
 	uint64_t offset = 0;
 	int open = -1, in_piece = 0;
 	for (size_t k = 0; k < count; ++k) {
@@ -178,34 +151,34 @@ static void out_file(xml_out *o, const char *dataset, const char *comment, const
 		if ((int)a->section != open) {
 			const char *indent = in_piece ? "      " : "    ";
 			if (open >= 0)
-				out_text(o, "%s</%s>\n", indent, section_tag[open]);
+				hsph__io_out_text(o, "%s</%s>\n", indent, section_tag[open]);
 			if (a->section != SEC_FIELD && !in_piece) {
-				out_text(o, "    <Piece %s>\n", piece);
+				hsph__io_out_text(o, "    <Piece %s>\n", piece);
 				in_piece = 1;
 			}
 			indent = in_piece ? "      " : "    ";
-			out_text(o, "%s<%s%s%s>\n", indent, section_tag[a->section], a->section == SEC_POINT_DATA ? " " : "",
+			hsph__io_out_text(o, "%s<%s%s%s>\n", indent, section_tag[a->section], a->section == SEC_POINT_DATA ? " " : "",
 			         a->section == SEC_POINT_DATA ? point_data : "");
 			open = (int)a->section;
 		}
-		out_text(o, "%s<DataArray type=\"%s\" Name=\"%s\"", in_piece ? "        " : "      ", a->type, a->name);
+		hsph__io_out_text(o, "%s<DataArray type=\"%s\" Name=\"%s\"", in_piece ? "        " : "      ", a->type, a->name);
 		if (a->ncomp != 1)
-			out_text(o, " NumberOfComponents=\"%u\"", a->ncomp);
+			hsph__io_out_text(o, " NumberOfComponents=\"%u\"", a->ncomp);
 		if (a->section == SEC_FIELD)
-			out_text(o, " NumberOfTuples=\"%zu\"", a->tuples);
-		out_text(o, " format=\"appended\" offset=\"%" PRIu64 "\"/>\n", offset);
+			hsph__io_out_text(o, " NumberOfTuples=\"%zu\"", a->tuples);
+		hsph__io_out_text(o, " format=\"appended\" offset=\"%" PRIu64 "\"/>\n", offset);
 		offset += 8 + array_bytes(a);
 	}
 	if (open >= 0)
-		out_text(o, "%s</%s>\n", in_piece ? "      " : "    ", section_tag[open]);
+		hsph__io_out_text(o, "%s</%s>\n", in_piece ? "      " : "    ", section_tag[open]);
 	if (in_piece)
-		out_text(o, "    </Piece>\n");
-	out_text(o, "  </%s>\n", dataset);
+		hsph__io_out_text(o, "    </Piece>\n");
+	hsph__io_out_text(o, "  </%s>\n", dataset);
 	// The data starts after the underscore; the newline after it is where meshio looks for the end.
-	out_text(o, "  <AppendedData encoding=\"raw\">\n   _");
+	hsph__io_out_text(o, "  <AppendedData encoding=\"raw\">\n   _");
 	for (size_t k = 0; k < count; ++k)
 		out_array_data(o, &arr[k]);
-	out_text(o, "\n  </AppendedData>\n</VTKFile>\n");
+	hsph__io_out_text(o, "\n  </AppendedData>\n</VTKFile>\n");
 }
 
 // Open the temporary file, write, commit: the part both writers share.
