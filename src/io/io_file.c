@@ -113,3 +113,56 @@ void hsph__io_out_text(hsph__io_out *o, const char *fmt, ...)
 	if (n < 0)
 		o->err = errno ? errno : EIO;
 }
+
+hsph_result hsph__io_out_open(const char *path, hsph__io_out **out, char *error, size_t error_size)
+{
+	*out = NULL;
+	size_t tmp_size = strlen(path) + 48;
+	hsph__io_out *o = hsph__mem_alloc(sizeof *o);
+	char *tmp = hsph__mem_alloc(tmp_size);
+	if (tmp == NULL || o == NULL) {
+		hsph__mem_free(tmp);
+		hsph__mem_free(o);
+		hsph__message(error, error_size, "%s: out of memory", path);
+		return HSPH_ERROR_OUT_OF_MEMORY;
+	}
+	o->err = 0;
+	o->tmp = tmp;
+	o->f = hsph__io_open_temp(path, tmp, tmp_size, &o->err);
+	if (o->f == NULL) {
+		hsph__message(error, error_size, "%s: cannot create temporary file %s: %s", path, tmp, strerror(o->err));
+		hsph__mem_free(tmp);
+		hsph__mem_free(o);
+		return HSPH_ERROR_IO;
+	}
+	*out = o;
+	return HSPH_OK;
+}
+
+hsph_result hsph__io_out_close(hsph__io_out *o, const char *path, char *error, size_t error_size)
+{
+	hsph_result r = hsph__io_commit_temp(o->f, o->err, o->tmp, path, error, error_size);
+	hsph__mem_free(o->tmp);
+	hsph__mem_free(o);
+	return r;
+}
+
+double hsph__io_decode_value(uint64_t u, unsigned size, int is_float, int is_signed)
+{
+	if (is_float) {
+		if (size == 4) {
+			uint32_t w = (uint32_t)u;
+			float f;
+			memcpy(&f, &w, 4);
+			return f;
+		}
+		double d;
+		memcpy(&d, &u, 8);
+		return d;
+	}
+	if (is_signed && size < 8 && (u >> (8 * size - 1)) != 0)
+		return (double)u - (double)(UINT64_C(1) << (8 * size));
+	if (is_signed && size == 8 && (u >> 63) != 0)
+		return -(double)(~u) - 1.0;
+	return (double)u;
+}

@@ -260,23 +260,7 @@ static uint64_t get_be(const unsigned char *p, unsigned size)
 
 static double decode(const vtk_type *t, const unsigned char *p)
 {
-	uint64_t u = get_be(p, t->size);
-	if (t->kind == KIND_FLOAT) {
-		if (t->size == 4) {
-			uint32_t w = (uint32_t)u;
-			float f;
-			memcpy(&f, &w, 4);
-			return f;
-		}
-		double d;
-		memcpy(&d, &u, 8);
-		return d;
-	}
-	if (t->kind == KIND_SIGNED && t->size < 8 && (u >> (8 * t->size - 1)) != 0)
-		return (double)u - (double)(UINT64_C(1) << (8 * t->size)); // sign-extend without implementation-defined casts
-	if (t->kind == KIND_SIGNED && t->size == 8 && (u >> 63) != 0)
-		return -(double)(~u) - 1.0;
-	return (double)u;
+	return hsph__io_decode_value(get_be(p, t->size), t->size, t->kind == KIND_FLOAT, t->kind == KIND_SIGNED);
 }
 
 // Where the values of an array go: component c of tuple i to f[c][i] (float) or, for ids, u[i].

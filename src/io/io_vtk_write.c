@@ -145,23 +145,10 @@ hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, 
 	}
 	double time = hsph_world_time(world);
 
-	size_t tmp_size = strlen(path) + 48;
-	char *tmp = hsph__mem_alloc(tmp_size);
-	vtk_out *o = hsph__mem_alloc(sizeof *o);
-	if (tmp == NULL || o == NULL) {
-		hsph__mem_free(tmp);
-		hsph__mem_free(o);
-		hsph__message(error, error_size, "%s: out of memory", path);
-		return HSPH_ERROR_OUT_OF_MEMORY;
-	}
-	o->err = 0;
-	o->f = hsph__io_open_temp(path, tmp, tmp_size, &o->err);
-	if (o->f == NULL) {
-		hsph__message(error, error_size, "%s: cannot create temporary file %s: %s", path, tmp, strerror(o->err));
-		hsph__mem_free(tmp);
-		hsph__mem_free(o);
-		return HSPH_ERROR_IO;
-	}
+	vtk_out *o;
+	hsph_result opened = hsph__io_out_open(path, &o, error, error_size);
+	if (opened != HSPH_OK)
+		return opened;
 
 	size_t n = v.count;
 	hsph__io_out_text(o, "# vtk DataFile Version 3.0\n");
@@ -189,10 +176,7 @@ hsph_result hsph_vtk_write_particles(const hsph_world *world, const char *path, 
 commit:
 	hsph__io_out_text(o, "\n");
 
-	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);
-	hsph__mem_free(tmp);
-	hsph__mem_free(o);
-	return r;
+	return hsph__io_out_close(o, path, error, error_size);
 }
 
 // Tissue meshes (mesh.h) as legacy VTK UNSTRUCTURED_GRID, binary big-endian like the particle dumps:
@@ -219,25 +203,16 @@ hsph_result hsph_vtk_write_mesh(const hsph_world *world, hsph_mesh_id mesh, cons
 		return HSPH_ERROR_LIMIT;
 	}
 	const size_t n = v.node_count, t = v.tet_count;
-	size_t tmp_size = strlen(path) + 48;
-	char *tmp = hsph__mem_alloc(tmp_size);
-	vtk_out *o = hsph__mem_alloc(sizeof *o);
 	float *disp = hsph__mem_alloc((n > 0 ? 3 * n : 1) * sizeof *disp);
-	if (tmp == NULL || o == NULL || disp == NULL) {
-		hsph__mem_free(tmp);
-		hsph__mem_free(o);
-		hsph__mem_free(disp);
+	if (disp == NULL) {
 		hsph__message(error, error_size, "%s: out of memory", path);
 		return HSPH_ERROR_OUT_OF_MEMORY;
 	}
-	o->err = 0;
-	o->f = hsph__io_open_temp(path, tmp, tmp_size, &o->err);
-	if (o->f == NULL) {
-		hsph__message(error, error_size, "%s: cannot create temporary file %s: %s", path, tmp, strerror(o->err));
-		hsph__mem_free(tmp);
-		hsph__mem_free(o);
+	vtk_out *o;
+	hsph_result opened = hsph__io_out_open(path, &o, error, error_size);
+	if (opened != HSPH_OK) {
 		hsph__mem_free(disp);
-		return HSPH_ERROR_IO;
+		return opened;
 	}
 	for (size_t k = 0; k < 3 * n; ++k)
 		disp[k] = v.positions[k] - v.rest_positions[k];
@@ -272,8 +247,5 @@ hsph_result hsph_vtk_write_mesh(const hsph_world *world, hsph_mesh_id mesh, cons
 	hsph__io_out_text(o, "\n");
 	hsph__mem_free(disp);
 
-	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);
-	hsph__mem_free(tmp);
-	hsph__mem_free(o);
-	return r;
+	return hsph__io_out_close(o, path, error, error_size);
 }

@@ -273,23 +273,7 @@ static uint64_t get_uint(const unsigned char *p, unsigned size, int big)
 
 static double decode(const xml_type *t, const unsigned char *p, int big)
 {
-	uint64_t u = get_uint(p, t->size, big);
-	if (t->kind == KIND_FLOAT) {
-		if (t->size == 4) {
-			uint32_t w = (uint32_t)u;
-			float f;
-			memcpy(&f, &w, 4);
-			return f;
-		}
-		double d;
-		memcpy(&d, &u, 8);
-		return d;
-	}
-	if (t->kind == KIND_SIGNED && t->size < 8 && (u >> (8 * t->size - 1)) != 0)
-		return (double)u - (double)(UINT64_C(1) << (8 * t->size));
-	if (t->kind == KIND_SIGNED && t->size == 8 && (u >> 63) != 0)
-		return -(double)(~u) - 1.0;
-	return (double)u;
+	return hsph__io_decode_value(get_uint(p, t->size, big), t->size, t->kind == KIND_FLOAT, t->kind == KIND_SIGNED);
 }
 
 static hsph_result read_header(xml_in *in, header *h)

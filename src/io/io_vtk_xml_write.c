@@ -186,28 +186,12 @@ static hsph_result write_xml_file(const char *path, const char *dataset, const c
                                   const char *point_data, const xml_array *arr, size_t count, char *error,
                                   size_t error_size)
 {
-	size_t tmp_size = strlen(path) + 48;
-	char *tmp = hsph__mem_alloc(tmp_size);
-	xml_out *o = hsph__mem_alloc(sizeof *o);
-	if (tmp == NULL || o == NULL) {
-		hsph__mem_free(tmp);
-		hsph__mem_free(o);
-		hsph__message(error, error_size, "%s: out of memory", path);
-		return HSPH_ERROR_OUT_OF_MEMORY;
-	}
-	o->err = 0;
-	o->f = hsph__io_open_temp(path, tmp, tmp_size, &o->err);
-	if (o->f == NULL) {
-		hsph__message(error, error_size, "%s: cannot create temporary file %s: %s", path, tmp, strerror(o->err));
-		hsph__mem_free(tmp);
-		hsph__mem_free(o);
-		return HSPH_ERROR_IO;
-	}
+	xml_out *o;
+	hsph_result opened = hsph__io_out_open(path, &o, error, error_size);
+	if (opened != HSPH_OK)
+		return opened;
 	out_file(o, dataset, comment, piece, point_data, arr, count);
-	hsph_result r = hsph__io_commit_temp(o->f, o->err, tmp, path, error, error_size);
-	hsph__mem_free(tmp);
-	hsph__mem_free(o);
-	return r;
+	return hsph__io_out_close(o, path, error, error_size);
 }
 
 // Cell indices and offsets: Int32 while they fit (half the bytes), Int64 beyond.
