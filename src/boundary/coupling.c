@@ -19,8 +19,10 @@ void hsph__coupling_destroy(hsph_world *w)
 	coupling_state *c = w->coupling;
 	if (c == NULL)
 		return;
-	for (uint32_t k = 0; k < c->mesh_count; ++k)
+	for (uint32_t k = 0; k < c->mesh_count; ++k) {
 		hsph__mem_free(c->meshes[k].wounds);
+		hsph__mem_free(c->meshes[k].coupled_triangles);
+	}
 	hsph__mem_free(c->meshes);
 	for (uint32_t k = 0; k < c->host_count; ++k)
 		hsph__host_surface_free(&c->hosts[k]);
@@ -42,6 +44,7 @@ void hsph__coupling_destroy(hsph_world *w)
 	hsph__mem_free(c->edge_face);
 	hsph__mem_free(c->node_offset_of);
 	hsph__mem_free(c->active);
+	hsph__mem_free(c->image);
 	hsph__mem_free(c->rec_pos);
 	hsph__mem_free(c->rec_vel);
 	hsph__mem_free(c->rec_par);

@@ -21,6 +21,11 @@ typedef struct mesh_coupling {
 	uint32_t first, count;    // pseudo-particles [first, first + count)
 	float normal_sign;        // +1 or -1: the triangles' normals times this point away from the tissue (coupling_sampling.c)
 	int two_sided;            // a host's surface: no known tissue side, the contact keeps each particle on its own
+	// In a world with periodic axes, the surface's triangles less those lying in the plane of a seam
+	// (coupling_sampling.c, seam_triangles): a mesh cut at the seam is continued across it by the
+	// images of its pseudo-particles, and its cut faces are no wall. NULL: every triangle.
+	uint32_t *coupled_triangles;
+	uint32_t coupled_triangle_count;
 	hsph_coupling_stats stats;
 } mesh_coupling;
 
@@ -84,6 +89,10 @@ typedef struct pair_cache {
 // Pairs are searched within h (1 + COUPLING_SKIN) and a particle keeps its pairs while it has moved
 // less than COUPLING_SKIN h, less what the pseudo-particles have moved since (fluid_find_range).
 #define COUPLING_SKIN 0.2f
+// A pseudo-particle within SEAM_IMAGE_BAND h of a periodic face at the build gets an image beyond the
+// opposite face: the pair reach h (1 + COUPLING_SKIN), the fluid's overshoot of the face between two
+// list builds (at most its skin, NEIGHBOUR_SKIN_LARGE h / 2) and room for the surface to move.
+#define SEAM_IMAGE_BAND 2.0f
 #define PLACE_STRIDE (PARALLEL_CACHE_LINE / sizeof(float))
 
 typedef struct coupling_state {
@@ -106,6 +115,11 @@ typedef struct coupling_state {
 	float *share;             // fluid particles the pseudo-particle stands for (A_b g, hsph__coupling_wall_density_per_area)
 	float *density_share;     // share where the surface adds to the fluid's density (wall_density), else 0
 	uint8_t *active;          // 0 inside a wound or on a mesh whose coupling is off
+	// Periodic images (coupling_sampling.c, add_seam_images): 0 for a sampled pseudo-particle; for a
+	// copy of one near a seam, bit a set where it is shifted along periodic axis a, by -L_a if bit 3 + a
+	// is set, else by +L_a. A copy has the same nodes and weights, so what the fluid does to it reaches
+	// the same nodes: the fluid near one face meets the wall near the other at its minimum image.
+	uint8_t *image;
 	// Records of 4 floats (simd.h reads them four pseudo-particles at a time): x y z (m) and
 	// density_share, vx vy vz (m/s) and 0, both from the placement; share x repulsion, adhesion, share x friction
 	// and 2 share where the surface has wall_density (else 0), from the build (pair_forces4).
@@ -125,6 +139,7 @@ typedef struct coupling_state {
 	float *place_max;         // per placement chunk (PLACE_STRIDE apart): largest displacement^2
 	int place_chunks;
 	int positions_valid;      // pos holds a placement (0 after a build)
+	float seam_length[3];     // m: the shift of a periodic image along each axis (the domain's length)
 
 	// The pair cache: caches[cache_from] holds the last step's pairs of each fluid particle, the
 	// other one receives this step's. Valid for cache_count fluid indices, when cache_valid.

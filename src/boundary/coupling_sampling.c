@@ -58,6 +58,7 @@ static int reserve_pseudo(coupling_state *c, size_t n)
 	GROW(c->share, 1);
 	GROW(c->density_share, 1);
 	GROW(c->active, 1);
+	GROW(c->image, 1);
 	GROW(c->rec_pos, 4);
 	GROW(c->rec_vel, 4);
 	GROW(c->rec_par, 4);
@@ -204,6 +205,7 @@ static int add_point(coupling_state *c, uint32_t mesh, const uint32_t n[3], cons
 	}
 	c->share[b] = 0.0f;
 	c->active[b] = 1;
+	c->image[b] = 0;
 	return 1;
 }
 
@@ -672,6 +674,103 @@ int hsph__coupling_collect_surfaces(hsph_world *w, coupling_state *c)
 			              hs->vertex_count };
 		refs[c->mesh_count + k] = r;
 	}
+	for (uint32_t k = 0; k < n; ++k)
+		if (refs[k].cfg->coupled_triangles != NULL) {
+			refs[k].triangles = refs[k].cfg->coupled_triangles;
+			refs[k].triangle_count = refs[k].cfg->coupled_triangle_count;
+		}
+	return 1;
+}
+
+// Periodic worlds (walls.h): a surface triangle with its three rest nodes in the plane of a seam's
+// face is where a mesh was cut to fit the periodic cell (a tube periodic along its axis: its annular
+// end faces). The fluid crosses that plane, so it is no wall: mc->coupled_triangles gets the others,
+// and the images of the pseudo-particles near the seam (add_seam_images) join the two cut ends.
+// Within SEAM_PLANE_TOLERANCE dx of the face (a mesh generated in double for a domain in float).
+#define SEAM_PLANE_TOLERANCE 1e-3
+static int seam_triangles(const hsph_world *w, mesh_coupling *mc, const surface_ref *m)
+{
+	hsph__mem_free(mc->coupled_triangles);
+	mc->coupled_triangles = NULL;
+	mc->coupled_triangle_count = 0;
+	const wall_box *wb = &w->sph.walls;
+	if (wb->periodic == 0)
+		return 1;
+	const double tolerance = SEAM_PLANE_TOLERANCE * w->sph.dx;
+	uint32_t kept = 0;
+	uint32_t *list = NULL;
+	for (int pass = 0; pass < 2; ++pass) {
+		kept = 0;
+		for (uint32_t t = 0; t < m->triangle_count; ++t) {
+			const uint32_t *tri = m->triangles + 3 * (size_t)t;
+			int on_seam = 0;
+			for (int a = 0; a < 3 && !on_seam; ++a) {
+				if (!(wb->periodic >> a & 1u))
+					continue;
+				for (int side = 0; side < 2 && !on_seam; ++side) {
+					const double face = side ? wb->max[a] : wb->min[a];
+					int in_plane = 1;
+					for (int q = 0; q < 3; ++q)
+						in_plane &= fabs(m->x0[3 * (size_t)tri[q] + (size_t)a] - face) <= tolerance;
+					on_seam = in_plane;
+				}
+			}
+			if (!on_seam && list != NULL)
+				memcpy(list + 3 * (size_t)kept, tri, 3 * sizeof *tri);
+			kept += (uint32_t)!on_seam;
+		}
+		if (pass == 1 || kept == m->triangle_count)
+			break;
+		list = hsph__mem_alloc((kept ? 3 * (size_t)kept : 1) * sizeof *list);
+		if (list == NULL)
+			return 0;
+	}
+	mc->coupled_triangles = list;
+	mc->coupled_triangle_count = list ? kept : 0;
+	return 1;
+}
+
+// Periodic worlds: a copy of each pseudo-particle of surface k within SEAM_IMAGE_BAND h of a periodic
+// face (at the surface's present positions), shifted by the domain's length beyond the opposite face
+// (c->image says how; near an edge of two seams also the diagonal copy). The copy keeps the
+// original's nodes, weights, share and edge triangles: the fluid near the far face sees it as it
+// sees the wall on its own side (density, forces, contact, the dfsph boundary), and the reaction
+// reaches the original's nodes. A surface that moves farther than the band beyond a face between two
+// builds leaves the fluid near the other face without that part of the wall (docs/coupling.md).
+static int add_seam_images(const hsph_world *w, coupling_state *c, const surface_ref *m, size_t first)
+{
+	const wall_box *wb = &w->sph.walls;
+	const float band = SEAM_IMAGE_BAND * w->sph.h;
+	const size_t end = c->count;
+	for (size_t b = first; b < end && wb->periodic != 0; ++b) {
+		double x[3] = { 0.0, 0.0, 0.0 };
+		for (int k = 0; k < 3; ++k)
+			for (int a = 0; a < 3; ++a)
+				x[a] += c->bary[3 * b + (size_t)k] * m->x[3 * (size_t)c->nodes[3 * b + (size_t)k] + (size_t)a];
+		unsigned axes = 0, negative = 0; // near the face at max: the image goes below min (-L)
+		for (int a = 0; a < 3; ++a) {
+			if (!(wb->periodic >> a & 1u))
+				continue;
+			if (x[a] - wb->min[a] < band)
+				axes |= 1u << a;
+			else if (wb->max[a] - x[a] < band)
+				axes |= 1u << a, negative |= 1u << a;
+		}
+		for (unsigned code = 1; code < 8; ++code) {
+			if (code & ~axes)
+				continue;
+			if (!reserve_pseudo(c, c->count + 1))
+				return 0;
+			const size_t q = c->count++;
+			c->mesh[q] = c->mesh[b];
+			memcpy(c->nodes + 3 * q, c->nodes + 3 * b, 3 * sizeof *c->nodes);
+			memcpy(c->bary + 3 * q, c->bary + 3 * b, 3 * sizeof *c->bary);
+			memcpy(c->edge_face + 2 * q, c->edge_face + 2 * b, 2 * sizeof *c->edge_face);
+			c->share[q] = c->share[b];
+			c->active[q] = 1;
+			c->image[q] = (uint8_t)(code | (negative & code) << 3);
+		}
+	}
 	return 1;
 }
 
@@ -694,21 +793,32 @@ static float tissue_side_sign(const surface_ref *m)
 hsph_result hsph__coupling_rebuild(hsph_world *w, coupling_state *c)
 {
 	c->count = 0;
+	for (uint32_t k = 0; k < c->mesh_count; ++k) // every triangle first: the tissue's side needs them all
+		hsph__mem_free(c->meshes[k].coupled_triangles), c->meshes[k].coupled_triangles = NULL;
+	for (uint32_t k = 0; k < c->host_count; ++k)
+		hsph__mem_free(c->hosts[k].cfg.coupled_triangles), c->hosts[k].cfg.coupled_triangles = NULL;
 	if (!hsph__coupling_collect_surfaces(w, c))
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
+	memcpy(c->seam_length, w->sph.walls.length, sizeof c->seam_length);
 	for (uint32_t k = 0; k < c->ref_count; ++k) {
-		const surface_ref *m = &c->refs[k];
+		surface_ref *m = &c->refs[k];
 		mesh_coupling *mc = m->cfg;
+		mc->normal_sign = k < c->mesh_count ? tissue_side_sign(m) : 1.0f;
+		if (!seam_triangles(w, mc, m))
+			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
+		if (mc->coupled_triangles != NULL) {
+			m->triangles = mc->coupled_triangles;
+			m->triangle_count = mc->coupled_triangle_count;
+		}
 		mc->first = (uint32_t)c->count;
 		float spacing = mc->def.pseudo_spacing * w->sph.dx;
 		float per_area = (float)hsph__coupling_wall_density_per_area(&w->sph, mc->def.pseudo_spacing);
 		if (!mc->def.wall_density)
 			per_area = 1.0f / (w->sph.dx * w->sph.dx); // one fluid particle per dx^2 for the other forces
-		if (!build_surface(c, m, k, spacing, per_area))
+		if (!build_surface(c, m, k, spacing, per_area) || !add_seam_images(w, c, m, mc->first))
 			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the pseudo-particles of mesh %s",
 			                       m->name);
 		mc->count = (uint32_t)(c->count - mc->first);
-		mc->normal_sign = k < c->mesh_count ? tissue_side_sign(m) : 1.0f;
 		mc->two_sided = k >= c->mesh_count;
 		hsph__coupling_apply_wounds(c, k);
 	}
@@ -757,6 +867,10 @@ static void place_range(void *context, size_t begin, size_t end, int chunk)
 				v[a] += wk * m->v[3 * node + (size_t)a];
 			}
 		}
+		const unsigned image = c->image[b];
+		for (int a = 0; a < 3; ++a) // a periodic image (add_seam_images)
+			if (image >> a & 1u)
+				x[a] += (image >> (3 + a) & 1u) ? -(double)c->seam_length[a] : (double)c->seam_length[a];
 		float d2 = 0.0f;
 		for (int a = 0; a < 3; ++a) {
 			float d = (float)x[a] - c->rec_pos[4 * b + (size_t)a];

@@ -67,8 +67,10 @@ static int sort_pseudo(hsph_world *w, coupling_state *c)
 	const float side = 0.5f * w->sph.h;
 	size_t cells = 1;
 	for (int a = 0; a < 3; ++a) {
-		c->coarse_origin[a] = w->def.domain_min[a] - side;
-		int n = (int)ceilf((w->def.domain_max[a] - w->def.domain_min[a]) / side) + 3;
+		// Along a periodic axis the images of the wall lie up to SEAM_IMAGE_BAND h beyond the faces.
+		const float margin = (w->sph.walls.periodic >> a & 1u) ? SEAM_IMAGE_BAND * w->sph.h : 0.0f;
+		c->coarse_origin[a] = w->def.domain_min[a] - margin - side;
+		int n = (int)ceilf((w->def.domain_max[a] - w->def.domain_min[a] + 2.0f * margin) / side) + 3;
 		c->coarse_dims[a] = n;
 		cells *= (size_t)n;
 	}
@@ -448,6 +450,10 @@ hsph_result hsph__coupling_prepare(hsph_world *w)
 	coupling_state *c = hsph__coupling_state(w);
 	if (c == NULL)
 		return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the coupling");
+	// The periodic images were made for the domain's length (add_seam_images): a new domain
+	// (hsph_world_set_domain) builds them again.
+	for (int a = 0; a < 3; ++a)
+		c->dirty |= (w->sph.walls.periodic >> a & 1u) && c->seam_length[a] != w->sph.walls.length[a];
 	if (c->dirty) {
 		hsph_result r = hsph__coupling_rebuild(w, c);
 		if (r != HSPH_OK)

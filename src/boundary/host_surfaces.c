@@ -26,6 +26,7 @@ void hsph__host_surface_free(host_surface *hs)
 	hsph__mem_free(hs->v);
 	hsph__mem_free(hs->force);
 	hsph__mem_free(hs->force_out);
+	hsph__mem_free(hs->cfg.coupled_triangles);
 }
 
 hsph_result hsph_world_add_host_surface(hsph_world *w, size_t vertex_count, const float *positions,

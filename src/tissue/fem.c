@@ -256,6 +256,28 @@ static hsph_result check_geometry(hsph_world *w, const char *name, const hsph_me
 	return HSPH_OK;
 }
 
+// Periodic axes (walls.h): the coupling continues a mesh across a seam (the images of its
+// pseudo-particles, coupling_sampling.c), but the FEM does not join its elements there, so a tissue
+// mesh cut at a seam would have two free ends. Only a rigid mesh (nothing to solve) may reach a
+// periodic face; a tissue mesh must lie strictly inside along every periodic axis.
+static hsph_result check_seams(hsph_world *w, const char *who, const hsph_mesh_def *d)
+{
+	const unsigned periodic = w->def.periodic_axes;
+	if (periodic == 0 || d->rigid)
+		return HSPH_OK;
+	for (size_t n = 0; n < d->node_count; ++n)
+		for (int a = 0; a < 3; ++a) {
+			const float x = d->nodes[3 * n + (size_t)a];
+			if ((periodic >> a & 1u) && !(x > w->def.domain_min[a] && x < w->def.domain_max[a]))
+				return hsph__world_fail(w, HSPH_ERROR_UNSUPPORTED,
+				                       "%s: node %zu at %c = %g m reaches the seam of the periodic %c axis ([%g, %g] m); "
+				                       "the FEM does not join a mesh across a seam: make it rigid (rigid = true) or keep "
+				                       "it inside",
+				                       who, n, "xyz"[a], x, "xyz"[a], w->def.domain_min[a], w->def.domain_max[a]);
+		}
+	return HSPH_OK;
+}
+
 hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_mesh_id *out_id)
 {
 	GUARD_MUTABLE(w);
@@ -266,11 +288,6 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 	if (r != HSPH_OK)
 		return r;
 	const char *name = d.name ? d.name : "mesh";
-	if (w->def.periodic_axes != 0)
-		return hsph__world_fail(w, HSPH_ERROR_UNSUPPORTED,
-		                       "hsph_world_add_mesh: mesh %.80s: tissue meshes are not supported in a world with "
-		                       "periodic axes (periodic_axes = 0x%x: the coupling does not see across the seam)",
-		                       name, (unsigned)w->def.periodic_axes);
 	if (!valid_name(name))
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT,
 		                       "hsph_world_add_mesh: name \"%.80s\" must be 1 to %d letters, digits, '_' or '-' (it "
@@ -287,6 +304,8 @@ hsph_result hsph_world_add_mesh(hsph_world *w, const hsph_mesh_def *def, hsph_me
 	if (d.rigid != 0 && d.rigid != 1)
 		return hsph__world_fail(w, HSPH_ERROR_INVALID_ARGUMENT, "%s: rigid = %d must be 0 (tissue) or 1 (rigid)", who,
 		                       (int)d.rigid);
+	if ((r = check_seams(w, who, &d)) != HSPH_OK)
+		return r;
 
 	// Mesh ids are 32-bit; a million meshes is far beyond any scene.
 	fem_mesh **grown = w->mesh_count < (1u << 20)
