@@ -377,6 +377,131 @@ START_TEST(test_threads_bitwise)
 END_TEST
 
 // The scene key, the definition's check, and what a periodic world refuses.
+// A rigid tube periodic along its axis (src/boundary/coupling_sampling.c: the pseudo-particles near a
+// seam have images beyond the other face, and the tube's cut end faces are no wall): one cell of
+// length L and the same tube and fluid twice over in a cell of 2 L are the same periodic system, so
+// after a step every particle of the first has the velocity of both its copies in the second, to the
+// float rounding of sums taken in another order. A missing or misplaced image (a wall that ends at
+// the seam) would pull the particles near the seam apart from those in the middle.
+static hsph_world *tube_world(int cells, int threads)
+{
+	const float radius = 3.0f * DX, wall = 1.5f * DX, centre = 7.0f * DX, length = (float)cells * DX;
+	hsph_world_def def;
+	hsph_world_def_init(&def, sizeof def);
+	def.spacing = DX;
+	def.gravity[1] = 0.0f;
+	def.surface_tension = 0.0f;
+	def.num_threads = threads;
+	def.periodic_axes = HSPH_PERIODIC_X;
+	def.domain_max[0] = length;
+	def.domain_max[1] = def.domain_max[2] = 2.0f * centre;
+	hsph_world *w = NULL;
+	char error[512];
+	ck_assert_msg(hsph_world_create(&def, &w, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_tube_mesh_params tp;
+	memset(&tp, 0, sizeof tp);
+	tp.origin[1] = tp.origin[2] = centre;
+	tp.inner_radius = radius;
+	tp.wall_thickness = wall;
+	tp.length = length;
+	tp.segments_around = 16;
+	tp.segments_along = (uint32_t)cells;
+	tp.layers = 1;
+	hsph_mesh_data data;
+	memset(&data, 0, sizeof data);
+	ck_assert_msg(hsph_mesh_generate_tube(&tp, &data, error, sizeof error) == HSPH_OK, "%s", error);
+	hsph_mesh_def md;
+	hsph_mesh_def_init(&md, sizeof md);
+	md.node_count = data.node_count;
+	md.nodes = data.nodes;
+	md.tet_count = data.tet_count;
+	md.tets = data.tets;
+	md.rigid = 1;
+	ck_assert_msg(hsph_world_add_mesh(w, &md, NULL) == HSPH_OK, "%s", hsph_world_last_error(w));
+	hsph_mesh_data_free(&data);
+	// The lattice sites within the lumen, each cell of the fluid with an axial velocity that changes
+	// along the first L (so that the flow through the seam is not uniform), repeated every 6 DX.
+	float pos[3 * 512], vel[3 * 512];
+	size_t n = 0;
+	for (int x = 0; x < cells; ++x)
+		for (int y = -3; y < 3; ++y)
+			for (int z = -3; z < 3; ++z) {
+				const float py = ((float)y + 0.5f) * DX, pz = ((float)z + 0.5f) * DX;
+				if (py * py + pz * pz > (radius - 0.5f * DX) * (radius - 0.5f * DX))
+					continue;
+				pos[3 * n] = ((float)x + 0.5f) * DX;
+				pos[3 * n + 1] = centre + py;
+				pos[3 * n + 2] = centre + pz;
+				vel[3 * n] = 0.01f * sinf(2.0f * (float)M_PI * (float)(x % 6) / 6.0f) * (1.0f + py / radius);
+				vel[3 * n + 1] = vel[3 * n + 2] = 0.0f;
+				++n;
+			}
+	add(w, n, pos, vel);
+	return w;
+}
+
+// Velocities and densities by particle id (ids are given in the order added).
+static void velocities_by_id(const hsph_world *w, float *v, float *density)
+{
+	hsph_particle_view view;
+	hsph_world_get_particles(w, &view, sizeof view);
+	for (size_t i = 0; i < view.count; ++i) {
+		v[3 * view.id[i]] = view.vx[i];
+		v[3 * view.id[i] + 1] = view.vy[i];
+		v[3 * view.id[i] + 2] = view.vz[i];
+		if (density)
+			density[view.id[i]] = view.density[i];
+	}
+}
+
+START_TEST(test_tube_across_the_seam)
+{
+	hsph_world *one = tube_world(6, 1), *two = tube_world(12, 1);
+	hsph_particle_view view;
+	hsph_world_get_particles(one, &view, sizeof view);
+	const size_t n = view.count;
+	float v0[3 * 256], v1[3 * 256], v2[3 * 512], rho1[256], rho2[512];
+	ck_assert_uint_le(n, 256);
+	velocities_by_id(one, v0, NULL);
+	for (int step = 0; step < 3; ++step) {
+		ck_assert_msg(hsph_world_step(one, 2e-5) == HSPH_OK, "%s", hsph_world_last_error(one));
+		ck_assert_msg(hsph_world_step(two, 2e-5) == HSPH_OK, "%s", hsph_world_last_error(two));
+	}
+	velocities_by_id(one, v1, rho1);
+	velocities_by_id(two, v2, rho2);
+	// The densities (the wall's share included: without the images the particles within h of the seam
+	// and of the wall missed up to 1.4 %), then the velocities (rounding measured: 2e-4 of their change).
+	double worst_density = 0.0;
+	for (size_t i = 0; i < n; ++i)
+		for (int copy = 0; copy < 2; ++copy)
+			worst_density = fmax(worst_density, fabs((double)rho2[n * (size_t)copy + i] - rho1[i]) / rho1[i]);
+	ck_assert_msg(worst_density < 1e-5, "cell of L against 2 L: densities %.3g apart (relative)", worst_density);
+	// Cell of 12: the first 6 slices' particles have the ids of the cell of 6, the next 6 follow.
+	double change = 0.0, worst = 0.0;
+	for (size_t i = 0; i < 3 * n; ++i)
+		change = fmax(change, fabs((double)v1[i] - v0[i]));
+	for (size_t i = 0; i < 3 * n; ++i)
+		for (int copy = 0; copy < 2; ++copy)
+			worst = fmax(worst, fabs((double)v2[3 * n * (size_t)copy + i] - v1[i]));
+	ck_assert_msg(change > 1e-4, "the step changed the velocities by %.3g m/s only", change);
+	ck_assert_msg(worst <= 1e-3 * change, "cell of L against 2 L: %.3g m/s apart (the step changed them by %.3g)",
+	              worst, change);
+	hsph_world_destroy(one);
+	hsph_world_destroy(two);
+	// 1 and 2 threads: the same bits.
+	hsph_world *a = tube_world(6, 1), *b = tube_world(6, 2);
+	for (int step = 0; step < 3; ++step) {
+		ck_assert(hsph_world_step(a, 2e-5) == HSPH_OK);
+		ck_assert(hsph_world_step(b, 2e-5) == HSPH_OK);
+	}
+	velocities_by_id(a, v1, NULL);
+	velocities_by_id(b, v2, NULL);
+	ck_assert(memcmp(v1, v2, 3 * n * sizeof *v1) == 0);
+	hsph_world_destroy(a);
+	hsph_world_destroy(b);
+}
+END_TEST
+
 START_TEST(test_key_and_refusals)
 {
 	static const char good[] = "[domain]\nmin = 0 0 0\nmax = 0.01 0.01 0.01\nperiodic = x z\n[block b]\nmin = 0 0 0\nmax = 0.01 0.01 0.01\n";
@@ -407,8 +532,9 @@ START_TEST(test_key_and_refusals)
 	ck_assert_msg(strstr(error, "periodic_axes = 0x8"), "message: %s", error);
 	def.periodic_axes = HSPH_PERIODIC_Y;
 	ck_assert_int_eq(hsph_world_create(&def, &w, error, sizeof error), HSPH_OK);
-	// A tet inside the box: refused with a message that says why.
-	const float nodes[12] = { 0.02f, 0.02f, 0.02f, 0.04f, 0.02f, 0.02f, 0.02f, 0.04f, 0.02f, 0.02f, 0.02f, 0.04f };
+	// A tissue tet reaching the seam of the periodic y axis: refused with a message that says why (the
+	// FEM does not join a mesh across a seam); the same tet strictly inside, or rigid, is accepted.
+	float nodes[12] = { 0.02f, 0.0f, 0.02f, 0.04f, 0.0f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.0f, 0.04f };
 	const uint32_t tets[4] = { 0, 1, 2, 3 };
 	hsph_mesh_def md;
 	hsph_mesh_def_init(&md, sizeof md);
@@ -416,8 +542,17 @@ START_TEST(test_key_and_refusals)
 	md.nodes = nodes;
 	md.tet_count = 1;
 	md.tets = tets;
+	md.name = "cut";
 	ck_assert_int_eq(hsph_world_add_mesh(w, &md, NULL), HSPH_ERROR_UNSUPPORTED);
-	ck_assert_msg(strstr(hsph_world_last_error(w), "periodic"), "message: %s", hsph_world_last_error(w));
+	ck_assert_msg(strstr(hsph_world_last_error(w), "seam of the periodic y axis") && strstr(hsph_world_last_error(w), "rigid"),
+	              "message: %s", hsph_world_last_error(w));
+	md.rigid = 1;
+	ck_assert_msg(hsph_world_add_mesh(w, &md, NULL) == HSPH_OK, "%s", hsph_world_last_error(w));
+	md.rigid = 0;
+	md.name = "inside";
+	for (int k = 0; k < 4; ++k)
+		nodes[3 * k + 1] += 0.01f;
+	ck_assert_msg(hsph_world_add_mesh(w, &md, NULL) == HSPH_OK, "%s", hsph_world_last_error(w));
 	// Wrapping: only the periodic axis changes.
 	float p[6] = { -0.01f, -0.01f, 0.2f, 0.05f, 0.1f, 0.05f };
 	ck_assert_int_eq(hsph_world_wrap_points(w, p, 2), HSPH_OK);
@@ -439,6 +574,7 @@ Suite *periodic_suite(void)
 	tcase_add_test(tc, test_momentum_conserved_across_seams);
 	tcase_add_test(tc, test_threads_bitwise);
 	tcase_add_test(tc, test_key_and_refusals);
+	tcase_add_test(tc, test_tube_across_the_seam);
 	suite_add_tcase(s, tc);
 	return s;
 }

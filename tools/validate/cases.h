@@ -7,6 +7,7 @@
 
 extern const hsph_validation_case hsph_validation_case_poiseuille;
 extern const hsph_validation_case hsph_validation_case_hagen_poiseuille;
+extern const hsph_validation_case hsph_validation_case_womersley;
 extern const hsph_validation_case hsph_validation_case_taylor_green;
 extern const hsph_validation_case hsph_validation_case_lame;
 extern const hsph_validation_case hsph_validation_case_moens_korteweg;
@@ -15,6 +16,7 @@ extern const hsph_validation_case hsph_validation_case_sphere_drag;
 #define HSPH_VALIDATION_CASE_LIST \
 	&hsph_validation_case_poiseuille, \
 	&hsph_validation_case_hagen_poiseuille, \
+	&hsph_validation_case_womersley, \
 	&hsph_validation_case_taylor_green, \
 	&hsph_validation_case_lame, \
 	&hsph_validation_case_moens_korteweg, \
