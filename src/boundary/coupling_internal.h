@@ -20,6 +20,7 @@ typedef struct mesh_coupling {
 	size_t wound_count, wound_capacity;
 	uint32_t first, count;    // pseudo-particles [first, first + count)
 	float normal_sign;        // +1 or -1: the triangles' normals times this point away from the tissue (coupling_sampling.c)
+	float friction_scale;     // the friction's share per unit share of the other forces (hsph__coupling_rebuild)
 	int two_sided;            // a host's surface: no known tissue side, the contact keeps each particle on its own
 	// In a world with periodic axes, the surface's triangles less those lying in the plane of a seam
 	// (coupling_sampling.c, seam_triangles): a mesh cut at the seam is continued across it by the
@@ -216,6 +217,11 @@ hsph_result hsph__coupling_place(hsph_world *w, coupling_state *c);
 // A stands for A g fluid particles. Calibrated so that the first layer of a lattice half a spacing
 // from a flat wall of pseudo-particles at spacing `pseudo_spacing` has exactly the rest density.
 double hsph__coupling_wall_density_per_area(const sph_settings *s, float pseudo_spacing);
+
+// coupling_sampling.c: wall friction per unit pseudo-particle area, 1/m^2: a pseudo-particle of area
+// A has the friction of A g fluid particles, so that a shear flow has no slip at the pseudo-particles'
+// plane (the lattice continued beneath it, with the velocity continued, carries the same stress).
+double hsph__coupling_wall_friction_per_area(const sph_settings *s, float pseudo_spacing);
 
 // coupling_search.c: the per-chunk pair buffers let go (they are made again for a new chunk count).
 void hsph__coupling_free_pairs(coupling_state *c);

@@ -38,6 +38,37 @@ double hsph__coupling_wall_density_per_area(const sph_settings *s, float pseudo_
 	return wall > 0.0 && missing > 0.0 ? missing / wall : 0.0;
 }
 
+double hsph__coupling_wall_friction_per_area(const sph_settings *s, float pseudo_spacing)
+{
+	// Probe: the layers of a lattice at heights y_l = (l + 1/2) dx above the plane z = 0, sheared,
+	// v = gamma y. The wall's friction pushes on layer l with f A mu V^2 (0 - gamma y_l) lap W per
+	// pseudo-particle (coupling_forces.c); the lattice continued below the plane, with the velocity
+	// continued too (v = -gamma s at depth s: Morris, Fox & Zhu 1997's no-slip extrapolation), would
+	// push with mu V^2 gamma (-(y_l + s_j)) lap W per missing particle. The shear stress these carry
+	// into the wall, summed over the layers within reach, must be equal: then a linear profile that
+	// vanishes on the pseudo-particles' plane is what the wall sustains (no slip there). Independent
+	// of mu, gamma and the kernel's scale; lap W_visc is h - r within h.
+	const double dx = s->dx, h = s->h, sp = (double)pseudo_spacing * dx;
+	const int reach = (int)ceil(h / dx) + 1, wall_reach = (int)ceil(h / sp) + 1;
+	double missing = 0.0, wall = 0.0;
+	for (int l = 0; (l + 0.5) * dx < h; ++l) {
+		const double y = (l + 0.5) * dx;
+		for (int i = -reach; i <= reach; ++i)
+			for (int j = -reach; j <= reach; ++j)
+				for (int m = 0; m <= reach; ++m) {
+					const double depth = (m + 0.5) * dx, dz = y + depth;
+					const double r = sqrt((double)(i * i + j * j) * dx * dx + dz * dz);
+					missing += r < h ? dz * (h - r) : 0.0;
+				}
+		for (int a = -wall_reach; a <= wall_reach; ++a)
+			for (int b = -wall_reach; b <= wall_reach; ++b) {
+				const double r = sqrt((double)(a * a + b * b) * sp * sp + y * y);
+				wall += r < h ? sp * sp * y * (h - r) : 0.0;
+			}
+	}
+	return wall > 0.0 ? missing / wall : 0.0;
+}
+
 static int reserve_pseudo(coupling_state *c, size_t n)
 {
 	if (n <= c->capacity)
@@ -815,6 +846,13 @@ hsph_result hsph__coupling_rebuild(hsph_world *w, coupling_state *c)
 		float per_area = (float)hsph__coupling_wall_density_per_area(&w->sph, mc->def.pseudo_spacing);
 		if (!mc->def.wall_density)
 			per_area = 1.0f / (w->sph.dx * w->sph.dx); // one fluid particle per dx^2 for the other forces
+		// The friction per pseudo-particle: its area times the no-slip calibration (with the
+		// viscosity_correction, the default); the paper's model takes the share of the other forces,
+		// whose wall slips by ~1 dx (plane Poiseuille between tissue slabs: 29 % fast at 16 layers,
+		// 16 % at 32; calibrated 5.2 % and 1.6 % slow: docs/validation.md, 1).
+		mc->friction_scale = w->def.viscosity_correction
+		                         ? (float)(hsph__coupling_wall_friction_per_area(&w->sph, mc->def.pseudo_spacing) / per_area)
+		                         : 1.0f;
 		if (!build_surface(c, m, k, spacing, per_area) || !add_seam_images(w, c, m, mc->first))
 			return hsph__world_fail(w, HSPH_ERROR_OUT_OF_MEMORY, "out of memory for the pseudo-particles of mesh %s",
 			                       m->name);
@@ -828,7 +866,7 @@ hsph_result hsph__coupling_rebuild(hsph_world *w, coupling_state *c)
 		float *par = c->rec_par + 4 * b; // (pair_forces4)
 		par[0] = c->share[b] * d->repulsion;
 		par[1] = d->adhesion;
-		par[2] = c->share[b] * d->friction;
+		par[2] = c->share[b] * d->friction * c->refs[c->mesh[b]].cfg->friction_scale;
 		par[3] = d->wall_density ? 2.0f * c->share[b] : 0.0f;
 	}
 	c->dirty = 0;

@@ -9,6 +9,9 @@
 // at L^2 / nu (steady: the slowest mode is then e^-pi^2 = 5e-5 of its start), bin by bin (one lattice
 // layer each, the mean u_x of its particles): goal 2 % of the steady peak speed F L^2 / (8 nu) for the
 // worst bin; and the steady centre-line speed of a parabola fitted to the bins, goal 2 %.
+// Then the same channel between two rigid tissue slabs (hsph_mesh_def.rigid, box meshes spanning
+// both periodic axes, coupled through their pseudo-particles across the seams) instead of the box's
+// mirror walls: the no-slip of a flat tissue wall, rows marked "slabs:".
 #define _XOPEN_SOURCE 700
 #define _POSIX_C_SOURCE 200809L
 
@@ -18,6 +21,7 @@
 #include <string.h>
 
 #include "validate.h"
+#include "hemosph/mesh.h"
 
 // The channel (Morris et al. use L = 1 mm, nu = 1e-6 m^2/s, F = 1e-4 m/s^2, Re = 0.0125): the same
 // Reynolds number order with a stiffness the library's range allows that keeps the float rounding of
@@ -51,8 +55,8 @@ static double analytic_u(double y, double t)
 	return u;
 }
 
-// The mean u_x and y of each layer's particles.
-static void profile(const hsph_world *w, int layers, double dx, double *u, double *y)
+// The mean u_x and y of each layer's particles, y from the lower wall at `floor`.
+static void profile(const hsph_world *w, int layers, double dx, double floor_y, double *u, double *y)
 {
 	hsph_particle_view v;
 	hsph_world_get_particles(w, &v, sizeof v);
@@ -60,10 +64,10 @@ static void profile(const hsph_world *w, int layers, double dx, double *u, doubl
 	for (int b = 0; b < layers; ++b)
 		u[b] = y[b] = 0.0;
 	for (size_t i = 0; i < v.count; ++i) {
-		int b = (int)floor(v.y[i] / dx);
+		int b = (int)floor((v.y[i] - floor_y) / dx);
 		b = b < 0 ? 0 : b >= layers ? layers - 1 : b;
 		u[b] += v.vx[i];
-		y[b] += v.y[i];
+		y[b] += v.y[i] - floor_y;
 		count[b] += 1.0;
 	}
 	for (int b = 0; b < layers; ++b)
@@ -74,11 +78,50 @@ static void profile(const hsph_world *w, int layers, double dx, double *u, doubl
 	free(count);
 }
 
-static void run(const hsph_validation_options *opts, hsph_validation_result *out)
+// Slabs of this many spacings: the wall of the fluid is their inner face, and the box's own walls lie
+// beyond the fluid's reach behind them.
+#define SLAB_LAYERS 3
+
+// The rigid slab [y0, y1] across the whole periodic x and z (cells of one spacing).
+static hsph_result add_slab(hsph_world *w, const hsph_world_def *def, int along, int across, double y0, double y1,
+                            const char *name)
+{
+	hsph_box_mesh_params bp;
+	memset(&bp, 0, sizeof bp);
+	bp.max[0] = def->domain_max[0];
+	bp.max[2] = def->domain_max[2];
+	bp.min[1] = (float)y0;
+	bp.max[1] = (float)y1;
+	bp.cells[0] = (uint32_t)along;
+	bp.cells[1] = SLAB_LAYERS;
+	bp.cells[2] = (uint32_t)across;
+	hsph_mesh_data md;
+	memset(&md, 0, sizeof md);
+	char error[256];
+	hsph_result r = hsph_mesh_generate_box(&bp, &md, error, sizeof error);
+	if (r != HSPH_OK)
+		return r;
+	hsph_mesh_def mdef;
+	hsph_mesh_def_init(&mdef, sizeof mdef);
+	mdef.name = name;
+	mdef.node_count = md.node_count;
+	mdef.nodes = md.nodes;
+	mdef.tet_count = md.tet_count;
+	mdef.tets = md.tets;
+	mdef.rigid = 1;
+	r = hsph_world_add_mesh(w, &mdef, NULL);
+	hsph_mesh_data_free(&md);
+	return r;
+}
+
+// The channel between the box's mirror walls (slabs = 0) or two rigid tissue slabs (slabs = 1).
+static void channel(const hsph_validation_options *opts, int slabs, hsph_validation_result *out)
 {
 	// Layers across the channel: quick 16, full 32 (docs/validation.md).
 	const int layers = opts->quick ? 16 : 32, along = 8, across = 6;
 	const double dx = CHANNEL_L / layers, t_visc = CHANNEL_L * CHANNEL_L / NU;
+	const double floor_y = slabs ? SLAB_LAYERS * dx : 0.0;
+	const char *prefix = slabs ? "slabs: " : "";
 	hsph_world_def def;
 	hsph_world_def_init(&def, sizeof def);
 	def.spacing = (float)dx;
@@ -96,7 +139,7 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	// (measured: v_max 0.06 m/s after 0.01 s from rest, at 0.77 of it too; stable at 0.51).
 	def.max_dt = (float)(STEP_OF_VISCOUS * 0.125 * (2.0 * dx) * (2.0 * dx) / NU);
 	def.domain_max[0] = (float)(along * dx);
-	def.domain_max[1] = (float)CHANNEL_L;
+	def.domain_max[1] = (float)(CHANNEL_L + 2.0 * floor_y);
 	def.domain_max[2] = (float)(across * dx);
 	hsph_world *w = NULL;
 	char error[512];
@@ -106,10 +149,15 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 		                     "%s", error);
 		return;
 	}
+	if (slabs && (r = add_slab(w, &def, along, across, 0.0, floor_y, "floor")) == HSPH_OK)
+		r = add_slab(w, &def, along, across, floor_y + CHANNEL_L, 2.0 * floor_y + CHANNEL_L, "ceiling");
 	hsph_block_def block;
 	hsph_block_def_init(&block, sizeof block);
 	memcpy(block.max, def.domain_max, sizeof block.max);
-	r = hsph_world_add_block(w, &block, NULL);
+	block.min[1] = (float)floor_y;
+	block.max[1] = (float)(floor_y + CHANNEL_L);
+	if (r == HSPH_OK)
+		r = hsph_world_add_block(w, &block, NULL);
 	double *u = calloc((size_t)layers * TIMES, sizeof *u), *y = calloc((size_t)layers * TIMES, sizeof *y);
 	for (int k = 0; k < TIMES && r == HSPH_OK; ++k) {
 		const double target = time_fractions[k] * t_visc;
@@ -118,9 +166,9 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 			out->steps++;
 		}
 		if (r == HSPH_OK)
-			profile(w, layers, dx, u + (size_t)k * layers, y + (size_t)k * layers);
+			profile(w, layers, dx, floor_y, u + (size_t)k * layers, y + (size_t)k * layers);
 		if (opts->log)
-			fprintf(opts->log, "poiseuille: t = %.3g s, %ld steps\n", hsph_world_time(w), out->steps);
+			fprintf(opts->log, "poiseuille: %st = %.3g s, %ld steps\n", prefix, hsph_world_time(w), out->steps);
 	}
 	if (r != HSPH_OK) {
 		hsph_validation_fail(out, r == HSPH_ERROR_UNSUPPORTED ? HSPH_VALIDATION_UNSUPPORTED : HSPH_VALIDATION_FAILED,
@@ -143,14 +191,16 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 				worst_error = e, worst = b;
 		}
 		char what[96];
-		snprintf(what, sizeof what, "u(y) worst layer, t = %s L^2/nu", k == TIMES - 1 ? "1.0 (steady)" : k == 0 ? "0.1" : k == 1 ? "0.2" : "0.4");
+		snprintf(what, sizeof what, "%su(y) worst layer, t = %s L^2/nu", prefix,
+		         k == TIMES - 1 ? "1.0 (steady)" : k == 0 ? "0.1" : k == 1 ? "0.2" : "0.4");
 		hsph_validation_row *row = hsph_validation_add_percent(out, what, 1e3 * u[k * layers + worst],
 		                                                       1e3 * analytic_u(y[k * layers + worst], t), "mm/s",
 		                                                       1e3 * PEAK, GOAL_PERCENT);
 		missed |= row && !row->pass;
 		// Documented misses (docs/validation.md, 1): the steady profile (both solvers, both resolutions
-		// alike), and dfsph from the transient's second half on, where its layers break up.
-		if (k == TIMES - 1 || (opts->solver == HSPH_SOLVER_DFSPH && k >= 2))
+		// alike), dfsph from the transient's second half on, where its layers break up, and between
+		// the tissue slabs every row (the wall's friction is first order in dx).
+		if (k == TIMES - 1 || (opts->solver == HSPH_SOLVER_DFSPH && k >= 2) || slabs)
 			hsph_validation_known_miss(row);
 	}
 	// The steady centre-line speed of the parabola a y (L - y) fitted by least squares to the layers.
@@ -163,17 +213,26 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	}
 	const double centre = num / den * CHANNEL_L * CHANNEL_L / 4.0;
 	const double centre_exact = analytic_u(CHANNEL_L / 2.0, t_visc);
-	hsph_validation_row *row = hsph_validation_add_percent(out, "steady centre-line speed (parabola fit)", 1e3 * centre,
+	char what[96];
+	snprintf(what, sizeof what, "%ssteady centre-line speed (parabola fit)", prefix);
+	hsph_validation_row *row = hsph_validation_add_percent(out, what, 1e3 * centre,
 	                                                       1e3 * centre_exact, "mm/s", 1e3 * centre_exact, GOAL_PERCENT);
 	missed |= row && !row->pass;
 	hsph_validation_known_miss(row);
-	if (missed)
+	const size_t used = strlen(out->limited_by);
+	if (missed && !slabs)
 		snprintf(out->limited_by, sizeof out->limited_by,
 		         "steady profile 2.4-2.8 %% fast at 16 and 32 layers alike (transient within 0.5 %%): the lattice's "
 		         "viscosity correction as the layers slide (docs/validation.md)%s",
 		         opts->solver == HSPH_SOLVER_DFSPH ? "; dfsph: its layers break up in the transient" : "");
+	else if (missed)
+		snprintf(out->limited_by + used, sizeof out->limited_by - used,
+		         "%sslabs: the tissue wall's friction (first order in dx)",
+		         used ? "; " : "");
 
-	FILE *csv = hsph_validation_open_output(opts, "poiseuille_profile.csv");
+	char name[64];
+	snprintf(name, sizeof name, "poiseuille%s_profile.csv", slabs ? "_slabs" : "");
+	FILE *csv = hsph_validation_open_output(opts, name);
 	if (csv) {
 		fprintf(csv, "y_m");
 		for (int k = 0; k < TIMES; ++k)
@@ -198,8 +257,7 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 				ya[b] = 1e3 * analytic_u(y[k * layers + b], time_fractions[k] * t_visc);
 			}
 			const double *series[2] = { ym, ya };
-			char name[64];
-			snprintf(name, sizeof name, "poiseuille_t%.1f.png", time_fractions[k]);
+			snprintf(name, sizeof name, "poiseuille%s_t%.1f.png", slabs ? "_slabs" : "", time_fractions[k]);
 			hsph_validation_plot(opts, name, xs, series, 2, layers);
 		}
 		free(xs);
@@ -208,6 +266,13 @@ static void run(const hsph_validation_options *opts, hsph_validation_result *out
 	}
 	free(u);
 	free(y);
+}
+
+static void run(const hsph_validation_options *opts, hsph_validation_result *out)
+{
+	channel(opts, 0, out);
+	if (out->status == HSPH_VALIDATION_MEASURED)
+		channel(opts, 1, out);
 }
 
 const hsph_validation_case hsph_validation_case_poiseuille = { "poiseuille",
