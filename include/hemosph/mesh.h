@@ -79,8 +79,9 @@ typedef struct hsph_mesh_def {
 	/// couples with the fluid like tissue: its pseudo-particles are a no-slip wall for either
 	/// solver, and the fluid's force on it is summed in hsph_mesh_get_coupling_stats(). A host may
 	/// still move it with hsph_mesh_move_fixed_nodes() (a kinematic body: the nodes reach their
-	/// targets at the end of the next step). Set at hsph_world_add_mesh() only;
-	/// hsph_mesh_set_parameters() ignores it.
+	/// targets at the end of the next step). In a world with periodic axes only a rigid mesh may
+	/// reach or span a periodic face (docs/coupling.md, "Periodic axes"). Set at
+	/// hsph_world_add_mesh() only; hsph_mesh_set_parameters() ignores it.
 	int32_t rigid;
 } hsph_mesh_def;
 

@@ -116,8 +116,9 @@ typedef struct hsph_world_def {
 	/// Positions are wrapped into [domain_min, domain_max) at each neighbour-list build, so between
 	/// builds a particle may lie up to 0.1 support beyond a periodic face (the dumps wrap).
 	/// @note The extent along a periodic axis should be a whole number of spacings, or the lattice has
-	/// a gap or an overlap at the seam. Tissue meshes are refused in a periodic world
-	/// (HSPH_ERROR_UNSUPPORTED); rigid tools and host surfaces do not see across the seam.
+	/// a gap or an overlap at the seam. Meshes and host surfaces are coupled across the seam; a tissue
+	/// mesh reaching a periodic face is refused (HSPH_ERROR_UNSUPPORTED: the FEM does not join across
+	/// it), a rigid one (hsph_mesh_def.rigid) may span it. Rigid tools do not see across the seam.
 	uint32_t periodic_axes;
 } hsph_world_def;
 
