@@ -386,18 +386,9 @@ END_TEST
 static hsph_world *tube_world(int cells, int threads)
 {
 	const float radius = 3.0f * DX, wall = 1.5f * DX, centre = 7.0f * DX, length = (float)cells * DX;
-	hsph_world_def def;
-	hsph_world_def_init(&def, sizeof def);
-	def.spacing = DX;
-	def.gravity[1] = 0.0f;
-	def.surface_tension = 0.0f;
-	def.num_threads = threads;
-	def.periodic_axes = HSPH_PERIODIC_X;
-	def.domain_max[0] = length;
-	def.domain_max[1] = def.domain_max[2] = 2.0f * centre;
-	hsph_world *w = NULL;
+	const int n[3] = { cells, 14, 14 }; // the box: 2 centre across
+	hsph_world *w = make_world(HSPH_PERIODIC_X, n, threads, HSPH_SOLVER_WCSPH);
 	char error[512];
-	ck_assert_msg(hsph_world_create(&def, &w, error, sizeof error) == HSPH_OK, "%s", error);
 	hsph_tube_mesh_params tp;
 	memset(&tp, 0, sizeof tp);
 	tp.origin[1] = tp.origin[2] = centre;
