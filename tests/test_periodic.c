@@ -386,8 +386,8 @@ END_TEST
 static hsph_world *tube_world(int cells, int threads)
 {
 	const float radius = 3.0f * DX, wall = 1.5f * DX, centre = 7.0f * DX, length = (float)cells * DX;
-	const int n[3] = { cells, 14, 14 }; // the box: 2 centre across
-	hsph_world *w = make_world(HSPH_PERIODIC_X, n, threads, HSPH_SOLVER_WCSPH);
+	const int box[3] = { cells, 14, 14 }; // 2 centre across
+	hsph_world *w = make_world(HSPH_PERIODIC_X, box, threads, HSPH_SOLVER_WCSPH);
 	char error[512];
 	hsph_tube_mesh_params tp;
 	memset(&tp, 0, sizeof tp);
