@@ -81,6 +81,14 @@ static void check_momentum(int pressure_form, int density_kernel)
 	compute_forces(w);
 	const particle_store *ps = &w->particles;
 	double total[3] = { 0, 0, 0 }, magnitude = 0.0;
+	// The jittered blob's particles have viscous factors of their own (sph_density.c: viscous_scale),
+	// so the pairs' mean of two different factors is what cancels here.
+	float scale_min = INFINITY, scale_max = 0.0f;
+	for (size_t i = 0; i < ps->count; ++i) {
+		scale_min = ps->visc_scale[i] < scale_min ? ps->visc_scale[i] : scale_min;
+		scale_max = ps->visc_scale[i] > scale_max ? ps->visc_scale[i] : scale_max;
+	}
+	ck_assert_msg(scale_max > 1.02f * scale_min, "viscous factors %g .. %g", scale_min, scale_max);
 	for (size_t i = 0; i < ps->count; ++i) {
 		double f[3] = { ps->ax[i], ps->ay[i], ps->az[i] }; // equal masses: sum of m a = m sum of a
 		for (int a = 0; a < 3; ++a) {
@@ -189,18 +197,27 @@ END_TEST
 // Acceleration of the centre particle of a lattice block under the shear flow v_x = C (y - y_c)^2,
 // no pressure, divided by the exact nu lap v_x = 2 nu C (the viscous operator of eq. 10 on the
 // lattice; the calibrated volumes of the density pass).
-static double lattice_viscous_ratio(int density_kernel, int corrected)
+// corrected: 0 eq. 10 as printed, 1 the default (the lattice scale and each particle's own moment),
+// 2 the lattice scale alone. shear: the lattice's layers y = k dx moved along x by shear k dx, as
+// layers sliding past each other leave it (docs/validation.md, case 1).
+static double lattice_viscous_ratio(int density_kernel, int corrected, float shear)
 {
 	hsph_world *w = make_world(HSPH_PRESSURE_SYMMETRIC, density_kernel, 0.0f);
-	if (!corrected)
+	if (corrected == 0)
 		w->sph.visc_lap = w->sph.kern.visc_lap; // eq. 10 as printed
-	hsph_block_def b;
-	hsph_block_def_init(&b, sizeof b);
-	for (int a = 0; a < 3; ++a) {
-		b.min[a] = 0.4f;
-		b.max[a] = 0.51f;
-	}
-	ck_assert_int_eq(hsph_world_add_block(w, &b, NULL), HSPH_OK);
+	w->sph.visc_local = corrected == 1;
+	enum { SIDE = 11 };
+	float pos[3 * SIDE * SIDE * SIDE];
+	size_t n = 0;
+	for (int i = 0; i < SIDE; ++i)
+		for (int j = 0; j < SIDE; ++j)
+			for (int l = 0; l < SIDE; ++l, ++n) {
+				// The block's own lattice (hsph_world_add_block's: 0.4 + (k + 1/2) dx), layer j sheared.
+				pos[3 * n] = 0.4f + 0.01f * ((float)i + 0.5f + shear * (float)(j - SIDE / 2));
+				pos[3 * n + 1] = 0.4f + 0.01f * ((float)j + 0.5f);
+				pos[3 * n + 2] = 0.4f + 0.01f * ((float)l + 0.5f);
+			}
+	ck_assert_int_eq(hsph_world_add_particles(w, n, pos, NULL, NULL), HSPH_OK);
 	ck_assert_int_eq(hsph__neighbours_build(w), HSPH_OK);
 	ck_assert_int_eq(hsph__density_pass(w), HSPH_OK);
 	particle_store *ps = &w->particles;
@@ -232,12 +249,32 @@ START_TEST(test_lattice_viscous_laplacian)
 	// poly6), within 1 %: the fluid's viscosity would be that fraction of mu (docs/physics.md).
 	for (int poly6 = 0; poly6 <= 1; ++poly6) {
 		int kernel = poly6 ? HSPH_DENSITY_POLY6 : HSPH_DENSITY_SPIKY;
-		double corrected = lattice_viscous_ratio(kernel, 1), printed = lattice_viscous_ratio(kernel, 0);
+		double corrected = lattice_viscous_ratio(kernel, 1, 0.0f), printed = lattice_viscous_ratio(kernel, 0, 0.0f);
 		double moment = test_lattice_viscous_moment(poly6);
 		printf("viscous sum on the lattice, %s density: %.5f corrected, %.5f as printed (moment %.5f)\n",
 		       poly6 ? "poly6" : "spiky", corrected, printed, moment);
 		ck_assert_msg(fabs(corrected - 1.0) < 0.01, "corrected %.5f", corrected);
 		ck_assert_msg(fabs(printed - moment) < 0.01 * moment, "printed %.5f, moment %.5f", printed, moment);
+	}
+}
+END_TEST
+
+// The lattice sheared by 0.3 and 0.5 dx per layer (a particle's neighbours at the strains of case 1's
+// channel near its walls by t = L^2 / nu): with the lattice scale alone the sum is no longer nu lap v
+// (measured 0.958 and 0.940, spiky density); with the particle's own moment 1.0055 and 1.011. What
+// is left is the moment's anisotropy, which a scalar factor of the trace cannot follow (the sheared
+// lattice's yy moment is above its mean over the axes): asserted within 1.5 %, and at most a quarter
+// of the lattice scale's error.
+START_TEST(test_sheared_lattice_viscous_laplacian)
+{
+	const float shears[2] = { 0.3f, 0.5f };
+	for (int k = 0; k < 2; ++k) {
+		double own = lattice_viscous_ratio(HSPH_DENSITY_SPIKY, 1, shears[k]);
+		double lattice = lattice_viscous_ratio(HSPH_DENSITY_SPIKY, 2, shears[k]);
+		printf("viscous sum on the lattice sheared by %.1f dx per layer: %.5f with the particle's moment, %.5f "
+		       "with the lattice's\n", (double)shears[k], own, lattice);
+		ck_assert_msg(fabs(own - 1.0) < 0.015, "own moment %.5f", own);
+		ck_assert_msg(fabs(own - 1.0) < 0.25 * fabs(lattice - 1.0), "own %.5f, lattice %.5f", own, lattice);
 	}
 }
 END_TEST
@@ -274,6 +311,7 @@ Suite *forces_suite(void)
 	tcase_add_test(tc, test_momentum_conserved_paper);
 	tcase_add_test(tc, test_lattice_pressure_gradient);
 	tcase_add_test(tc, test_lattice_viscous_laplacian);
+	tcase_add_test(tc, test_sheared_lattice_viscous_laplacian);
 	tcase_add_test(tc, test_lattice_rest_density_with_walls);
 	suite_add_tcase(s, tc);
 	return s;

@@ -56,6 +56,20 @@ float hsph__lattice_viscosity_scale(const kernel_coeffs *k, float dx, float volu
 	return moment > 0.0 ? (float)(2.0 / moment) : 1.0f;
 }
 
+float hsph__lattice_viscosity_trace(const kernel_coeffs *k, float dx, float volume)
+{
+	int reach = (int)ceilf(k->h / dx);
+	double trace = 0.0; // sum_j V r_j^2 lap W(r_j): the three axes' moments of the scale above together
+	for (int i = -reach; i <= reach; ++i)
+		for (int j = -reach; j <= reach; ++j)
+			for (int l = -reach; l <= reach; ++l) {
+				double r = dx * sqrt((double)(i * i + j * j + l * l));
+				if (r < k->h)
+					trace += (double)volume * r * r * (double)k->visc_lap * ((double)k->h - r);
+			}
+	return (float)trace;
+}
+
 int hsph__lattice_neighbours(float h, float dx)
 {
 	int reach = (int)ceilf(h / dx), count = 0;

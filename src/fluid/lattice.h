@@ -15,6 +15,10 @@ float hsph__surface_band_integral(const kernel_coeffs *k, float dx, float volume
 // 2 / sum_j V x_j^2 lap W(r_j) (for v = x^2, lap v = 2). 1.25 at h = 2 dx with the spiky density
 // kernel's calibrated mass (V = dx^3 / 1.236, and the sum with dx^3 would be 0.988 of the continuum's).
 float hsph__lattice_viscosity_scale(const kernel_coeffs *k, float dx, float volume);
+// The trace of the same second moment, sum_j V r_j^2 lap W(r_j) (6 in the continuum; 3 times the
+// moment above on the cubic lattice): what the per-particle correction (sph_density.c) compares each
+// particle's own neighbourhood with.
+float hsph__lattice_viscosity_trace(const kernel_coeffs *k, float dx, float volume);
 // Number of lattice neighbours within h, self excluded.
 int hsph__lattice_neighbours(float h, float dx);
 

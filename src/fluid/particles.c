@@ -26,7 +26,7 @@ static const particle_field particle_fields[] = {
 	FIELD(origin, uint32_t, 1), FIELD(kappa, float, 1), FIELD(kappa_v, float, 1),
 	FIELD(ax, float, 0), FIELD(ay, float, 0), FIELD(az, float, 0),
 	FIELD(rho, float, 0), FIELD(p, float, 0), FIELD(inv_rho, float, 0), FIELD(vol, float, 0),
-	FIELD(p_term, float, 0), FIELD(wall_delta, float, 0),
+	FIELD(p_term, float, 0), FIELD(wall_delta, float, 0), FIELD(visc_scale, float, 0),
 	FIELD(normal_x, float, 0), FIELD(normal_y, float, 0), FIELD(normal_z, float, 0),
 	FIELD(normal_len, float, 0), FIELD(color_lap, float, 0), FIELD(curvature, float, 0),
 	FIELD(dfsph_alpha, float, 0), FIELD(dfsph_rho_adv, float, 0),

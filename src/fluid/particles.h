@@ -38,6 +38,8 @@ typedef struct particle_store {
 	float *vol;             // V = m / rho = 1 / sum_j W_ij, m^3 (number-density form, sph_density.c)
 	float *wall_delta;      // tissue pseudo-particles' share of sum_j W_ij (coupling.c), 1/m^3
 	float *p_term;          // p V^2 = p m^2 / rho^2, the symmetric pressure term of the force
+	float *visc_scale;      // lap W_visc's coefficient for the particle (eq. 16's 45 / (pi h^6) times
+	                        // its viscosity correction, sph_density.c), 1/m^6; pairs take the mean
 	float *normal_x, *normal_y, *normal_z; // unit colour-field gradient, into the fluid (sph_tension.c)
 	float *normal_len;      // |grad c|, 1/m
 	float *color_lap;       // laplacian of the colour field, 1/m^2 (paper model of eq. 12)

@@ -6,7 +6,9 @@
 // several phases of different mass need): the pair force of the symmetric pressure is
 // -(p_i V_i^2 + p_j V_j^2) grad W and that of the viscosity mu_ij V_i V_j (v_j - v_i) lap W, both
 // antisymmetric, divided by m_i. With one phase this is exactly eq. 10 and the usual symmetric form
-// -m sum (p_i / rho_i^2 + p_j / rho_j^2) grad W. Between phases mu_ij = (mu_i + mu_j) / 2.
+// -m sum (p_i / rho_i^2 + p_j / rho_j^2) grad W. Between phases mu_ij = (mu_i + mu_j) / 2, and lap W's
+// coefficient is always the pair's mean of the two particles' (the viscosity correction,
+// sph_density.c), which keeps the pair term antisymmetric.
 //
 // With surface tension the same neighbour loop also sums the colour-field normals (eq. 11), and a
 // second loop over the surface particles adds the curvature and tension force (sph_tension.h).
@@ -75,7 +77,7 @@ static void finish_particle(hsph_world *w, size_t i, float ax, float ay, float a
 // What the lane loop of one particle needs.
 typedef struct pair_constants {
 	float xi, yi, zi, vxi, vyi, vzi;
-	float h, min_r, visc_i, neg_pressure_i, p_term_i, spiky_grad;
+	float h, min_r, visc_i, visc_scale_i, neg_pressure_i, p_term_i, spiky_grad;
 	float h2, grad_c, h2_3;
 } pair_constants;
 
@@ -90,6 +92,7 @@ static inline void fluid_pair_sums(const particle_store *ps, const pair_constant
 	const f4 xi = f4_set1(c->xi), yi = f4_set1(c->yi), zi = f4_set1(c->zi);
 	const f4 vxi = f4_set1(c->vxi), vyi = f4_set1(c->vyi), vzi = f4_set1(c->vzi);
 	const f4 h = f4_set1(c->h), min_r = f4_set1(c->min_r), visc_i = f4_set1(c->visc_i);
+	const f4 visc_scale_i = f4_set1(c->visc_scale_i);
 	const f4 neg_pressure_i = f4_set1(c->neg_pressure_i), p_term_i = f4_set1(c->p_term_i);
 	const f4 spiky_grad = f4_set1(c->spiky_grad), h2 = f4_set1(c->h2), grad_c = f4_set1(c->grad_c);
 	const f4 h2_3 = f4_set1(c->h2_3), seven = f4_set1(7.0f), zero = f4_zero();
@@ -100,12 +103,14 @@ static inline void fluid_pair_sums(const particle_store *ps, const pair_constant
 		f4 xj, yj, zj, vol_j, vxj, vyj, vzj, p_term_j;
 		f4_gather4(ps->pos_vol, j, &xj, &yj, &zj, &vol_j);
 		f4_gather4(ps->vel_pterm, j, &vxj, &vyj, &vzj, &p_term_j);
+		const f4 visc_scale_j = f4_gather(ps->visc_scale, j);
 		f4 dx = f4_sub(xi, xj), dy = f4_sub(yi, yj), dz = f4_sub(zi, zj);
 		f4 r2 = f4_add(f4_add(f4_mul(dx, dx), f4_mul(dy, dy)), f4_mul(dz, dz));
 		f4 r = f4_sqrt(r2);
 		f4 hr = f4_max(f4_sub(h, r), zero);
-		// Viscosity, eq. 10 divided by rho_i: mu V_i V_j (v_j - v_i) lap W_visc / m_i (eq. 16).
-		f4 visc = f4_mul(f4_mul(visc_i, vol_j), hr);
+		// Viscosity, eq. 10 divided by rho_i: mu V_i V_j (v_j - v_i) lap W_visc / m_i (eq. 16), lap W's
+		// coefficient the pair's mean (visc_i holds the 1/2; sph_density.c: viscous_scale).
+		f4 visc = f4_mul(f4_mul(f4_mul(visc_i, f4_add(visc_scale_i, visc_scale_j)), vol_j), hr);
 		// grad W_ij = g (x_i - x_j) with the spiky dW/dr (eq. 14); for coincident particles the
 		// direction is undefined and |x_i - x_j| < min_r keeps the term harmless.
 		f4 g = f4_div(f4_mul(f4_mul(spiky_grad, hr), hr), f4_max(r, min_r));
@@ -197,8 +202,12 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		}
 		uint32_t count, images;
 		const uint32_t *list = neighbour_walk_next(&walk, ps, i, &count, &images);
-		// mu V_i / m_i lap W (eq. 10 / rho_i: V_i / m_i = 1 / rho_i); times V_j and (v_j - v_i) per pair.
-		const float visc_i = (mixed_viscosity ? 0.5f : mu) * vol_i * inv_m_i * s->visc_lap;
+		// mu V_i / m_i (eq. 10 / rho_i: V_i / m_i = 1 / rho_i), halved for the pair's mean of the two
+		// particles' lap W coefficients (sph_density.c: viscous_scale) and with several viscosities
+		// for that of mu too; times the sum of the coefficients, V_j and (v_j - v_i) per pair. With
+		// every coefficient s->visc_lap the products are those of mu V_i / m_i s->visc_lap exactly.
+		const float visc_i = (mixed_viscosity ? 0.25f : 0.5f * mu) * vol_i * inv_m_i;
+		const float visc_scale_i = ps->visc_scale[i];
 		// Symmetric pressure: -(alpha / m_i) (p_i V_i^2 + p_j V_j^2) grad W.
 		const float pressure_i = alpha * inv_m_i;
 		const float h = s->kern.h;
@@ -210,7 +219,7 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 		if (!mixed_viscosity && symmetric) {
 			// The usual case (one viscosity, symmetric pressure): the pair terms in lanes (simd.h),
 			// specialised for the three surface-tension settings.
-			const pair_constants pc = { xi, yi, zi, vxi, vyi, vzi, h, min_r, visc_i, -pressure_i, p_term_i,
+			const pair_constants pc = { xi, yi, zi, vxi, vyi, vzi, h, min_r, visc_i, visc_scale_i, -pressure_i, p_term_i,
 			                            s->kern.spiky_grad, h2, grad_c, h2_3 };
 			float sums[7];
 			if (!colour)
@@ -235,7 +244,8 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 			float hr = h - r > 0.0f ? h - r : 0.0f;
 			// Viscosity, eq. 10 divided by rho_i: mu m (v_j - v_i) / (rho_i rho_j) lap W_visc (eq. 16)
 			// with one phase; the pair term is antisymmetric, so momentum is conserved.
-			float visc = visc_i * (mixed_viscosity ? mu_i + ps->mu[j] : 1.0f) * ps->vol[j] * hr;
+			float visc = visc_i * (visc_scale_i + ps->visc_scale[j]) * (mixed_viscosity ? mu_i + ps->mu[j] : 1.0f) *
+			             ps->vol[j] * hr;
 			ax += visc * (ps->vx[j] - vxi);
 			ay += visc * (ps->vy[j] - vyi);
 			az += visc * (ps->vz[j] - vzi);
@@ -278,7 +288,8 @@ static void forces_range(void *context, size_t begin, size_t end, int chunk)
 				float r = sqrtf(r2);
 				float hr = h - r > 0.0f ? h - r : 0.0f;
 				float vol_j = ps->vol[j];
-				float visc = visc_i * (mixed_viscosity ? mu_i + ps->mu[j] : 1.0f) * vol_j * hr;
+				float visc = visc_i * (visc_scale_i + ps->visc_scale[j]) * (mixed_viscosity ? mu_i + ps->mu[j] : 1.0f) *
+				             vol_j * hr;
 				if (wall_mirrored(&frame, code)) {
 					ax -= visc * (ps->vx[j] + vxi);
 					ay -= visc * (ps->vy[j] + vyi);

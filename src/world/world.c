@@ -59,6 +59,8 @@ static void derive_settings(hsph_world *w)
 	s->tension_band = hsph__surface_band_integral(&s->kern, s->dx, s->volume, s->tension_threshold);
 	s->visc_lap = s->kern.visc_lap *
 	              (d->viscosity_correction ? hsph__lattice_viscosity_scale(&s->kern, s->dx, s->volume) : 1.0f);
+	s->visc_local = d->viscosity_correction != 0;
+	s->visc_trace_lattice = hsph__lattice_viscosity_trace(&s->kern, s->dx, s->volume);
 	memcpy(s->gravity, d->gravity, sizeof s->gravity);
 	memcpy(s->walls.min, d->domain_min, sizeof s->walls.min);
 	memcpy(s->walls.max, d->domain_max, sizeof s->walls.max);
@@ -425,7 +427,10 @@ hsph_result hsph_world_wrap_points(const hsph_world *w, float *xyz, size_t count
 static double viscous_dt(const hsph_world *w)
 {
 	const sph_settings *s = &w->sph;
-	const double applied = (double)s->visc_lap / (double)s->kern.visc_lap;
+	// The per-particle correction (sph_density.c) may raise a particle's factor above the lattice's:
+	// the largest of the last density pass, never below the lattice's (before the first pass).
+	const float scale_max = w->visc_scale_max > s->visc_lap ? w->visc_scale_max : s->visc_lap;
+	const double applied = (double)scale_max / (double)s->kern.visc_lap;
 	if (s->uniform_viscosity) {
 		float rho0 = s->rho0;
 		for (uint32_t k = 1; k < s->phase_count; ++k)

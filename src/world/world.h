@@ -52,6 +52,12 @@ typedef struct sph_settings {
 	// mu V_i V_j lap W's coefficient of the force pass and the coupling (eq. 10 with eq. 16's
 	// 45 / (pi h^6)), times the lattice's viscosity scale when viscosity_correction is on (lattice.h).
 	float visc_lap;
+	// The per-particle form of that correction (sph_density.c), on with viscosity_correction: each
+	// particle's factor follows the trace of its own neighbourhood's second moment, which the lattice
+	// scale fixes only for a lattice at rest. visc_trace_lattice: that trace on the resting lattice,
+	// V0 sum_j r_j^2 lap W(r_j) (dimensionless; 6 in the continuum, 6 / the lattice scale here).
+	int visc_local;
+	float visc_trace_lattice;
 	int clamp_negative_pressure;
 	float surface_tension;  // sigma, N/m (0: no tension pass)
 	int tension_model;      // hsph_surface_tension_model
@@ -130,6 +136,7 @@ typedef struct block_stats {
 	double e_kin, e_pot, e_int, rho_sum, mass; // integrator: J, J, J, kg/m^3, kg
 	double moment_sum;      // density pass: sum of tr(A) over interior particles
 	uint32_t moment_count;
+	float visc_scale_max;   // density pass: largest particle_store.visc_scale
 	float rho_min, rho_max, v_max2;
 	uint32_t wall_clamps;
 	uint32_t surface_contacts; // dfsph: particles the contact constraint stopped (coupling_contact.c)
@@ -223,6 +230,7 @@ struct hsph_world {
 	double dt_prev;                // the previous step, for the leap-frog half kick
 	int coupling_density;          // the density pass adds ps->wall_delta (coupling.c)
 	float gradient_scale;          // alpha of the gradient correction, 1 when off (sph_density.c)
+	float visc_scale_max;          // largest particle_store.visc_scale of the last density pass, 1/m^6
 	float nu_max;                  // m^2/s: the largest mu_i / rho0_i of the last force pass, with
 	                               // per-particle viscosities (phases, plugins, the host); 0 otherwise
 	float tension_correction[3];   // N/m^2: sph_tension.h, applied by the integrator

@@ -197,10 +197,11 @@ static void channel(const hsph_validation_options *opts, int slabs, hsph_validat
 		                                                       1e3 * analytic_u(y[k * layers + worst], t), "mm/s",
 		                                                       1e3 * PEAK, GOAL_PERCENT);
 		missed |= row && !row->pass;
-		// Documented misses (docs/validation.md, 1): the steady profile (both solvers, both resolutions
-		// alike), dfsph from the transient's second half on, where its layers break up, and between
-		// the tissue slabs every row (the wall's friction is first order in dx).
-		if (k == TIMES - 1 || (opts->solver == HSPH_SOLVER_DFSPH && k >= 2) || slabs)
+		// Documented misses (docs/validation.md, 1): dfsph from the transient's second half on, where
+		// its layers break up, and between the tissue slabs every row (the wall's friction is first
+		// order in dx). (The steady profile between the mirror walls, 2.4-2.8 % fast with the lattice's
+		// viscosity correction alone, meets the goal with each particle's own moment, sph_density.c.)
+		if ((opts->solver == HSPH_SOLVER_DFSPH && k >= 2) || slabs)
 			hsph_validation_known_miss(row);
 	}
 	// The steady centre-line speed of the parabola a y (L - y) fitted by least squares to the layers.
@@ -218,13 +219,13 @@ static void channel(const hsph_validation_options *opts, int slabs, hsph_validat
 	hsph_validation_row *row = hsph_validation_add_percent(out, what, 1e3 * centre,
 	                                                       1e3 * centre_exact, "mm/s", 1e3 * centre_exact, GOAL_PERCENT);
 	missed |= row && !row->pass;
-	hsph_validation_known_miss(row);
+	if (opts->solver == HSPH_SOLVER_DFSPH || slabs)
+		hsph_validation_known_miss(row);
 	const size_t used = strlen(out->limited_by);
 	if (missed && !slabs)
-		snprintf(out->limited_by, sizeof out->limited_by,
-		         "steady profile 2.4-2.8 %% fast at 16 and 32 layers alike (transient within 0.5 %%): the lattice's "
-		         "viscosity correction as the layers slide (docs/validation.md)%s",
-		         opts->solver == HSPH_SOLVER_DFSPH ? "; dfsph: its layers break up in the transient" : "");
+		snprintf(out->limited_by, sizeof out->limited_by, "%s",
+		         opts->solver == HSPH_SOLVER_DFSPH ? "dfsph: its layers break up in the transient (docs/validation.md)"
+		                                           : "not known (docs/validation.md)");
 	else if (missed)
 		snprintf(out->limited_by + used, sizeof out->limited_by - used,
 		         "%sslabs: the tissue wall's friction (first order in dx)",
