@@ -230,7 +230,7 @@ static void sphere_drag_run(const hsph_validation_options *opts, hsph_validation
 	                                                       analytic * 1e3, 10.0);
 	if (row && !row->pass)
 		snprintf(out->limited_by, sizeof out->limited_by,
-		         "resolution, R/dx = %d: with the viscosity correction -18.8 %% at 2 dx (quick), -1.6 %% at 3 dx "
+		         "resolution, R/dx = %d: with the viscosity correction -19.2 %% at 2 dx (quick), -2.8 %% at 3 dx "
 		         "(full); docs/validation.md, section 7", s.radius_cells);
 	// The quick variant's sphere of 2 spacings is a documented miss (resolution); the full one's of 3
 	// meets the goal.
