@@ -457,7 +457,11 @@ START_TEST(test_no_crossing)
 END_TEST
 
 // A wound in the underside of a horizontal tube: blood falls out under gravity, and every particle
-// that leaves the lumen does so through the wound.
+// that leaves the lumen does so through the wound. Where it left is where it was first seen 0.5 mm
+// into the wall's thickness (only the wound's hole lets fluid there), not where it was first seen
+// clear of the tube: a drop that leaves through the hole may run along the tube's underside, beyond
+// the wound, before it falls (measured: one of 190 ran 3 mm past it, at 4.5-5 mm from the axis,
+// with the per-particle viscosity correction).
 START_TEST(test_wound)
 {
 	const float dx = 0.001f, R = 0.003f, L = 0.024f;
@@ -473,7 +477,7 @@ START_TEST(test_wound)
 	size_t off = 0;
 	ck_assert_int_eq(hsph_mesh_open_wound(w, id, wmin, wmax, &off), HSPH_OK);
 	ck_assert_uint_gt(off, 0);
-	uint8_t *left = calloc(n + 1, 1);
+	uint8_t *left = calloc(n + 1, 1), *through = calloc(n + 1, 1);
 	const double end = test_run_time(0.2, 0.06);
 	size_t escaped = 0, elsewhere = 0;
 	uint64_t steps = 0;
@@ -485,12 +489,15 @@ START_TEST(test_wound)
 		hsph_world_get_particles(w, &pv, sizeof pv);
 		for (size_t i = 0; i < pv.count; ++i) {
 			double r = sqrt((double)pv.y[i] * pv.y[i] + (double)pv.z[i] * pv.z[i]);
+			if (r > R + 0.0005 && !through[pv.id[i]]) {
+				through[pv.id[i]] = 1; // first seen inside the wall's thickness: where?
+				if (!(pv.x[i] > wmin[0] - 0.002f && pv.x[i] < wmax[0] + 0.002f && pv.y[i] < 0.0f))
+					++elsewhere;
+			}
 			if (r < R + 0.002 || left[pv.id[i]])
 				continue;
-			left[pv.id[i]] = 1; // first seen outside the wall: where?
+			left[pv.id[i]] = 1; // clear of the tube
 			++escaped;
-			if (!(pv.x[i] > wmin[0] - 0.002f && pv.x[i] < wmax[0] + 0.002f && pv.y[i] < 0.0f))
-				++elsewhere;
 		}
 	}
 	printf("coupling: wound of %zu pseudo-particles: %zu of %zu particles left the vessel, %zu of them elsewhere\n", off,
@@ -498,6 +505,7 @@ START_TEST(test_wound)
 	ck_assert_msg(escaped > n / 50, "only %zu particles left through the wound", escaped);
 	ck_assert_uint_eq(elsewhere, 0);
 	free(left);
+	free(through);
 	hsph_mesh_data_free(&md);
 	hsph_world_destroy(w);
 }
