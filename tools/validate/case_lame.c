@@ -133,13 +133,7 @@ static void run_mesh(const hsph_validation_options *opts, lame_run *run, long *s
 		hsph_mesh_data_free(&md);
 		return;
 	}
-	hsph_mesh_def def;
-	hsph_mesh_def_init(&def, sizeof def);
-	def.name = "tube";
-	def.node_count = md.node_count;
-	def.nodes = md.nodes;
-	def.tet_count = md.tet_count;
-	def.tets = md.tets;
+	hsph_mesh_def def = hsph_validation_mesh_def(&md, "tube");
 	def.young = (float)LAME_E;
 	def.poisson = (float)LAME_NU;
 	def.rotation = run->rotation;

@@ -354,13 +354,7 @@ static void moens_korteweg_run(const hsph_validation_options *opts, hsph_validat
 		hsph_world_destroy(w);
 		return;
 	}
-	hsph_mesh_def mdef;
-	hsph_mesh_def_init(&mdef, sizeof mdef);
-	mdef.name = "vessel";
-	mdef.node_count = md.node_count;
-	mdef.nodes = md.nodes;
-	mdef.tet_count = md.tet_count;
-	mdef.tets = md.tets;
+	hsph_mesh_def mdef = hsph_validation_mesh_def(&md, "vessel");
 	mdef.young = (float)MK_E;
 	mdef.poisson = (float)MK_NU;
 	mdef.density = (float)MK_RHO;

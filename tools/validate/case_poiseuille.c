@@ -101,13 +101,7 @@ static hsph_result add_slab(hsph_world *w, const hsph_world_def *def, int along,
 	hsph_result r = hsph_mesh_generate_box(&bp, &md, error, sizeof error);
 	if (r != HSPH_OK)
 		return r;
-	hsph_mesh_def mdef;
-	hsph_mesh_def_init(&mdef, sizeof mdef);
-	mdef.name = name;
-	mdef.node_count = md.node_count;
-	mdef.nodes = md.nodes;
-	mdef.tet_count = md.tet_count;
-	mdef.tets = md.tets;
+	hsph_mesh_def mdef = hsph_validation_mesh_def(&md, name);
 	mdef.rigid = 1;
 	r = hsph_world_add_mesh(w, &mdef, NULL);
 	hsph_mesh_data_free(&md);

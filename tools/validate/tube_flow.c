@@ -158,13 +158,7 @@ int tube_flow_create(const hsph_validation_options *opts, double dx, double (*dr
 		tube_flow_destroy(tf);
 		return fail_world(out, r, "mesh", error);
 	}
-	hsph_mesh_def mdef;
-	hsph_mesh_def_init(&mdef, sizeof mdef);
-	mdef.name = "vessel";
-	mdef.node_count = md.node_count;
-	mdef.nodes = md.nodes;
-	mdef.tet_count = md.tet_count;
-	mdef.tets = md.tets;
+	hsph_mesh_def mdef = hsph_validation_mesh_def(&md, "vessel");
 	mdef.rigid = 1;
 	r = hsph_world_add_mesh(tf->w, &mdef, &tf->mesh);
 	hsph_mesh_data_free(&md);

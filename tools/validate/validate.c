@@ -114,6 +114,18 @@ void hsph_validation_fail(hsph_validation_result *out, hsph_validation_status st
 	va_end(args);
 }
 
+hsph_mesh_def hsph_validation_mesh_def(const hsph_mesh_data *data, const char *name)
+{
+	hsph_mesh_def def;
+	hsph_mesh_def_init(&def, sizeof def);
+	def.name = name;
+	def.node_count = data->node_count;
+	def.nodes = data->nodes;
+	def.tet_count = data->tet_count;
+	def.tets = data->tets;
+	return def;
+}
+
 FILE *hsph_validation_open_output(const hsph_validation_options *opts, const char *name)
 {
 	if (!opts->out_dir)
